@@ -1,0 +1,90 @@
+//! Action models: how an object responds to each primitive (Sect. III-B).
+
+use crate::pose::{Displacement, Pose};
+use crate::primitive::Primitive;
+
+/// The Gaussian over one primitive's displacement in the object's own frame (Eq. 8–10).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PrimitiveModel {
+    /// Mean displacement μ (Eq. 9).
+    pub mean: Displacement,
+    /// Covariance Σ of (dx, dy, dθ), row-major (Eq. 10).
+    pub covariance: [[f64; 3]; 3],
+    /// Pushes the model was learned from (0 when given rather than learned).
+    pub samples: u64,
+}
+
+/// How one object responds to each of the six primitives: the planner's forward simulator.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ActionModel {
+    primitives: [PrimitiveModel; 6],
+}
+
+impl ActionModel {
+    /// A model from one Gaussian per primitive, in [`Primitive::ALL`] order.
+    pub fn new(primitives: [PrimitiveModel; 6]) -> Self {
+        Self { primitives }
+    }
+
+    /// The Gaussian of one primitive.
+    pub fn primitive(&self, p: Primitive) -> &PrimitiveModel {
+        &self.primitives[p.index()]
+    }
+
+    /// The predicted pose after applying `p` at `pose`: `pose ∘ μ(p)` (Eq. 7).
+    pub fn predict(&self, pose: &Pose, p: Primitive) -> Pose {
+        pose.compose(&self.primitives[p.index()].mean)
+    }
+
+    /// The largest translation one push causes, over the primitives (m).
+    pub fn max_translation(&self) -> f64 {
+        self.primitives
+            .iter()
+            .map(|m| m.mean.dx.hypot(m.mean.dy))
+            .fold(0.0, f64::max)
+    }
+
+    /// The largest turn one push causes, over the primitives (rad).
+    pub fn max_turn(&self) -> f64 {
+        self.primitives
+            .iter()
+            .map(|m| m.mean.dtheta.abs())
+            .fold(0.0, f64::max)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::FRAC_PI_2;
+
+    fn model() -> ActionModel {
+        let m = |dx, dy, dtheta| PrimitiveModel {
+            mean: Displacement { dx, dy, dtheta },
+            covariance: [[0.0; 3]; 3],
+            samples: 0,
+        };
+        ActionModel::new([
+            m(0.04, 0.0, 0.0),
+            m(-0.04, 0.0, 0.0),
+            m(0.0, 0.03, 0.0),
+            m(0.0, -0.03, 0.0),
+            m(0.0, 0.02, 0.14),
+            m(0.0, -0.02, -0.14),
+        ])
+    }
+
+    #[test]
+    fn prediction_is_the_mean_in_the_object_frame() {
+        let p = model().predict(&Pose::new(0.5, 0.5, FRAC_PI_2), Primitive::PushPosX);
+        assert!((p.x - 0.5).abs() < 1e-12 && (p.y - 0.54).abs() < 1e-12);
+        let r = model().predict(&Pose::new(0.5, 0.5, 0.0), Primitive::RotNeg);
+        assert!((r.y - 0.48).abs() < 1e-12 && (r.theta + 0.14).abs() < 1e-12);
+    }
+
+    #[test]
+    fn extremes_over_primitives() {
+        assert!((model().max_translation() - 0.04).abs() < 1e-12);
+        assert!((model().max_turn() - 0.14).abs() < 1e-12);
+    }
+}

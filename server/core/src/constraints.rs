@@ -1,0 +1,399 @@
+//! The constraints of Eq. 4 — every footprint wholly on the table, no overlaps — checked with
+//! parry2d shapes, for states and for the motion along a push (the validity checker).
+//!
+//! The paper checks end states only, which lets a plan push objects through each other. Here a
+//! push is valid only when the object's motion along it (x, y, θ interpolated linearly, sampled
+//! finely) stays on the table and clear of everything, and the pusher disk at the primitive's
+//! contact point is clear of every other object and obstacle from approach to release.
+
+use crate::pose::Pose;
+use crate::primitive::Primitive;
+use crate::scene::Scene;
+use crate::shape::{Shape, parry_pose};
+use crate::table::Table;
+use parry2d::query::intersection_test;
+use parry2d::shape::{Ball, SharedShape};
+
+/// Default pusher (end-effector) radius: 1 cm.
+pub const DEFAULT_PUSHER_RADIUS: f64 = 0.01;
+
+/// Largest distance any point of a pushed object travels between two checked samples (m).
+const MOTION_RESOLUTION: f64 = 0.004;
+
+/// What an object collides with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Other {
+    /// Another movable object, by index.
+    Object(usize),
+    /// A fixed obstacle, by index into [`Scene::obstacles`].
+    Obstacle(usize),
+}
+
+/// A broken constraint of Eq. 4.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Violation {
+    /// Part of the object's footprint lies off the table.
+    OffTable {
+        /// The movable object.
+        object: usize,
+    },
+    /// The object overlaps another object or an obstacle.
+    Overlap {
+        /// The movable object.
+        object: usize,
+        /// What it overlaps.
+        other: Other,
+    },
+}
+
+struct Body {
+    shape: Shape,
+    collider: SharedShape,
+    radius: f64,
+    half_extents: [f64; 2],
+}
+
+struct Fixed {
+    collider: SharedShape,
+    pose: Pose,
+    radius: f64,
+}
+
+/// The validity checker of a scene: which states and pushes satisfy Eq. 4.
+pub struct Constraints {
+    table: Table,
+    bodies: Vec<Body>,
+    obstacles: Vec<Fixed>,
+    pusher: SharedShape,
+    pusher_radius: f64,
+}
+
+impl Constraints {
+    /// The constraints of `scene`, with a pusher disk of radius `pusher_radius`.
+    pub fn new(scene: &Scene, pusher_radius: f64) -> Self {
+        let bodies = scene
+            .objects
+            .iter()
+            .map(|o| Body {
+                collider: o.shape.collider(0.0),
+                radius: o.shape.bounding_radius(),
+                half_extents: o.shape.half_extents(),
+                shape: o.shape.clone(),
+            })
+            .collect();
+        let obstacles = scene
+            .obstacles
+            .iter()
+            .map(|o| Fixed {
+                collider: o.shape.collider(0.0),
+                pose: o.pose,
+                radius: o.shape.bounding_radius(),
+            })
+            .collect();
+        Constraints {
+            table: scene.table,
+            bodies,
+            obstacles,
+            pusher: SharedShape::new(Ball::new(pusher_radius as f32)),
+            pusher_radius,
+        }
+    }
+
+    /// The table.
+    pub fn table(&self) -> &Table {
+        &self.table
+    }
+
+    /// Footprint of movable object `i`.
+    pub fn shape(&self, i: usize) -> &Shape {
+        &self.bodies[i].shape
+    }
+
+    /// True when object `i`'s whole footprint at `pose` lies on the table.
+    pub fn on_table(&self, i: usize, pose: &Pose) -> bool {
+        self.table.holds(&self.bodies[i].shape.aabb(pose))
+    }
+
+    /// True when objects `i` at `pi` and `j` at `pj` overlap.
+    pub fn objects_overlap(&self, i: usize, pi: &Pose, j: usize, pj: &Pose) -> bool {
+        let (a, b) = (&self.bodies[i], &self.bodies[j]);
+        pi.distance(pj) < a.radius + b.radius && intersects(pi, &a.collider, pj, &b.collider)
+    }
+
+    fn overlaps_obstacle(&self, i: usize, pi: &Pose, k: usize) -> bool {
+        let (a, o) = (&self.bodies[i], &self.obstacles[k]);
+        pi.distance(&o.pose) < a.radius + o.radius
+            && intersects(pi, &a.collider, &o.pose, &o.collider)
+    }
+
+    /// The first thing object `i` at `pose` overlaps, with the others at `poses`.
+    pub fn first_overlap(&self, i: usize, pose: &Pose, poses: &[Pose]) -> Option<Other> {
+        (0..poses.len())
+            .find(|&j| j != i && self.objects_overlap(i, pose, j, &poses[j]))
+            .map(Other::Object)
+            .or_else(|| {
+                (0..self.obstacles.len())
+                    .find(|&k| self.overlaps_obstacle(i, pose, k))
+                    .map(Other::Obstacle)
+            })
+    }
+
+    /// True when object `i` at `pose` is on the table and overlaps nothing, the others being
+    /// at `poses` (whose entry `i` is ignored).
+    pub fn object_clear(&self, i: usize, pose: &Pose, poses: &[Pose]) -> bool {
+        self.on_table(i, pose) && self.first_overlap(i, pose, poses).is_none()
+    }
+
+    /// Every constraint `poses` breaks; each overlapping pair of objects is reported once.
+    pub fn violations(&self, poses: &[Pose]) -> Vec<Violation> {
+        let mut out = Vec::new();
+        for (i, p) in poses.iter().enumerate() {
+            if !self.on_table(i, p) {
+                out.push(Violation::OffTable { object: i });
+            }
+            for (j, q) in poses.iter().enumerate().skip(i + 1) {
+                if self.objects_overlap(i, p, j, q) {
+                    out.push(Violation::Overlap {
+                        object: i,
+                        other: Other::Object(j),
+                    });
+                }
+            }
+            for k in 0..self.obstacles.len() {
+                if self.overlaps_obstacle(i, p, k) {
+                    out.push(Violation::Overlap {
+                        object: i,
+                        other: Other::Obstacle(k),
+                    });
+                }
+            }
+        }
+        out
+    }
+
+    /// True when `poses` satisfies Eq. 4.
+    pub fn is_valid(&self, poses: &[Pose]) -> bool {
+        (0..poses.len()).all(|i| self.object_clear(i, &poses[i], poses))
+    }
+
+    /// True when pushing object `i` with `primitive` from its pose in `poses` to `to` is
+    /// feasible: the object's interpolated motion stays on the table and clear, and the pusher
+    /// disk, held at the contact point, is clear of every other object and obstacle from the
+    /// approach to the end.
+    pub fn push_valid(&self, poses: &[Pose], i: usize, primitive: Primitive, to: &Pose) -> bool {
+        let from = poses[i];
+        if !self.pusher_clear(i, &from, primitive, poses) {
+            return false;
+        }
+        let travel = from.distance(to) + self.bodies[i].radius * (to.theta - from.theta).abs();
+        let steps = (travel / MOTION_RESOLUTION).ceil().max(1.0) as usize;
+        (1..=steps).all(|s| {
+            let p = from.lerp(to, s as f64 / steps as f64);
+            self.object_clear(i, &p, poses) && self.pusher_clear(i, &p, primitive, poses)
+        })
+    }
+
+    /// True when the pusher disk, touching object `i` at `pose` where `primitive` pushes, is
+    /// clear of every other object and obstacle. It may hang over the table's edge: the
+    /// end-effector moves above the table.
+    pub fn pusher_clear(
+        &self,
+        i: usize,
+        pose: &Pose,
+        primitive: Primitive,
+        poses: &[Pose],
+    ) -> bool {
+        let body = &self.bodies[i];
+        let [x, y] = pose.to_world(primitive.pusher_centre(body.half_extents, self.pusher_radius));
+        let at = Pose::new(x, y, 0.0);
+        let r = self.pusher_radius;
+        let hits_object = poses.iter().enumerate().any(|(j, q)| {
+            j != i
+                && at.distance(q) < r + self.bodies[j].radius
+                && intersects(&at, &self.pusher, q, &self.bodies[j].collider)
+        });
+        let hits_obstacle = self.obstacles.iter().any(|o| {
+            at.distance(&o.pose) < r + o.radius
+                && intersects(&at, &self.pusher, &o.pose, &o.collider)
+        });
+        !hits_object && !hits_obstacle
+    }
+
+    /// Penetrations of object `i` at `pose` into the others and the obstacles, each as
+    /// `(other, unit normal pointing from i toward the other, depth)`; for repairing states in
+    /// gradient descent. `margin` counts near misses closer than it as penetrations.
+    pub fn penetrations(
+        &self,
+        i: usize,
+        pose: &Pose,
+        poses: &[Pose],
+        margin: f64,
+    ) -> Vec<(Other, [f64; 2], f64)> {
+        let a = &self.bodies[i];
+        let mut out = Vec::new();
+        let mut probe = |other, q: &Pose, collider: &SharedShape, radius: f64| {
+            if pose.distance(q) >= a.radius + radius + margin {
+                return;
+            }
+            if let Ok(Some(c)) = parry2d::query::contact(
+                &parry_pose(pose),
+                a.collider.as_ref(),
+                &parry_pose(q),
+                collider.as_ref(),
+                margin as f32,
+            ) {
+                let depth = margin - c.dist as f64;
+                if depth > 0.0 {
+                    out.push((other, [c.normal1.x as f64, c.normal1.y as f64], depth));
+                }
+            }
+        };
+        for (j, q) in poses.iter().enumerate() {
+            if j != i {
+                probe(
+                    Other::Object(j),
+                    q,
+                    &self.bodies[j].collider,
+                    self.bodies[j].radius,
+                );
+            }
+        }
+        for (k, o) in self.obstacles.iter().enumerate() {
+            probe(Other::Obstacle(k), &o.pose, &o.collider, o.radius);
+        }
+        out
+    }
+}
+
+fn intersects(p1: &Pose, s1: &SharedShape, p2: &Pose, s2: &SharedShape) -> bool {
+    // Every pair of shapes built here (balls, cuboids, convex polygons) is supported; treat an
+    // unsupported pair as a collision, which is the safe answer.
+    intersection_test(&parry_pose(p1), s1.as_ref(), &parry_pose(p2), s2.as_ref())
+        .map_or(true, |hit| hit.intersecting)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Object, Obstacle};
+
+    fn scene() -> Scene {
+        Scene {
+            table: Table {
+                x_min: 0.0,
+                x_max: 1.0,
+                y_min: 0.0,
+                y_max: 1.0,
+            },
+            objects: vec![
+                Object {
+                    id: "box".into(),
+                    class: "b".into(),
+                    shape: Shape::Box {
+                        length: 0.2,
+                        width: 0.1,
+                    },
+                },
+                Object {
+                    id: "disk".into(),
+                    class: "d".into(),
+                    shape: Shape::Disk { radius: 0.05 },
+                },
+            ],
+            obstacles: vec![
+                Obstacle {
+                    id: "wall".into(),
+                    shape: Shape::Box {
+                        length: 0.02,
+                        width: 0.4,
+                    },
+                    pose: Pose::new(0.8, 0.85, 0.0),
+                },
+                Obstacle {
+                    id: "wall2".into(),
+                    shape: Shape::Box {
+                        length: 0.4,
+                        width: 0.02,
+                    },
+                    pose: Pose::new(0.8, 0.85, 0.0),
+                },
+            ],
+        }
+    }
+
+    #[test]
+    fn footprints_must_lie_wholly_on_the_table() {
+        let c = Constraints::new(&scene(), 0.01);
+        assert!(c.on_table(0, &Pose::new(0.11, 0.5, 0.0)));
+        assert!(!c.on_table(0, &Pose::new(0.09, 0.5, 0.0)));
+        // Turned upright the box is only 0.05 wide along x.
+        assert!(c.on_table(0, &Pose::new(0.06, 0.5, std::f64::consts::FRAC_PI_2)));
+    }
+
+    #[test]
+    fn overlaps_between_objects_and_with_obstacles() {
+        let c = Constraints::new(&scene(), 0.01);
+        let apart = [Pose::new(0.2, 0.2, 0.0), Pose::new(0.2, 0.4, 0.0)];
+        assert!(c.is_valid(&apart));
+        let touching_corner = [Pose::new(0.2, 0.2, 0.0), Pose::new(0.34, 0.29, 0.0)];
+        assert!(c.is_valid(&touching_corner), "disk clear of the box corner");
+        let overlapping = [Pose::new(0.2, 0.2, 0.0), Pose::new(0.32, 0.26, 0.0)];
+        assert_eq!(
+            c.violations(&overlapping),
+            vec![Violation::Overlap {
+                object: 0,
+                other: Other::Object(1)
+            }]
+        );
+        let into_wall = [Pose::new(0.2, 0.2, 0.0), Pose::new(0.8, 0.62, 0.0)];
+        assert_eq!(
+            c.violations(&into_wall),
+            vec![Violation::Overlap {
+                object: 1,
+                other: Other::Obstacle(0)
+            }]
+        );
+    }
+
+    #[test]
+    fn obstacles_may_overlap_each_other() {
+        let c = Constraints::new(&scene(), 0.01);
+        assert!(c.is_valid(&[Pose::new(0.2, 0.2, 0.0), Pose::new(0.2, 0.4, 0.0)]));
+    }
+
+    #[test]
+    fn a_push_through_another_object_is_invalid_even_if_it_ends_clear() {
+        let c = Constraints::new(&scene(), 0.01);
+        // The disk sits in the box's way; the box jumps past it in one (large) push.
+        let poses = [Pose::new(0.2, 0.5, 0.0), Pose::new(0.4, 0.5, 0.0)];
+        let to = Pose::new(0.6, 0.5, 0.0);
+        assert!(
+            c.object_clear(0, &to, &poses),
+            "the end state alone is clear"
+        );
+        assert!(!c.push_valid(&poses, 0, Primitive::PushPosX, &to));
+    }
+
+    #[test]
+    fn the_pusher_needs_room_at_the_contact_point() {
+        let c = Constraints::new(&scene(), 0.01);
+        // The disk sits just behind the box's −x face, where push+x puts the pusher.
+        let poses = [Pose::new(0.3, 0.5, 0.0), Pose::new(0.145, 0.5, 0.0)];
+        assert!(c.is_valid(&poses));
+        let to = Pose::new(0.34, 0.5, 0.0);
+        assert!(!c.push_valid(&poses, 0, Primitive::PushPosX, &to));
+        let free = [Pose::new(0.3, 0.5, 0.0), Pose::new(0.3, 0.2, 0.0)];
+        assert!(c.push_valid(&free, 0, Primitive::PushPosX, &to));
+    }
+
+    #[test]
+    fn penetration_normals_point_toward_the_other() {
+        let c = Constraints::new(&scene(), 0.01);
+        let poses = [Pose::new(0.2, 0.5, 0.0), Pose::new(0.32, 0.5, 0.0)];
+        let p = c.penetrations(0, &poses[0], &poses, 0.0);
+        assert_eq!(p.len(), 1);
+        let (other, n, depth) = p[0];
+        assert_eq!(other, Other::Object(1));
+        assert!(n[0] > 0.99 && (depth - 0.03).abs() < 1e-5);
+    }
+}
