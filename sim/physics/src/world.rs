@@ -1,0 +1,844 @@
+//! The world: a fixed table (and a floor below it, where fallen objects land), each object a
+//! dynamic rigid body standing on evenly spread support points, fixed obstacles as fixed bodies,
+//! and the end-effector as a kinematic ball. Pushes run the ball along a tip path, lift it and
+//! let the world settle.
+
+use std::time::Instant;
+
+use rapier3d::prelude::*;
+
+use crate::error::{PhysicsError, Result};
+use crate::geometry::Outline;
+use crate::observe::{Camera, Displacement, Observation, ObservedObject, wrap_angle};
+use crate::primitive::Primitive;
+use crate::scene::{ObjectSpec, Pose2, SceneSpec, Shape, WorldSettings};
+use crate::tip_path::TipPath;
+
+/// Thickness of the table slab, meters (its top is at height 0).
+const TABLE_THICKNESS: f64 = 0.05;
+/// Height of the floor below the table top, meters.
+const FLOOR_DEPTH: f64 = 0.75;
+/// Radius of the support points ("feet") on which each object stands, meters.
+const FOOT_RADIUS: f64 = 0.001;
+/// Gap between an object's prism and the table, left to the feet, meters.
+const PRISM_LIFT: f64 = 0.001;
+/// Number of support points aimed for per object: enough that the friction under an object is
+/// spread evenly over its footprint (uniform pressure), as for a flat object on a flat table.
+const FEET_PER_OBJECT: usize = 20;
+/// Lifting speed of the tip after a push, meters per second.
+const LIFT_SPEED: f64 = 0.2;
+/// Longest settling after a push, seconds.
+const MAX_SETTLE: f64 = 3.0;
+/// Speeds below which the world counts as settled (m/s, rad/s).
+const REST_LINEAR: f64 = 0.002;
+const REST_ANGULAR: f64 = 0.02;
+/// Where the tip waits between pushes, high above the table, meters.
+const PARK_HEIGHT: f64 = 1.0;
+
+const G_TABLE: Group = Group::GROUP_1;
+const G_FEET: Group = Group::GROUP_2;
+const G_BODY: Group = Group::GROUP_3;
+const G_OBSTACLE: Group = Group::GROUP_4;
+const G_TIP: Group = Group::GROUP_5;
+
+/// What one push did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PushOutcome {
+    /// The displacement of the pushed (or named) object in its own frame at the start of the
+    /// push (Eq. 8), from the observed poses before and after; `None` if no object was named.
+    pub displacement: Option<Displacement>,
+    /// The observation after the world settled.
+    pub observation: Observation,
+    /// Wall-clock time the physics took on its (single) thread, seconds.
+    pub cpu_s: f64,
+}
+
+/// Gives every contact of the tip the tip's own friction coefficient.
+struct TipFriction {
+    mu: Real,
+}
+
+impl PhysicsHooks for TipFriction {
+    fn modify_solver_contacts(&self, context: &mut ContactModificationContext) {
+        if let Some(m) = context.rigid_mut() {
+            *m.friction = self.mu;
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Body {
+    handle: RigidBodyHandle,
+    height: f64,
+}
+
+/// A tabletop world: build it from a scene, observe it, push objects in it.
+pub struct World {
+    scene: SceneSpec,
+    settings: WorldSettings,
+    physics: PhysicsWorld,
+    bodies: Vec<Body>,
+    tip: RigidBodyHandle,
+    tip_collider: ColliderHandle,
+    hooks: TipFriction,
+    camera: Camera,
+    sim_time: f64,
+}
+
+impl std::fmt::Debug for World {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("World")
+            .field("objects", &self.scene.objects.len())
+            .field("settings", &self.settings)
+            .field("sim_time", &self.sim_time)
+            .finish_non_exhaustive()
+    }
+}
+
+fn v3(x: f64, y: f64, z: f64) -> Vector {
+    Vector::new(x as Real, y as Real, z as Real)
+}
+
+/// Colliders of an object's prism (without feet), relative to its body, whose origin is at the
+/// footprint's origin and half the height above the table.
+fn prism_colliders(spec: &ObjectSpec, height: f64) -> Result<Vec<ColliderBuilder>> {
+    let hh = (height - PRISM_LIFT) / 2.0;
+    let dz = PRISM_LIFT / 2.0;
+    let mass = spec.mass;
+    Ok(match &spec.shape {
+        Shape::Box { length, width } => vec![
+            ColliderBuilder::cuboid((length / 2.0) as Real, (width / 2.0) as Real, hh as Real)
+                .translation(v3(0.0, 0.0, dz))
+                .mass(mass as Real),
+        ],
+        Shape::Disk { radius } => vec![
+            ColliderBuilder::cylinder(hh as Real, *radius as Real)
+                .rotation(v3(std::f64::consts::FRAC_PI_2, 0.0, 0.0))
+                .translation(v3(0.0, 0.0, dz))
+                .mass(mass as Real),
+        ],
+        Shape::Polygon { points } => {
+            let outline = Outline::new(points)
+                .map_err(|r| PhysicsError::invalid("shape.polygon.points", r))?;
+            let total = outline.area();
+            let mut out = Vec::new();
+            for piece in outline.convex_pieces() {
+                let area = Outline::new(&piece).map(|o| o.area()).unwrap_or(0.0);
+                let pts: Vec<Vector> = piece
+                    .iter()
+                    .flat_map(|p| [v3(p[0], p[1], dz - hh), v3(p[0], p[1], dz + hh)])
+                    .collect();
+                let c = ColliderBuilder::convex_hull(&pts).ok_or_else(|| {
+                    PhysicsError::invalid("shape.polygon.points", "a convex piece is degenerate")
+                })?;
+                out.push(c.mass((mass * area / total) as Real));
+            }
+            out
+        }
+    })
+}
+
+impl World {
+    /// Builds a world from a scene: validates both, puts every object at rest on the table.
+    pub fn new(scene: SceneSpec, settings: WorldSettings) -> Result<Self> {
+        scene.validate()?;
+        settings.validate()?;
+        let mut physics = PhysicsWorld::new();
+        physics.gravity = Vector::new(0.0, 0.0, -9.81);
+        let p = &mut physics.integration_parameters;
+        p.dt = settings.dt as Real;
+        p.length_unit = 0.1;
+        p.friction_model = FrictionModel::Coulomb;
+        p.contact_clustering = false;
+        p.num_solver_iterations = 4;
+
+        // Table and floor.
+        let t = scene.table;
+        let (cx, cy) = ((t.x_min + t.x_max) / 2.0, (t.y_min + t.y_max) / 2.0);
+        let (hx, hy) = ((t.x_max - t.x_min) / 2.0, (t.y_max - t.y_min) / 2.0);
+        let table = physics.insert_body(RigidBodyBuilder::fixed().translation(v3(
+            cx,
+            cy,
+            -TABLE_THICKNESS / 2.0,
+        )));
+        let ground = |b: ColliderBuilder| {
+            b.friction(0.0)
+                .friction_combine_rule(CoefficientCombineRule::Max)
+                .collision_groups(InteractionGroups::new(
+                    G_TABLE,
+                    G_FEET | G_BODY,
+                    InteractionTestMode::And,
+                ))
+        };
+        physics.insert_collider(
+            ground(ColliderBuilder::cuboid(
+                hx as Real,
+                hy as Real,
+                (TABLE_THICKNESS / 2.0) as Real,
+            )),
+            Some(table),
+        );
+        let floor = physics.insert_body(RigidBodyBuilder::fixed().translation(v3(
+            cx,
+            cy,
+            -FLOOR_DEPTH - 0.05,
+        )));
+        physics.insert_collider(
+            ground(ColliderBuilder::cuboid(
+                (hx + 3.0) as Real,
+                (hy + 3.0) as Real,
+                0.05,
+            )),
+            Some(floor),
+        );
+
+        // Objects.
+        let mut bodies = Vec::with_capacity(scene.objects.len());
+        for (i, spec) in scene.objects.iter().enumerate() {
+            let height = spec.height_or_default();
+            let prisms =
+                prism_colliders(spec, height).map_err(|e| prefix(e, &format!("objects[{i}]")))?;
+            let pose = spec.pose;
+            let builder = if spec.movable {
+                RigidBodyBuilder::dynamic().ccd_enabled(false)
+            } else {
+                RigidBodyBuilder::fixed()
+            };
+            let handle = physics.insert_body(
+                builder
+                    .translation(v3(pose.x, pose.y, height / 2.0))
+                    .rotation(v3(0.0, 0.0, pose.theta))
+                    .user_data(i as u128),
+            );
+            let groups = if spec.movable {
+                InteractionGroups::new(
+                    G_BODY,
+                    G_TABLE | G_BODY | G_OBSTACLE | G_TIP,
+                    InteractionTestMode::And,
+                )
+            } else {
+                InteractionGroups::new(G_OBSTACLE, G_BODY, InteractionTestMode::And)
+            };
+            for c in prisms {
+                physics.insert_collider(
+                    c.friction(settings.object_friction as Real)
+                        .friction_combine_rule(CoefficientCombineRule::Max)
+                        .collision_groups(groups),
+                    Some(handle),
+                );
+            }
+            if spec.movable {
+                let outline = Outline::of_shape(&spec.shape)
+                    .map_err(|r| PhysicsError::invalid(format!("objects[{i}].shape"), r))?;
+                for foot in outline.support_points(FEET_PER_OBJECT) {
+                    physics.insert_collider(
+                        ColliderBuilder::ball(FOOT_RADIUS as Real)
+                            .translation(v3(foot[0], foot[1], -height / 2.0 + FOOT_RADIUS))
+                            .density(0.0)
+                            .friction(spec.friction as Real)
+                            .friction_combine_rule(CoefficientCombineRule::Max)
+                            .collision_groups(InteractionGroups::new(
+                                G_FEET,
+                                G_TABLE,
+                                InteractionTestMode::And,
+                            )),
+                        Some(handle),
+                    );
+                }
+                if let Some(b) = physics.bodies.get_mut(handle) {
+                    let a = b.activation_mut();
+                    a.normalized_linear_threshold = 0.002;
+                    a.angular_threshold = 0.01;
+                    a.time_until_sleep = 0.2;
+                }
+            }
+            bodies.push(Body { handle, height });
+        }
+
+        // The tip: a kinematic ball, parked high above the table with its collider off.
+        let tip = physics.insert_body(
+            RigidBodyBuilder::kinematic_position_based()
+                .translation(v3(cx, cy, PARK_HEIGHT))
+                .ccd_enabled(false),
+        );
+        let tip_collider = physics.insert_collider(
+            ColliderBuilder::ball(settings.pusher_radius as Real)
+                .density(0.0)
+                .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
+                .collision_groups(InteractionGroups::new(
+                    G_TIP,
+                    G_BODY,
+                    InteractionTestMode::And,
+                )),
+            Some(tip),
+        );
+        if let Some(c) = physics.colliders.get_mut(tip_collider) {
+            c.set_enabled(false);
+        }
+
+        let mut world = Self {
+            camera: Camera::new(settings.position_noise, settings.angle_noise, settings.seed),
+            hooks: TipFriction {
+                mu: settings.tip_friction as Real,
+            },
+            scene,
+            settings,
+            physics,
+            bodies,
+            tip,
+            tip_collider,
+            sim_time: 0.0,
+        };
+        // Let the objects find their contacts with the table, then put them to sleep.
+        world.settle();
+        world.sim_time = 0.0;
+        Ok(world)
+    }
+
+    /// Rebuilds the world from its scene as created (or from `scene`), with the camera reseeded
+    /// (with `seed` if given, else the world's seed). Simulated time restarts at 0.
+    pub fn reset(&mut self, scene: Option<SceneSpec>, seed: Option<u64>) -> Result<()> {
+        let mut settings = self.settings;
+        if let Some(s) = seed {
+            settings.seed = s;
+        }
+        let scene = scene.unwrap_or_else(|| self.scene.clone());
+        *self = World::new(scene, settings)?;
+        Ok(())
+    }
+
+    /// The scene the world was built from.
+    pub fn scene(&self) -> &SceneSpec {
+        &self.scene
+    }
+
+    /// The world's settings.
+    pub fn settings(&self) -> &WorldSettings {
+        &self.settings
+    }
+
+    /// Simulated seconds since the world was built or reset.
+    pub fn sim_time(&self) -> f64 {
+        self.sim_time
+    }
+
+    fn index_of(&self, id: &str) -> Result<usize> {
+        self.scene
+            .objects
+            .iter()
+            .position(|o| o.id == id)
+            .ok_or_else(|| PhysicsError::UnknownObject(id.to_owned()))
+    }
+
+    fn pose_of(&self, i: usize) -> (Pose2, f64) {
+        let b = &self.physics.bodies[self.bodies[i].handle];
+        let p = b.position();
+        let x_axis = p.rotation * Vector::X;
+        let theta = (x_axis.y as f64).atan2(x_axis.x as f64);
+        (
+            Pose2::new(p.translation.x as f64, p.translation.y as f64, theta),
+            p.translation.z as f64,
+        )
+    }
+
+    fn on_table(&self, i: usize) -> bool {
+        let (pose, z) = self.pose_of(i);
+        self.scene.table.contains(pose.x, pose.y) && z > -0.01
+    }
+
+    /// The true (noise-free) pose of an object, heading wrapped into `(-pi, pi]`.
+    pub fn true_pose(&self, id: &str) -> Result<Pose2> {
+        Ok(self.pose_of(self.index_of(id)?).0)
+    }
+
+    /// Whether an object is still on the table.
+    pub fn is_on_table(&self, id: &str) -> Result<bool> {
+        Ok(self.on_table(self.index_of(id)?))
+    }
+
+    /// What the overhead camera sees now: every object's pose with noise, and whether it is
+    /// still on the table. Each call draws fresh noise.
+    pub fn observe(&mut self) -> Observation {
+        let objects = (0..self.bodies.len())
+            .map(|i| {
+                let (truth, _) = self.pose_of(i);
+                ObservedObject {
+                    id: self.scene.objects[i].id.clone(),
+                    pose: self.camera.observe(truth),
+                    on_table: self.on_table(i),
+                }
+            })
+            .collect();
+        Observation {
+            objects,
+            sim_time_s: self.sim_time,
+        }
+    }
+
+    fn pushable(&self, id: &str) -> Result<usize> {
+        let i = self.index_of(id)?;
+        if !self.scene.objects[i].movable {
+            return Err(PhysicsError::FixedObstacle(id.to_owned()));
+        }
+        if !self.on_table(i) {
+            return Err(PhysicsError::OffTable(id.to_owned()));
+        }
+        Ok(i)
+    }
+
+    /// Applies a primitive to an object as the robot would: observes the object, lowers the
+    /// ball before the face of the observed bounding box, pushes `distance` (default: the
+    /// world's push distance) along the primitive's direction, lifts, lets the world settle
+    /// and observes again.
+    pub fn apply_primitive(
+        &mut self,
+        id: &str,
+        primitive: Primitive,
+        distance: Option<f64>,
+    ) -> Result<PushOutcome> {
+        let i = self.pushable(id)?;
+        let distance = distance.unwrap_or(self.settings.push_distance);
+        if !(distance.is_finite() && distance > 0.0 && distance <= 1.0) {
+            return Err(PhysicsError::invalid(
+                "distance",
+                format!("must be in (0, 1] m, got {distance}"),
+            ));
+        }
+        let before = self.observe();
+        let seen = before.objects[i].pose;
+        let spec = &self.scene.objects[i];
+        let mut path = primitive.tip_path(
+            &spec.shape,
+            seen,
+            self.settings.pusher_radius,
+            distance,
+            self.settings.push_speed,
+        );
+        path.height = Some(self.bodies[i].height / 2.0);
+        self.push_and_report(&path, Some((i, seen)))
+    }
+
+    /// Moves the tip along a path (lowered at the first waypoint, lifted after the last), lets
+    /// the world settle, and reports the displacement of `object_id` if given.
+    pub fn apply_tip_path(
+        &mut self,
+        path: &TipPath,
+        object_id: Option<&str>,
+    ) -> Result<PushOutcome> {
+        path.validate()?;
+        let report = match object_id {
+            Some(id) => {
+                let i = self.pushable(id)?;
+                let seen = self.observe().objects[i].pose;
+                Some((i, seen))
+            }
+            None => None,
+        };
+        self.push_and_report(path, report)
+    }
+
+    fn push_and_report(
+        &mut self,
+        path: &TipPath,
+        report: Option<(usize, Pose2)>,
+    ) -> Result<PushOutcome> {
+        let started = Instant::now();
+        self.run_tip_path(path);
+        self.settle();
+        let cpu_s = started.elapsed().as_secs_f64();
+        let observation = self.observe();
+        let displacement =
+            report.map(|(i, before)| Displacement::between(before, observation.objects[i].pose));
+        Ok(PushOutcome {
+            displacement,
+            observation,
+            cpu_s,
+        })
+    }
+
+    fn default_tip_height(&self) -> f64 {
+        let lowest = self
+            .scene
+            .objects
+            .iter()
+            .zip(&self.bodies)
+            .filter(|(o, _)| o.movable)
+            .map(|(_, b)| b.height)
+            .fold(f64::INFINITY, f64::min);
+        self.settings.pusher_radius.min(lowest / 2.0)
+    }
+
+    fn step(&mut self) {
+        self.physics.step_with_events(&self.hooks, &());
+        self.sim_time += self.settings.dt;
+    }
+
+    fn set_tip(&mut self, p: Vector, teleport: bool) {
+        if let Some(b) = self.physics.bodies.get_mut(self.tip) {
+            if teleport {
+                b.set_translation(p, true);
+            }
+            b.set_next_kinematic_translation(p);
+        }
+    }
+
+    fn run_tip_path(&mut self, path: &TipPath) {
+        let z = path.height.unwrap_or_else(|| self.default_tip_height());
+        let start = path.position_at(0.0);
+        self.set_tip(v3(start[0], start[1], z), true);
+        if let Some(c) = self.physics.colliders.get_mut(self.tip_collider) {
+            c.set_enabled(true);
+        }
+        let dt = self.settings.dt;
+        let steps = (path.duration() / dt).ceil() as usize;
+        for k in 1..=steps {
+            let p = path.position_at(k as f64 * dt);
+            self.set_tip(v3(p[0], p[1], z), false);
+            self.step();
+        }
+        // Lift straight up until clear of the tallest object, then park.
+        let top = self.bodies.iter().map(|b| b.height).fold(0.0, f64::max)
+            + self.settings.pusher_radius
+            + 0.005;
+        let end = path.position_at(path.duration());
+        let mut h = z;
+        while h < top {
+            h = (h + LIFT_SPEED * dt).min(top);
+            self.set_tip(v3(end[0], end[1], h), false);
+            self.step();
+        }
+        if let Some(c) = self.physics.colliders.get_mut(self.tip_collider) {
+            c.set_enabled(false);
+        }
+        self.set_tip(v3(end[0], end[1], PARK_HEIGHT), true);
+    }
+
+    /// Steps until every awake object is (nearly) at rest for a few steps, then puts them to
+    /// sleep so that later pushes stay cheap.
+    fn settle(&mut self) {
+        let dt = self.settings.dt;
+        let quiet_needed = (0.05 / dt).ceil() as usize;
+        let mut quiet = 0;
+        let mut t = 0.0;
+        while t < MAX_SETTLE {
+            let moving = self.bodies.iter().any(|b| {
+                let rb = &self.physics.bodies[b.handle];
+                rb.is_dynamic()
+                    && !rb.is_sleeping()
+                    && (rb.linvel().length() as f64 > REST_LINEAR
+                        || rb.angvel().length() as f64 > REST_ANGULAR)
+            });
+            if !moving {
+                quiet += 1;
+                if quiet >= quiet_needed {
+                    break;
+                }
+            } else {
+                quiet = 0;
+            }
+            self.step();
+            t += dt;
+        }
+        for b in &self.bodies {
+            if let Some(rb) = self.physics.bodies.get_mut(b.handle)
+                && rb.is_dynamic()
+            {
+                rb.set_linvel(Vector::ZERO, false);
+                rb.set_angvel(Vector::ZERO, false);
+                rb.sleep();
+            }
+        }
+    }
+}
+
+fn prefix(e: PhysicsError, path: &str) -> PhysicsError {
+    match e {
+        PhysicsError::InvalidInput { field, reason } => PhysicsError::InvalidInput {
+            field: format!("{path}.{field}"),
+            reason,
+        },
+        other => other,
+    }
+}
+
+/// Heading difference `a - b` wrapped into `(-pi, pi]`.
+pub fn angle_diff(a: f64, b: f64) -> f64 {
+    wrap_angle(a - b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::Table;
+
+    fn object(id: &str, shape: Shape, x: f64, y: f64, theta: f64) -> ObjectSpec {
+        ObjectSpec {
+            id: id.into(),
+            class: "thing".into(),
+            shape,
+            pose: Pose2::new(x, y, theta),
+            movable: true,
+            mass: 0.4,
+            friction: 0.4,
+            height: None,
+        }
+    }
+
+    fn table() -> Table {
+        Table {
+            x_min: 0.0,
+            x_max: 1.0,
+            y_min: 0.0,
+            y_max: 1.0,
+        }
+    }
+
+    fn boxed(id: &str, x: f64, y: f64, theta: f64) -> ObjectSpec {
+        object(
+            id,
+            Shape::Box {
+                length: 0.12,
+                width: 0.08,
+            },
+            x,
+            y,
+            theta,
+        )
+    }
+
+    #[test]
+    fn objects_start_at_rest_where_the_scene_puts_them() {
+        let scene = SceneSpec {
+            table: table(),
+            objects: vec![boxed("a", 0.3, 0.4, 0.7)],
+        };
+        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        for _ in 0..60 {
+            w.step();
+        }
+        let p = w.true_pose("a").unwrap();
+        assert!(
+            (p.x - 0.3).abs() < 1e-4 && (p.y - 0.4).abs() < 1e-4,
+            "{p:?}"
+        );
+        assert!((p.theta - 0.7).abs() < 1e-3, "{p:?}");
+        assert!(w.is_on_table("a").unwrap());
+        // Still standing on the table after a few pushes.
+        for p in [Primitive::PushPosX, Primitive::RotNeg, Primitive::PushNegY] {
+            w.apply_primitive("a", p, None).unwrap();
+        }
+        let z = w.pose_of(0).1;
+        assert!((z - 0.016).abs() < 0.0005, "{z}");
+    }
+
+    #[test]
+    fn push_moves_an_isolated_box_along_the_push_about_the_distance() {
+        for theta in [0.0, 1.0, -2.5] {
+            let scene = SceneSpec {
+                table: table(),
+                objects: vec![boxed("a", 0.5, 0.5, theta)],
+            };
+            let mut w = World::new(scene, WorldSettings::default()).unwrap();
+            let out = w.apply_primitive("a", Primitive::PushPosX, None).unwrap();
+            let d = out.displacement.unwrap();
+            assert!((d.dx - 0.05).abs() < 0.01, "theta {theta}: {d:?}");
+            assert!(d.dy.abs() < 0.003, "theta {theta}: {d:?}");
+            assert!(d.dtheta.abs() < 0.03, "theta {theta}: {d:?}");
+            let p = w.true_pose("a").unwrap();
+            let moved = ((p.x - 0.5).powi(2) + (p.y - 0.5).powi(2)).sqrt();
+            assert!((moved - 0.05).abs() < 0.01);
+            // In the table frame, along the object's x axis.
+            assert!(((p.x - 0.5) * theta.cos() + (p.y - 0.5) * theta.sin() - moved).abs() < 0.003);
+        }
+    }
+
+    #[test]
+    fn push_minus_y_moves_toward_minus_y_and_rot_plus_turns_counter_clockwise() {
+        let scene = SceneSpec {
+            table: table(),
+            objects: vec![boxed("a", 0.5, 0.5, 0.0)],
+        };
+        let mut w = World::new(scene.clone(), WorldSettings::default()).unwrap();
+        let d = w
+            .apply_primitive("a", Primitive::PushNegY, None)
+            .unwrap()
+            .displacement
+            .unwrap();
+        assert!(d.dy < -0.03 && d.dx.abs() < 0.005, "{d:?}");
+        let mut w = World::new(scene.clone(), WorldSettings::default()).unwrap();
+        let d = w
+            .apply_primitive("a", Primitive::RotPos, None)
+            .unwrap()
+            .displacement
+            .unwrap();
+        assert!(d.dtheta > 0.1, "rot+ {d:?}");
+        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        let d = w
+            .apply_primitive("a", Primitive::RotNeg, None)
+            .unwrap()
+            .displacement
+            .unwrap();
+        assert!(d.dtheta < -0.1, "rot- {d:?}");
+    }
+
+    #[test]
+    fn pushing_one_object_into_another_moves_both() {
+        let scene = SceneSpec {
+            table: table(),
+            objects: vec![boxed("a", 0.4, 0.5, 0.0), boxed("b", 0.4 + 0.125, 0.5, 0.0)],
+        };
+        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        let out = w
+            .apply_primitive("a", Primitive::PushPosX, Some(0.06))
+            .unwrap();
+        let a = w.true_pose("a").unwrap();
+        let b = w.true_pose("b").unwrap();
+        assert!(a.x - 0.4 > 0.04, "a {a:?}");
+        assert!(b.x - 0.525 > 0.03, "b {b:?}");
+        assert!(b.x - a.x >= 0.119, "overlap {a:?} {b:?}");
+        assert!(out.observation.objects.iter().all(|o| o.on_table));
+    }
+
+    #[test]
+    fn an_object_pushed_over_the_edge_is_reported_off_the_table() {
+        let scene = SceneSpec {
+            table: table(),
+            objects: vec![boxed("a", 0.95, 0.5, 0.0)],
+        };
+        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        let out = w
+            .apply_primitive("a", Primitive::PushPosX, Some(0.15))
+            .unwrap();
+        let seen = out.observation.get("a").unwrap();
+        assert!(!seen.on_table, "{seen:?}");
+        assert_eq!(out.observation.objects.len(), 1);
+        assert!(!w.is_on_table("a").unwrap());
+        assert_eq!(
+            w.apply_primitive("a", Primitive::PushPosX, None)
+                .unwrap_err(),
+            PhysicsError::OffTable("a".into())
+        );
+    }
+
+    #[test]
+    fn same_seed_same_outcome_and_noise_depends_on_the_seed() {
+        let scene = SceneSpec {
+            table: table(),
+            objects: vec![boxed("a", 0.4, 0.5, 0.3), boxed("b", 0.55, 0.5, 0.0)],
+        };
+        let settings = WorldSettings {
+            position_noise: 0.002,
+            angle_noise: 0.02,
+            seed: 42,
+            ..WorldSettings::default()
+        };
+        let run = |settings: WorldSettings| {
+            let mut w = World::new(scene.clone(), settings).unwrap();
+            let mut outs = Vec::new();
+            for p in [Primitive::PushPosX, Primitive::RotPos, Primitive::PushNegY] {
+                let o = w.apply_primitive("a", p, None).unwrap();
+                outs.push((o.displacement, o.observation));
+            }
+            (outs, w.true_pose("a").unwrap(), w.true_pose("b").unwrap())
+        };
+        let first = run(settings);
+        assert_eq!(first, run(settings));
+        assert_ne!(
+            first.0,
+            run(WorldSettings {
+                seed: 43,
+                ..settings
+            })
+            .0
+        );
+    }
+
+    #[test]
+    fn fixed_obstacles_stay_and_cannot_be_pushed() {
+        let mut wall = boxed("wall", 0.6, 0.5, 0.0);
+        wall.movable = false;
+        let scene = SceneSpec {
+            table: table(),
+            objects: vec![boxed("a", 0.45, 0.5, 0.0), wall],
+        };
+        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        assert_eq!(
+            w.apply_primitive("wall", Primitive::PushNegX, None)
+                .unwrap_err(),
+            PhysicsError::FixedObstacle("wall".into())
+        );
+        w.apply_primitive("a", Primitive::PushPosX, Some(0.08))
+            .unwrap();
+        let wall = w.true_pose("wall").unwrap();
+        assert_eq!((wall.x, wall.y), (0.6f32 as f64, 0.5f32 as f64));
+        let a = w.true_pose("a").unwrap();
+        assert!(a.x < 0.6 - 0.119, "pushed through the wall: {a:?}");
+        assert_eq!(
+            w.apply_primitive("nope", Primitive::PushPosX, None)
+                .unwrap_err(),
+            PhysicsError::UnknownObject("nope".into())
+        );
+    }
+
+    #[test]
+    fn disks_and_concave_polygons_can_be_pushed() {
+        let l = Shape::Polygon {
+            points: vec![
+                [-0.05, -0.05],
+                [0.05, -0.05],
+                [0.05, 0.0],
+                [0.0, 0.0],
+                [0.0, 0.05],
+                [-0.05, 0.05],
+            ],
+        };
+        let scene = SceneSpec {
+            table: table(),
+            objects: vec![
+                object("disk", Shape::Disk { radius: 0.04 }, 0.3, 0.3, 0.0),
+                object("l", l, 0.7, 0.7, 0.0),
+            ],
+        };
+        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        let d = w
+            .apply_primitive("disk", Primitive::PushPosY, None)
+            .unwrap()
+            .displacement
+            .unwrap();
+        assert!((d.dy - 0.05).abs() < 0.01 && d.dx.abs() < 0.005, "{d:?}");
+        let d = w
+            .apply_primitive("l", Primitive::PushNegX, None)
+            .unwrap()
+            .displacement
+            .unwrap();
+        assert!(d.dx < -0.02, "{d:?}");
+    }
+
+    #[test]
+    fn reset_puts_the_world_back() {
+        let scene = SceneSpec {
+            table: table(),
+            objects: vec![boxed("a", 0.5, 0.5, 0.0)],
+        };
+        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        w.apply_primitive("a", Primitive::PushPosX, None).unwrap();
+        assert!(w.true_pose("a").unwrap().x > 0.53);
+        w.reset(None, Some(5)).unwrap();
+        assert!((w.true_pose("a").unwrap().x - 0.5).abs() < 1e-4);
+        assert_eq!(w.sim_time(), 0.0);
+        assert_eq!(w.settings().seed, 5);
+    }
+
+    #[test]
+    fn tip_path_pushes_what_it_meets() {
+        let scene = SceneSpec {
+            table: table(),
+            objects: vec![boxed("a", 0.5, 0.5, 0.0)],
+        };
+        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        let path = TipPath::straight([0.5, 0.3], [0.5, 0.48], 0.1);
+        let out = w.apply_tip_path(&path, Some("a")).unwrap();
+        let d = out.displacement.unwrap();
+        assert!((d.dy - 0.03).abs() < 0.006 && d.dx.abs() < 0.003, "{d:?}");
+    }
+}
