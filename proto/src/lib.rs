@@ -17,3 +17,14 @@ pub const FILE_DESCRIPTOR_SET: &[u8] =
 /// Validation and conversions for the sim / robot bridge service.
 #[cfg(feature = "sim")]
 pub mod sim;
+
+pub mod error;
+pub mod models;
+pub mod objective;
+pub mod plan;
+pub mod request;
+pub mod scene;
+
+pub use error::{ApiError, FieldError};
+pub use request::{EvaluateJob, PlanJob};
+pub use scene::SceneParts;

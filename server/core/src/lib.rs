@@ -12,9 +12,32 @@
 
 pub mod action_model;
 pub mod constraints;
+pub mod metric;
+pub mod nearest;
 pub mod objective;
+pub mod plan;
+pub mod planner;
 pub mod pose;
 pub mod primitive;
+pub mod problem;
 pub mod scene;
 pub mod shape;
+pub mod status;
 pub mod table;
+pub mod termination;
+pub mod tree;
+
+pub use action_model::{ActionModel, PrimitiveModel};
+pub use constraints::{Constraints, Other, Violation};
+pub use objective::{Objective, Selector, TermKind, TermSpec};
+pub use plan::{Plan, Step};
+pub use planner::{Observer, Options, Outcome, Silent, Stats, plan, plan_parallel};
+pub use pose::{Displacement, Pose};
+pub use primitive::Primitive;
+pub use problem::{Problem, ProblemError};
+pub use scene::{Configuration, Object, Obstacle, Scene};
+pub use shape::Shape;
+pub use status::PlannerStatus;
+pub use table::Table;
+pub use termination::{StopFlag, StopReason, Termination};
+pub use tree::{Action, Tree};

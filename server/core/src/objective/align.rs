@@ -37,9 +37,7 @@ impl Term for Align {
     fn add_gradient(&self, poses: &[Pose], scale: f64, grad: &mut [f64]) {
         for &i in &self.objects {
             let (m, sign) = self.misalignment(poses[i].theta);
-            if m > 1e-12 {
-                grad[3 * i + 2] += scale * sign;
-            }
+            grad[3 * i + 2] += scale * sign * (m / super::SMOOTHING).min(1.0);
         }
     }
 }

@@ -31,13 +31,11 @@ impl Term for Centroid {
 
     fn add_gradient(&self, poses: &[Pose], scale: f64, grad: &mut [f64]) {
         let [dx, dy] = self.offset(poses);
-        let d = dx.hypot(dy);
-        if d > 1e-12 {
-            let n = self.objects.len() as f64;
-            for &i in &self.objects {
-                grad[3 * i] += scale * dx / (d * n);
-                grad[3 * i + 1] += scale * dy / (d * n);
-            }
+        let d = dx.hypot(dy).max(super::SMOOTHING);
+        let n = self.objects.len() as f64;
+        for &i in &self.objects {
+            grad[3 * i] += scale * dx / (d * n);
+            grad[3 * i + 1] += scale * dy / (d * n);
         }
     }
 }

@@ -24,11 +24,9 @@ impl Term for Distance {
     fn add_gradient(&self, poses: &[Pose], scale: f64, grad: &mut [f64]) {
         for &i in &self.objects {
             let (dx, dy) = (poses[i].x - self.target[0], poses[i].y - self.target[1]);
-            let d = dx.hypot(dy);
-            if d > 1e-12 {
-                grad[3 * i] += scale * dx / d;
-                grad[3 * i + 1] += scale * dy / d;
-            }
+            let d = dx.hypot(dy).max(super::SMOOTHING);
+            grad[3 * i] += scale * dx / d;
+            grad[3 * i + 1] += scale * dy / d;
         }
     }
 }

@@ -20,12 +20,19 @@ use crate::pose::Pose;
 use crate::scene::Scene;
 use std::f64::consts::FRAC_PI_2;
 
+/// Within this distance (m, or rad for angles) of a kink — an object on its target, an angle
+/// on a multiple of the period — gradients are those of the Huber-smoothed term, shrinking
+/// linearly to zero, so that descent settles instead of chattering across the kink. Costs are
+/// never smoothed.
+pub const SMOOTHING: f64 = 0.005;
+
 /// One term of the objective: a cost over the poses of the objects it selected, and its
 /// gradient.
 pub trait Term: Send + Sync + std::fmt::Debug {
     /// The term's (unweighted) cost at these poses, one per movable object.
     fn cost(&self, poses: &[Pose]) -> f64;
-    /// Adds `scale` × ∂cost/∂(x, y, θ) of every object into `grad` (three entries per object).
+    /// Adds `scale` × ∂cost/∂(x, y, θ) of every object into `grad` (three entries per object),
+    /// smoothed within [`SMOOTHING`] of kinks.
     fn add_gradient(&self, poses: &[Pose], scale: f64, grad: &mut [f64]);
 }
 

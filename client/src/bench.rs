@@ -1,0 +1,262 @@
+//! `taskspace bench`: the paper's Fig. 9 columns on the shipped scenarios — median time to
+//! close 50 / 90 / 95 % of the gap to the best known optimum, nodes and pushes, with and
+//! without DIRECTGD — and each plan's push efficiency. Runs the core planner in-process on one
+//! thread, as the server would for one request.
+
+use crate::scenario::{Reference, Scenario};
+use std::sync::Mutex;
+use std::time::Duration;
+use taskspace_core::{Observer, Plan, Problem, Stats, Termination, pose::wrap_angle};
+use taskspace_proto::PlanJob;
+use taskspace_proto::v1;
+
+/// One improvement seen during a run.
+#[derive(Clone, Debug)]
+pub struct Sample {
+    /// When it was reported.
+    pub elapsed: Duration,
+    /// Its cost.
+    pub cost: f64,
+    /// Nodes then.
+    pub nodes: usize,
+    /// Pushes in the plan.
+    pub pushes: usize,
+    /// Its push efficiency.
+    pub efficiency: f64,
+}
+
+/// What one run produced.
+#[derive(Clone, Debug)]
+pub struct Run {
+    /// Every reported improvement, in order.
+    pub samples: Vec<Sample>,
+    /// The objective at the start.
+    pub initial_cost: f64,
+}
+
+impl Run {
+    /// The first improvement that closes `fraction` of the gap to `c_opt`.
+    pub fn first_closing(&self, reference: &Reference, fraction: f64) -> Option<&Sample> {
+        let want = reference.c_init - fraction * (reference.c_init - reference.c_opt);
+        self.samples.iter().find(|s| s.cost <= want + 1e-12)
+    }
+
+    /// The gap closed by the last plan.
+    pub fn final_gap(&self, reference: &Reference) -> f64 {
+        let last = self.samples.last().map_or(self.initial_cost, |s| s.cost);
+        (reference.c_init - last) / (reference.c_init - reference.c_opt)
+    }
+}
+
+/// Push efficiency (see the README): the straight-line lower bound on the pushes that reach the
+/// plan's own final poses — per object, the larger of distance over its model's largest
+/// translation and net turn over its largest turn — summed, over the plan's pushes.
+pub fn push_efficiency(problem: &Problem, plan: &Plan) -> f64 {
+    if plan.is_empty() {
+        return 1.0;
+    }
+    let bound: f64 = problem
+        .start
+        .poses
+        .iter()
+        .zip(&plan.end)
+        .zip(&problem.models)
+        .map(|((a, b), m)| {
+            let moves = a.distance(b) / m.max_translation().max(1e-12);
+            let turns = wrap_angle(b.theta - a.theta).abs() / m.max_turn().max(1e-12);
+            moves.max(turns)
+        })
+        .sum();
+    bound / plan.len() as f64
+}
+
+struct Recorder<'a> {
+    problem: &'a Problem,
+    samples: Mutex<Vec<Sample>>,
+}
+
+impl Observer for Recorder<'_> {
+    fn improved(&self, plan: &Plan, stats: &Stats) {
+        let s = Sample {
+            elapsed: stats.elapsed,
+            cost: plan.cost,
+            nodes: stats.nodes,
+            pushes: plan.len(),
+            efficiency: push_efficiency(self.problem, plan),
+        };
+        self.samples
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(s);
+    }
+
+    fn progress(&self, _: &Stats) {}
+}
+
+/// Runs the planner once on `request` for `budget` (or until `target` cost), with or without GD.
+pub fn run_once(
+    request: &v1::PlanRequest,
+    gd: bool,
+    seed: u64,
+    budget: Duration,
+    target: Option<f64>,
+) -> anyhow::Result<Run> {
+    let job = PlanJob::try_from(request)?;
+    let mut options = job.options;
+    options.gradient_descent = gd;
+    options.workers = 1;
+    let mut termination = Termination::Deadline(std::time::Instant::now() + budget);
+    if let Some(t) = target {
+        termination = termination.or(Termination::TargetCost(t));
+    }
+    let recorder = Recorder {
+        problem: &job.problem,
+        samples: Mutex::new(Vec::new()),
+    };
+    let outcome =
+        taskspace_core::plan_parallel(&job.problem, &options, &termination, seed, &recorder);
+    Ok(Run {
+        samples: recorder.samples.into_inner().unwrap_or_default(),
+        initial_cost: outcome.initial_cost,
+    })
+}
+
+/// The plan request of a scenario with its reference models.
+pub fn request_of(s: &Scenario) -> anyhow::Result<v1::PlanRequest> {
+    Ok(v1::PlanRequest {
+        scene: Some(s.scene(None)),
+        objective: Some(s.objective()),
+        models: s.reference_models()?,
+        options: None,
+    })
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    })
+}
+
+/// One row of the benchmark table.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Row {
+    pub scenario: String,
+    pub gd: bool,
+    pub seeds: usize,
+    /// Median ms to close 50 / 90 / 95 % (None when fewer than half the seeds got there).
+    pub ms_to: [Option<f64>; 3],
+    /// How many seeds reached each level.
+    pub reached: [usize; 3],
+    /// Median nodes and pushes at 90 %.
+    pub nodes_90: Option<f64>,
+    pub pushes_90: Option<f64>,
+    /// Median push efficiency of the plan at 95 % (else the final plan).
+    pub efficiency: Option<f64>,
+    /// Median pushes and gap closed of the final plan.
+    pub final_pushes: Option<f64>,
+    pub final_gap: Option<f64>,
+}
+
+/// Runs `seeds` seeds of one scenario and summarises.
+pub fn bench_scenario(
+    s: &Scenario,
+    reference: &Reference,
+    gd: bool,
+    seeds: u64,
+    budget: Duration,
+) -> anyhow::Result<Row> {
+    let request = request_of(s)?;
+    let mut runs = Vec::new();
+    for seed in 0..seeds {
+        runs.push(run_once(&request, gd, seed, budget, None)?);
+    }
+    let levels = [0.5, 0.9, 0.95];
+    let mut ms_to = [None; 3];
+    let mut reached = [0; 3];
+    for (k, &f) in levels.iter().enumerate() {
+        let hits: Vec<f64> = runs
+            .iter()
+            .filter_map(|r| r.first_closing(reference, f))
+            .map(|x| x.elapsed.as_secs_f64() * 1e3)
+            .collect();
+        reached[k] = hits.len();
+        if hits.len() * 2 > runs.len() {
+            // Unreached seeds count as slower than any reached one.
+            let mut all = hits;
+            all.resize(runs.len(), f64::INFINITY);
+            ms_to[k] = median(all);
+        }
+    }
+    let at90: Vec<&Sample> = runs
+        .iter()
+        .filter_map(|r| r.first_closing(reference, 0.9))
+        .collect();
+    let eff = runs
+        .iter()
+        .filter_map(|r| r.first_closing(reference, 0.95).or(r.samples.last()))
+        .map(|x| x.efficiency)
+        .collect();
+    Ok(Row {
+        scenario: s.name.clone(),
+        gd,
+        seeds: runs.len(),
+        ms_to,
+        reached,
+        nodes_90: median(at90.iter().map(|x| x.nodes as f64).collect()),
+        pushes_90: median(at90.iter().map(|x| x.pushes as f64).collect()),
+        efficiency: median(eff),
+        final_pushes: median(
+            runs.iter()
+                .filter_map(|r| r.samples.last())
+                .map(|x| x.pushes as f64)
+                .collect(),
+        ),
+        final_gap: median(runs.iter().map(|r| r.final_gap(reference)).collect()),
+    })
+}
+
+/// The table as text.
+pub fn format_rows(rows: &[Row]) -> String {
+    let f = |v: Option<f64>, d: usize| {
+        v.filter(|x| x.is_finite())
+            .map_or("-".to_string(), |x| format!("{x:.d$}"))
+    };
+    let mut out = format!(
+        "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>7} {:>6}\n",
+        "scenario",
+        "gd",
+        "seeds",
+        "ms→50%",
+        "ms→90%",
+        "ms→95%",
+        "nodes90",
+        "push90",
+        "eff",
+        "pushes",
+        "gap"
+    );
+    for r in rows {
+        out += &format!(
+            "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>7} {:>6}\n",
+            r.scenario,
+            if r.gd { "on" } else { "off" },
+            r.seeds,
+            f(r.ms_to[0], 1),
+            f(r.ms_to[1], 1),
+            f(r.ms_to[2], 1),
+            f(r.nodes_90, 0),
+            f(r.pushes_90, 0),
+            f(r.efficiency, 2),
+            f(r.final_pushes, 0),
+            f(r.final_gap, 3),
+        );
+    }
+    out
+}

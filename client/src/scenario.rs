@@ -1,0 +1,339 @@
+//! The scenario format `tabletop-scenario/1` (see scenarios/README.md) and model files, read
+//! into wire messages.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+use taskspace_proto::v1;
+
+/// A scenario file.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+pub struct Scenario {
+    /// Must be `tabletop-scenario/1`.
+    pub format: String,
+    /// Short name (`tset6`).
+    pub name: String,
+    /// One line on what it is.
+    #[serde(default)]
+    pub summary: String,
+    /// The table.
+    pub table: TableSpec,
+    /// Objects and obstacles.
+    pub objects: Vec<ObjectSpec>,
+    /// The objective.
+    pub objective: ObjectiveSpec,
+    /// By class, then primitive name: the reference models.
+    #[serde(default)]
+    pub reference_models: BTreeMap<String, BTreeMap<String, GaussianSpec>>,
+    /// The paper's statistics, where there are some.
+    #[serde(default)]
+    pub paper: Option<serde_json::Value>,
+}
+
+/// `table`.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize)]
+pub struct TableSpec {
+    pub x_min: f64,
+    pub x_max: f64,
+    pub y_min: f64,
+    pub y_max: f64,
+}
+
+/// `objects[]`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+pub struct ObjectSpec {
+    pub id: String,
+    pub class: String,
+    pub shape: ShapeSpec,
+    pub pose: PoseSpec,
+    #[serde(default = "yes")]
+    pub movable: bool,
+    #[serde(default)]
+    pub physics: Option<PhysicsSpec>,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// `shape`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ShapeSpec {
+    Disk { radius: f64 },
+    Box { length: f64, width: f64 },
+    Polygon { points: Vec<[f64; 2]> },
+}
+
+/// A pose `{x, y, theta}`.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
+pub struct PoseSpec {
+    pub x: f64,
+    pub y: f64,
+    pub theta: f64,
+}
+
+/// `physics`.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize)]
+pub struct PhysicsSpec {
+    pub mass: f64,
+    pub friction: f64,
+}
+
+/// `objective`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+pub struct ObjectiveSpec {
+    pub terms: Vec<TermSpec>,
+}
+
+/// `objective.terms[]`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+pub struct TermSpec {
+    pub kind: String,
+    pub select: Vec<String>,
+    pub weight: f64,
+    #[serde(default)]
+    pub target: Option<PointSpec>,
+    #[serde(default)]
+    pub period: Option<f64>,
+}
+
+/// A point `{x, y}`.
+#[derive(Clone, Copy, Debug, Deserialize, Serialize)]
+pub struct PointSpec {
+    pub x: f64,
+    pub y: f64,
+}
+
+/// A Gaussian over `[dx, dy, dtheta]`: mean and either std or full covariance.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+pub struct GaussianSpec {
+    pub mean: [f64; 3],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub std: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covariance: Option<[[f64; 3]; 3]>,
+    #[serde(default)]
+    pub samples: u64,
+}
+
+/// A model file: per object id (or class), per primitive name, a Gaussian.
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+pub struct ModelsFile {
+    /// Models keyed by object id.
+    #[serde(default)]
+    pub objects: BTreeMap<String, BTreeMap<String, GaussianSpec>>,
+    /// Models keyed by class.
+    #[serde(default)]
+    pub classes: BTreeMap<String, BTreeMap<String, GaussianSpec>>,
+}
+
+/// Errors reading scenario and model files.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("reading {path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    /// The file is not valid JSON of the format.
+    #[error("parsing {path}: {source}")]
+    Json {
+        path: String,
+        source: serde_json::Error,
+    },
+    /// Something in it is not of the format.
+    #[error("{path}: {reason}")]
+    Format { path: String, reason: String },
+}
+
+impl Scenario {
+    /// Reads a scenario file.
+    pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: p.clone(),
+            source,
+        })?;
+        let s: Scenario = serde_json::from_str(&text).map_err(|source| ScenarioError::Json {
+            path: p.clone(),
+            source,
+        })?;
+        if s.format != "tabletop-scenario/1" {
+            return Err(ScenarioError::Format {
+                path: p,
+                reason: format!("format {:?} is not tabletop-scenario/1", s.format),
+            });
+        }
+        Ok(s)
+    }
+
+    /// The scene as the wire carries it, with the objects at `poses` where given (by id).
+    pub fn scene(&self, poses: Option<&BTreeMap<String, PoseSpec>>) -> v1::Scene {
+        let t = self.table;
+        v1::Scene {
+            table: Some(v1::Table {
+                x_min: t.x_min,
+                x_max: t.x_max,
+                y_min: t.y_min,
+                y_max: t.y_max,
+            }),
+            objects: self
+                .objects
+                .iter()
+                .map(|o| {
+                    let p = poses.and_then(|m| m.get(&o.id)).copied().unwrap_or(o.pose);
+                    v1::Object {
+                        id: o.id.clone(),
+                        class_name: o.class.clone(),
+                        shape: Some(shape_to(&o.shape)),
+                        pose: Some(v1::Pose2 {
+                            x: p.x,
+                            y: p.y,
+                            theta: p.theta,
+                        }),
+                        movable: o.movable,
+                        physics: o.physics.map(|ph| v1::Physics {
+                            mass: ph.mass,
+                            friction: ph.friction,
+                        }),
+                    }
+                })
+                .collect(),
+        }
+    }
+
+    /// The objective as the wire carries it. Unknown kinds become TERM_KIND_UNSPECIFIED, which
+    /// the server rejects by field.
+    pub fn objective(&self) -> v1::Objective {
+        v1::Objective {
+            terms: self
+                .objective
+                .terms
+                .iter()
+                .map(|t| v1::Term {
+                    kind: match t.kind.as_str() {
+                        "spread" => v1::TermKind::Spread,
+                        "distance" => v1::TermKind::Distance,
+                        "centroid" => v1::TermKind::Centroid,
+                        "align" => v1::TermKind::Align,
+                        _ => v1::TermKind::Unspecified,
+                    } as i32,
+                    select: t.select.clone(),
+                    weight: t.weight,
+                    target: t.target.map(|p| v1::Point2 { x: p.x, y: p.y }),
+                    period: t.period,
+                })
+                .collect(),
+        }
+    }
+
+    /// The scenario's reference models, by class.
+    pub fn reference_models(&self) -> Result<Vec<v1::ActionModel>, ScenarioError> {
+        let file = ModelsFile {
+            objects: BTreeMap::new(),
+            classes: self.reference_models.clone(),
+        };
+        file.to_wire(&self.name)
+    }
+}
+
+fn shape_to(s: &ShapeSpec) -> v1::Shape {
+    let kind = match s {
+        ShapeSpec::Disk { radius } => v1::shape::Kind::Disk(v1::Disk { radius: *radius }),
+        ShapeSpec::Box { length, width } => v1::shape::Kind::Box(v1::Box {
+            length: *length,
+            width: *width,
+        }),
+        ShapeSpec::Polygon { points } => v1::shape::Kind::Polygon(v1::Polygon {
+            points: points
+                .iter()
+                .map(|p| v1::Point2 { x: p[0], y: p[1] })
+                .collect(),
+        }),
+    };
+    v1::Shape { kind: Some(kind) }
+}
+
+impl ModelsFile {
+    /// Reads a model file.
+    pub fn load(path: &Path) -> Result<ModelsFile, ScenarioError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: p.clone(),
+            source,
+        })?;
+        serde_json::from_str(&text).map_err(|source| ScenarioError::Json { path: p, source })
+    }
+
+    /// The models as the wire carries them; `origin` names the file in errors.
+    pub fn to_wire(&self, origin: &str) -> Result<Vec<v1::ActionModel>, ScenarioError> {
+        let keyed = self
+            .objects
+            .iter()
+            .map(|(k, v)| (v1::action_model::Key::ObjectId(k.clone()), v))
+            .chain(
+                self.classes
+                    .iter()
+                    .map(|(k, v)| (v1::action_model::Key::ClassName(k.clone()), v)),
+            );
+        keyed
+            .map(|(key, prims)| {
+                let primitives = prims
+                    .iter()
+                    .map(|(name, g)| primitive_model_to(origin, name, g))
+                    .collect::<Result<_, _>>()?;
+                Ok(v1::ActionModel {
+                    key: Some(key),
+                    primitives,
+                })
+            })
+            .collect()
+    }
+}
+
+fn primitive_model_to(
+    origin: &str,
+    name: &str,
+    g: &GaussianSpec,
+) -> Result<v1::PrimitiveModel, ScenarioError> {
+    let p = taskspace_core::Primitive::from_name(name).ok_or_else(|| ScenarioError::Format {
+        path: origin.to_string(),
+        reason: format!("unknown primitive {name:?}"),
+    })?;
+    let d = |v: [f64; 3]| v1::Displacement {
+        dx: v[0],
+        dy: v[1],
+        dtheta: v[2],
+    };
+    Ok(v1::PrimitiveModel {
+        primitive: taskspace_proto::models::primitive_to(p) as i32,
+        mean: Some(d(g.mean)),
+        covariance: g
+            .covariance
+            .map(|c| c.iter().flatten().copied().collect())
+            .unwrap_or_default(),
+        std: g.std.map(d),
+        samples: g.samples,
+    })
+}
+
+/// The reference optimum of each scenario (`scenarios/reference.json`).
+#[derive(Clone, Copy, Debug, Deserialize)]
+pub struct Reference {
+    /// The objective at the start.
+    pub c_init: f64,
+    /// The best known constrained optimum, ignoring reachability.
+    pub c_opt: f64,
+}
+
+/// Reads `reference.json`.
+pub fn load_references(path: &Path) -> Result<BTreeMap<String, Reference>, ScenarioError> {
+    let p = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+        path: p.clone(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|source| ScenarioError::Json { path: p, source })
+}

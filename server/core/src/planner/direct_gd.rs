@@ -1,0 +1,154 @@
+//! DIRECTGD (Sect. III-C): gradient descent on the objective directly, within the constraints,
+//! to find the local minimum near a configuration. RRT-CONNECT then tries to reach it with
+//! pushes.
+//!
+//! Each step moves along −∇C (scaled so the fastest object moves `step` meters or radians),
+//! then projects back onto the constraints: footprints are shifted onto the table and
+//! overlapping pairs pushed apart along the contact normal. A step is kept only if the
+//! projected state is valid and cheaper; otherwise the step halves. Objects are kept a small
+//! `margin` apart (and from the table's edges) so that a plan, which moves in whole pushes,
+//! has room to stop near the minimum.
+
+use crate::constraints::Other;
+use crate::pose::Pose;
+use crate::problem::Problem;
+
+/// Settings of one descent.
+#[derive(Clone, Copy, Debug)]
+pub struct DescentSettings {
+    /// Most gradient steps.
+    pub max_iterations: usize,
+    /// First step length (m or rad of the fastest coordinate).
+    pub initial_step: f64,
+    /// Stop when the step falls below this.
+    pub min_step: f64,
+    /// Clearance kept between footprints, and from the table's edges (m).
+    pub margin: f64,
+}
+
+impl Default for DescentSettings {
+    fn default() -> Self {
+        DescentSettings {
+            max_iterations: 400,
+            initial_step: 0.05,
+            min_step: 2e-4,
+            margin: 0.01,
+        }
+    }
+}
+
+/// Descends from `start` (a valid configuration) to a nearby constrained local minimum of the
+/// objective. Returns a valid configuration no costlier than `start`.
+pub fn descend(problem: &Problem, start: &[Pose], settings: &DescentSettings) -> Vec<Pose> {
+    let mut x = start.to_vec();
+    let mut fx = problem.objective.cost(&x);
+    let mut grad = vec![0.0; 3 * x.len()];
+    let all: Vec<usize> = (0..x.len()).collect();
+    // Joint steps first; then, since a kink in one term (an object sitting on its target)
+    // stalls a joint line search, object by object until none improves.
+    let mut budget = settings.max_iterations;
+    let mut step = settings.initial_step;
+    while budget > 0
+        && line_search(
+            problem, &mut x, &mut fx, &mut grad, &all, &mut step, settings,
+        )
+    {
+        budget -= 1;
+    }
+    let mut steps = vec![settings.initial_step; x.len()];
+    let mut improved = true;
+    while improved && budget > 0 {
+        improved = false;
+        for (i, step) in steps.iter_mut().enumerate() {
+            while budget > 0
+                && line_search(problem, &mut x, &mut fx, &mut grad, &[i], step, settings)
+            {
+                budget -= 1;
+                improved = true;
+            }
+        }
+    }
+    x
+}
+
+/// One backtracking step along −∇C restricted to `objects`, starting from twice the last
+/// accepted `step`; true if it lowered the cost.
+fn line_search(
+    problem: &Problem,
+    x: &mut Vec<Pose>,
+    fx: &mut f64,
+    grad: &mut [f64],
+    objects: &[usize],
+    last_step: &mut f64,
+    settings: &DescentSettings,
+) -> bool {
+    problem.objective.gradient(x, grad);
+    let scale = objects
+        .iter()
+        .flat_map(|&i| &grad[3 * i..3 * i + 3])
+        .fold(0.0f64, |m, g| m.max(g.abs()));
+    if scale < 1e-12 {
+        return false;
+    }
+    let mut step = (*last_step * 2.0).min(settings.initial_step);
+    while step >= settings.min_step {
+        let mut y = x.clone();
+        for &i in objects {
+            y[i].x -= step * grad[3 * i] / scale;
+            y[i].y -= step * grad[3 * i + 1] / scale;
+            y[i].theta -= step * grad[3 * i + 2] / scale;
+        }
+        project(problem, &mut y, settings.margin);
+        let fy = problem.objective.cost(&y);
+        if fy < *fx - 1e-12 && problem.constraints.is_valid(&y) {
+            *x = y;
+            *fx = fy;
+            *last_step = step;
+            return true;
+        }
+        step *= 0.5;
+    }
+    false
+}
+
+/// Moves `poses` toward the constraints with `margin` of clearance: onto the table, then apart
+/// pairwise along contact normals, a few rounds.
+pub fn project(problem: &Problem, poses: &mut [Pose], margin: f64) {
+    let c = &problem.constraints;
+    let t = c.table();
+    for _ in 0..12 {
+        let mut moved = false;
+        for i in 0..poses.len() {
+            let b = c.shape(i).aabb(&poses[i]);
+            let grown = [b[0] - margin, b[1] + margin, b[2] - margin, b[3] + margin];
+            if let Some([dx, dy]) = t.shift_onto(&grown).or_else(|| t.shift_onto(&b)) {
+                if dx != 0.0 || dy != 0.0 {
+                    poses[i].x += dx;
+                    poses[i].y += dy;
+                    moved = true;
+                }
+            }
+            for (other, n, depth) in c.penetrations(i, &poses[i], poses, margin) {
+                let push = depth + 1e-5;
+                match other {
+                    Other::Object(j) if j > i => {
+                        poses[i].x -= n[0] * push / 2.0;
+                        poses[i].y -= n[1] * push / 2.0;
+                        poses[j].x += n[0] * push / 2.0;
+                        poses[j].y += n[1] * push / 2.0;
+                        moved = true;
+                    }
+                    Other::Object(_) => {}
+                    Other::Obstacle(_) => {
+                        poses[i].x -= n[0] * push;
+                        poses[i].y -= n[1] * push;
+                        moved = true;
+                    }
+                }
+            }
+        }
+        if !moved {
+            return;
+        }
+    }
+}

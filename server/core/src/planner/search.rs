@@ -1,0 +1,248 @@
+//! TASK_SPACE_RRT (Fig. 4): one tree, grown from the start by pushes, biased toward the
+//! objective's local minima by DIRECTGD and RRT-CONNECT, tracking the best node at all times.
+
+use crate::plan::Plan;
+use crate::planner::direct_gd;
+use crate::planner::shortcut::shortcut;
+use crate::planner::{Observer, Options, Stats};
+use crate::pose::Pose;
+use crate::primitive::Primitive;
+use crate::problem::Problem;
+use crate::termination::{StopReason, Termination};
+use crate::tree::{Action, Tree};
+use rand::{Rng, RngCore};
+use std::f64::consts::PI;
+use std::time::Instant;
+
+/// The state of one tree search.
+pub(crate) struct Search<'a> {
+    pub(crate) problem: &'a Problem,
+    pub(crate) tree: Tree,
+    options: &'a Options,
+    termination: &'a Termination,
+    observer: &'a dyn Observer,
+    rng: &'a mut dyn RngCore,
+    started: Instant,
+    best: usize,
+    stop: Option<StopReason>,
+    gd_target: Option<Vec<Pose>>,
+    iterations: usize,
+    last_emit: Option<Instant>,
+    emitted_cost: f64,
+    pending: bool,
+    last_progress: Instant,
+}
+
+impl<'a> Search<'a> {
+    /// A search rooted at the problem's start (which must be valid).
+    pub(crate) fn new(
+        problem: &'a Problem,
+        options: &'a Options,
+        termination: &'a Termination,
+        rng: &'a mut dyn RngCore,
+        observer: &'a dyn Observer,
+    ) -> Self {
+        let start = &problem.start.poses;
+        let cost = problem.objective.cost(start);
+        let metric = crate::metric::Metric::new(
+            &problem.scene,
+            options.position_weight,
+            options.orientation_weight,
+        );
+        let now = Instant::now();
+        Search {
+            problem,
+            tree: Tree::new(start, cost, metric),
+            options,
+            termination,
+            observer,
+            rng,
+            started: now,
+            best: 0,
+            stop: None,
+            gd_target: None,
+            iterations: 0,
+            last_emit: None,
+            emitted_cost: cost,
+            pending: false,
+            last_progress: now,
+        }
+    }
+
+    /// Grows the tree until the termination condition holds; returns why it stopped and the
+    /// best plan (shortcut if enabled).
+    pub(crate) fn run(&mut self) -> (StopReason, Plan) {
+        while !self.should_stop() {
+            if self.options.gradient_descent && self.iterations % self.options.gd_period.max(1) == 0
+            {
+                self.gd_round();
+            }
+            if self.should_stop() {
+                break;
+            }
+            self.extend();
+            self.iterations += 1;
+            self.maybe_progress();
+        }
+        let plan = self.best_plan();
+        if plan.cost < self.emitted_cost - 1e-12 {
+            self.emitted_cost = plan.cost;
+            self.observer.improved(&plan, &self.stats());
+        }
+        (self.stop.unwrap_or(StopReason::Budget), plan)
+    }
+
+    /// Nodes in the tree.
+    pub(crate) fn nodes(&self) -> usize {
+        self.tree.len()
+    }
+
+    /// True once the termination condition holds (remembered).
+    pub(crate) fn should_stop(&mut self) -> bool {
+        if self.stop.is_none() {
+            self.stop = self
+                .termination
+                .check(self.tree.len(), self.tree.node(self.best).cost);
+        }
+        self.stop.is_some()
+    }
+
+    /// One DIRECTGD round: descend from a tree node (the root first, then the best node or a
+    /// random one); if the minimum beats the tree's best, connect toward it and finish with
+    /// cost-lowering pushes.
+    fn gd_round(&mut self) {
+        let leaf = if self.iterations == 0 {
+            0
+        } else if self.rng.random_bool(0.5) {
+            self.best
+        } else {
+            self.rng.random_range(0..self.tree.len())
+        };
+        let target =
+            direct_gd::descend(self.problem, self.tree.config(leaf), &self.options.descent);
+        let target_cost = self.problem.objective.cost(&target);
+        if target_cost < self.tree.node(self.best).cost - 1e-9 {
+            let reached = self.connect(leaf, &target);
+            self.descend_with_pushes(reached);
+            self.gd_target = Some(target);
+        }
+    }
+
+    /// One RRT extension: sample (a random configuration with probability ε, else the DIRECTGD
+    /// state), find the nearest node under ρ, and add the first valid push, in order of ρ to
+    /// the sample, that comes closer than its parent.
+    fn extend(&mut self) {
+        let sample = match &self.gd_target {
+            Some(t) if self.rng.random::<f64>() >= self.options.epsilon => t.clone(),
+            _ => self.random_configuration(),
+        };
+        let (near, _) = self.tree.nearest(&sample);
+        let metric = self.tree.metric();
+        let config = self.tree.config(near);
+        let mut candidates = Vec::with_capacity(config.len() * 6);
+        for i in 0..config.len() {
+            let now = metric.object(i, &config[i], &sample[i]);
+            for &primitive in &Primitive::ALL {
+                let action = Action {
+                    object: i,
+                    primitive,
+                };
+                let to = self.problem.predict(config, action);
+                let gain = now - metric.object(i, &to, &sample[i]);
+                if gain > 1e-12 {
+                    candidates.push((gain, action, to));
+                }
+            }
+        }
+        candidates.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+        self.first_valid(near, &candidates);
+    }
+
+    /// Adds the first candidate push from node `at` that is valid along its motion; returns
+    /// the new node.
+    pub(crate) fn first_valid(
+        &mut self,
+        at: usize,
+        candidates: &[(f64, Action, Pose)],
+    ) -> Option<usize> {
+        let config = self.tree.config(at);
+        let &(_, action, to) = candidates
+            .iter()
+            .find(|(_, action, to)| self.problem.push_valid(config, *action, to))?;
+        let mut next = config.to_vec();
+        next[action.object] = to;
+        let cost = self.problem.objective.cost(&next);
+        let id = self.tree.add_child(at, action, to, cost);
+        if cost < self.tree.node(self.best).cost {
+            self.best = id;
+            self.pending = true;
+            self.maybe_emit();
+        }
+        Some(id)
+    }
+
+    /// A configuration drawn uniformly: each object somewhere its bounding disk fits on the
+    /// table, at any orientation.
+    fn random_configuration(&mut self) -> Vec<Pose> {
+        let t = self.problem.scene.table;
+        self.problem
+            .scene
+            .objects
+            .iter()
+            .map(|o| {
+                let r = o
+                    .shape
+                    .bounding_radius()
+                    .min((t.x_max - t.x_min) / 2.0)
+                    .min((t.y_max - t.y_min) / 2.0);
+                Pose::new(
+                    self.rng.random_range(t.x_min + r..=t.x_max - r),
+                    self.rng.random_range(t.y_min + r..=t.y_max - r),
+                    self.rng.random_range(-PI..PI),
+                )
+            })
+            .collect()
+    }
+
+    fn best_plan(&self) -> Plan {
+        let actions = self.tree.actions_to(self.best);
+        let plan = Plan::replay(self.problem, &actions).expect("every tree edge was validated");
+        if self.options.shortcut {
+            shortcut(self.problem, plan)
+        } else {
+            plan
+        }
+    }
+
+    fn stats(&self) -> Stats {
+        Stats {
+            nodes: self.tree.len(),
+            best_cost: self.emitted_cost.min(self.tree.node(self.best).cost),
+            elapsed: self.started.elapsed(),
+        }
+    }
+
+    fn maybe_emit(&mut self) {
+        let due = self
+            .last_emit
+            .is_none_or(|t| t.elapsed() >= self.options.improve_interval);
+        if !(self.pending && due) {
+            return;
+        }
+        self.pending = false;
+        self.last_emit = Some(Instant::now());
+        let plan = self.best_plan();
+        if plan.cost < self.emitted_cost - 1e-12 {
+            self.emitted_cost = plan.cost;
+            self.observer.improved(&plan, &self.stats());
+        }
+    }
+
+    fn maybe_progress(&mut self) {
+        self.maybe_emit();
+        if self.last_progress.elapsed() >= self.options.progress_interval {
+            self.last_progress = Instant::now();
+            self.observer.progress(&self.stats());
+        }
+    }
+}

@@ -1,0 +1,17 @@
+//! What a planning run achieved, in the spirit of OMPL's `PlannerStatus`: partial results are
+//! statuses, not errors.
+
+/// The outcome class of a planning run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PlannerStatus {
+    /// A plan reached the target cost.
+    ExactSolution,
+    /// A plan lowers the cost, but no target was given or it was not reached.
+    ApproximateSolution,
+    /// No push lowers the cost from the start: the best plan is empty.
+    NoImprovement,
+    /// The start breaks the constraints (Eq. 4); the planner did not run.
+    InvalidStart,
+    /// Stopped by its caller; the best plan so far is returned.
+    Cancelled,
+}
