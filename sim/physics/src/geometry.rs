@@ -149,6 +149,39 @@ impl Outline {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// The outline with vertices dropped while each lies within `tolerance` (meters) of the line
+    /// through its neighbours: removes the near-flat runs of finely sampled curves, which make
+    /// nearly coplanar prism faces that collision queries handle poorly. Keeps at least three.
+    pub fn simplified(&self, tolerance: f64) -> Self {
+        let mut pts = self.points.clone();
+        loop {
+            let n = pts.len();
+            if n <= 3 {
+                break;
+            }
+            let (mut best, mut best_dev) = (None, tolerance);
+            for i in 0..n {
+                let (a, p, b) = (pts[(i + n - 1) % n], pts[i], pts[(i + 1) % n]);
+                let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+                if len < EPS {
+                    continue;
+                }
+                let dev = cross(a, b, p).abs() / len;
+                if dev < best_dev {
+                    best = Some(i);
+                    best_dev = dev;
+                }
+            }
+            match best {
+                Some(i) => {
+                    pts.remove(i);
+                }
+                None => break,
+            }
+        }
+        Self { points: pts }
+    }
+
     /// The outline rotated counter-clockwise by `angle` about the origin.
     pub fn rotated(&self, angle: f64) -> Self {
         let (s, c) = angle.sin_cos();

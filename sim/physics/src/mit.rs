@@ -247,9 +247,10 @@ fn row_pose(r: &[f64; 4]) -> Pose2 {
 
 /// The heading offset (radians) that best registers a shape's outline to the recorded object
 /// frame, judged only by the pushes' starting configurations: at the start of each push the tip
-/// touches the object, so the tip's centre should lie one tip radius outside the outline.
-/// Searches offsets in 0.5° steps for the smallest median contact gap; keeps 0 unless that
-/// improves the median gap by more than 0.5 mm (so well-registered outlines stay as given).
+/// touches the object, so the tip's centre should lie one tip radius outside the outline, and
+/// never inside it. Searches offsets in 0.5° steps for the smallest mean contact gap (a start
+/// inside the object counting three times); keeps 0 unless that halves the mean gap and
+/// improves it by more than 1.5 mm, so that outlines that fit as given stay as given.
 pub fn outline_yaw_offset(dataset: &MitDataset, shape: &str) -> f64 {
     let Some(s) = dataset.shapes.get(shape) else {
         return 0.0;
@@ -273,15 +274,18 @@ pub fn outline_yaw_offset(dataset: &MitDataset, shape: &str) -> f64 {
     }
     let cost = |a: f64| {
         let o = outline.rotated(a);
-        let gaps: Vec<f64> = starts
+        starts
             .iter()
             .map(|&p| {
                 let d = o.boundary_distance(p);
-                let signed = if o.contains(p) { -d } else { d };
-                (signed - dataset.tip_radius).abs()
+                if o.contains(p) {
+                    3.0 * (d + dataset.tip_radius)
+                } else {
+                    (d - dataset.tip_radius).abs()
+                }
             })
-            .collect();
-        quantile(&gaps, 0.5)
+            .sum::<f64>()
+            / starts.len() as f64
     };
     let (best, best_cost) = (0..720)
         .map(|k| (k as f64 * 0.5).to_radians())
@@ -290,7 +294,8 @@ pub fn outline_yaw_offset(dataset: &MitDataset, shape: &str) -> f64 {
             (0.0, f64::INFINITY),
             |acc, x| if x.1 < acc.1 { x } else { acc },
         );
-    if cost(0.0) - best_cost > 0.0005 {
+    let as_given = cost(0.0);
+    if as_given - best_cost > 0.0015 && best_cost < 0.5 * as_given {
         wrap_angle(best)
     } else {
         0.0

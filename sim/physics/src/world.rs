@@ -95,7 +95,23 @@ impl std::fmt::Debug for World {
     }
 }
 
+/// Simulation length units per meter. The engine runs in centimeters: parry's GJK uses
+/// absolute tolerances that, in meters, misjudge points within a few millimeters of thin convex
+/// prisms (a 13 mm thick steel plate) as inside them; in centimeters they are exact to 0.05 mm.
+const SCALE: f64 = 100.0;
+
+/// A length in meters as engine units.
+fn len(x: f64) -> Real {
+    (x * SCALE) as Real
+}
+
+/// A point in meters as an engine vector.
 fn v3(x: f64, y: f64, z: f64) -> Vector {
+    Vector::new(len(x), len(y), len(z))
+}
+
+/// A rotation vector (axis times angle, radians) — not scaled.
+fn rot(x: f64, y: f64, z: f64) -> Vector {
     Vector::new(x as Real, y as Real, z as Real)
 }
 
@@ -107,13 +123,13 @@ fn prism_colliders(spec: &ObjectSpec, height: f64) -> Result<Vec<ColliderBuilder
     let mass = spec.mass;
     Ok(match &spec.shape {
         Shape::Box { length, width } => vec![
-            ColliderBuilder::cuboid((length / 2.0) as Real, (width / 2.0) as Real, hh as Real)
+            ColliderBuilder::cuboid(len(length / 2.0), len(width / 2.0), len(hh))
                 .translation(v3(0.0, 0.0, dz))
                 .mass(mass as Real),
         ],
         Shape::Disk { radius } => vec![
-            ColliderBuilder::cylinder(hh as Real, *radius as Real)
-                .rotation(v3(std::f64::consts::FRAC_PI_2, 0.0, 0.0))
+            ColliderBuilder::cylinder(len(hh), len(*radius))
+                .rotation(rot(std::f64::consts::FRAC_PI_2, 0.0, 0.0))
                 .translation(v3(0.0, 0.0, dz))
                 .mass(mass as Real),
         ],
@@ -128,7 +144,7 @@ fn prism_colliders(spec: &ObjectSpec, height: f64) -> Result<Vec<ColliderBuilder
                     .iter()
                     .flat_map(|p| [v3(p[0], p[1], dz - hh), v3(p[0], p[1], dz + hh)])
                     .collect();
-                let c = ColliderBuilder::convex_hull(&pts).ok_or_else(|| {
+                let c = convex_prism(&pts).ok_or_else(|| {
                     PhysicsError::invalid("shape.polygon.points", "a convex piece is degenerate")
                 })?;
                 out.push(c.mass((mass * area / total) as Real));
@@ -138,16 +154,35 @@ fn prism_colliders(spec: &ObjectSpec, height: f64) -> Result<Vec<ColliderBuilder
     })
 }
 
+/// A convex prism from interleaved bottom/top vertices of a counter-clockwise convex polygon,
+/// with its faces given explicitly.
+fn convex_prism(pts: &[Vector]) -> Option<ColliderBuilder> {
+    let n = (pts.len() / 2) as u32;
+    let mut idx: Vec<[u32; 3]> = Vec::new();
+    for k in 1..n - 1 {
+        idx.push([0, 2 * (k + 1), 2 * k]); // bottom, facing down
+        idx.push([1, 2 * k + 1, 2 * (k + 1) + 1]); // top, facing up
+    }
+    for k in 0..n {
+        let j = (k + 1) % n;
+        let (b0, t0, b1, t1) = (2 * k, 2 * k + 1, 2 * j, 2 * j + 1);
+        idx.push([b0, b1, t1]);
+        idx.push([b0, t1, t0]);
+    }
+    ColliderBuilder::convex_mesh(pts.to_vec(), &idx)
+}
+
 impl World {
     /// Builds a world from a scene: validates both, puts every object at rest on the table.
     pub fn new(scene: SceneSpec, settings: WorldSettings) -> Result<Self> {
         scene.validate()?;
         settings.validate()?;
         let mut physics = PhysicsWorld::new();
-        physics.gravity = Vector::new(0.0, 0.0, -9.81);
+        physics.gravity = Vector::new(0.0, 0.0, len(-9.81));
         let p = &mut physics.integration_parameters;
         p.dt = settings.dt as Real;
-        p.length_unit = 0.1;
+        // Typical objects are 10 cm across: tolerances (contact slop, prediction) scale with it.
+        p.length_unit = len(0.1);
         p.friction_model = FrictionModel::Coulomb;
         p.contact_clustering = false;
         p.num_solver_iterations = 4;
@@ -172,9 +207,9 @@ impl World {
         };
         physics.insert_collider(
             ground(ColliderBuilder::cuboid(
-                hx as Real,
-                hy as Real,
-                (TABLE_THICKNESS / 2.0) as Real,
+                len(hx),
+                len(hy),
+                len(TABLE_THICKNESS / 2.0),
             )),
             Some(table),
         );
@@ -185,9 +220,9 @@ impl World {
         )));
         physics.insert_collider(
             ground(ColliderBuilder::cuboid(
-                (hx + 3.0) as Real,
-                (hy + 3.0) as Real,
-                0.05,
+                len(hx + 3.0),
+                len(hy + 3.0),
+                len(0.05),
             )),
             Some(floor),
         );
@@ -207,7 +242,7 @@ impl World {
             let handle = physics.insert_body(
                 builder
                     .translation(v3(pose.x, pose.y, height / 2.0))
-                    .rotation(v3(0.0, 0.0, pose.theta))
+                    .rotation(rot(0.0, 0.0, pose.theta))
                     .user_data(i as u128),
             );
             let groups = if spec.movable {
@@ -232,7 +267,7 @@ impl World {
                     .map_err(|r| PhysicsError::invalid(format!("objects[{i}].shape"), r))?;
                 for foot in outline.support_points(FEET_PER_OBJECT) {
                     physics.insert_collider(
-                        ColliderBuilder::ball(FOOT_RADIUS as Real)
+                        ColliderBuilder::ball(len(FOOT_RADIUS))
                             .translation(v3(foot[0], foot[1], -height / 2.0 + FOOT_RADIUS))
                             .density(0.0)
                             .friction(spec.friction as Real)
@@ -262,7 +297,7 @@ impl World {
                 .ccd_enabled(false),
         );
         let tip_collider = physics.insert_collider(
-            ColliderBuilder::ball(settings.pusher_radius as Real)
+            ColliderBuilder::ball(len(settings.pusher_radius))
                 .density(0.0)
                 .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
                 .collision_groups(InteractionGroups::new(
@@ -336,8 +371,12 @@ impl World {
         let x_axis = p.rotation * Vector::X;
         let theta = (x_axis.y as f64).atan2(x_axis.x as f64);
         (
-            Pose2::new(p.translation.x as f64, p.translation.y as f64, theta),
-            p.translation.z as f64,
+            Pose2::new(
+                p.translation.x as f64 / SCALE,
+                p.translation.y as f64 / SCALE,
+                theta,
+            ),
+            p.translation.z as f64 / SCALE,
         )
     }
 
@@ -525,7 +564,7 @@ impl World {
                 let rb = &self.physics.bodies[b.handle];
                 rb.is_dynamic()
                     && !rb.is_sleeping()
-                    && (rb.linvel().length() as f64 > REST_LINEAR
+                    && (rb.linvel().length() as f64 > REST_LINEAR * SCALE
                         || rb.angvel().length() as f64 > REST_ANGULAR)
             });
             if !moving {
@@ -770,7 +809,10 @@ mod tests {
         w.apply_primitive("a", Primitive::PushPosX, Some(0.08))
             .unwrap();
         let wall = w.true_pose("wall").unwrap();
-        assert_eq!((wall.x, wall.y), (0.6f32 as f64, 0.5f32 as f64));
+        assert!(
+            (wall.x - 0.6).abs() < 1e-6 && (wall.y - 0.5).abs() < 1e-6,
+            "{wall:?}"
+        );
         let a = w.true_pose("a").unwrap();
         assert!(a.x < 0.6 - 0.119, "pushed through the wall: {a:?}");
         assert_eq!(
