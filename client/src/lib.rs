@@ -1,5 +1,7 @@
-//! The taskspace command line's library: scenario and model files, the benchmark, and (in
-//! other modules) planning, learning and the closed loop against the services.
+//! The taskspace command line's library: scenario and model files, the embedded services,
+//! planning over gRPC, and the benchmark.
 
 pub mod bench;
+pub mod embedded;
+pub mod plan;
 pub mod scenario;

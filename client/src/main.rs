@@ -4,7 +4,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::time::Duration;
-use taskspace_client::{bench, scenario};
+use taskspace_client::{bench, embedded, plan, scenario};
 
 #[derive(Parser)]
 #[command(
@@ -19,6 +19,35 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Plans pushes for a scenario on a planner service (embedded by default) and writes PLAN.json.
+    Plan {
+        /// The scenario (tabletop-scenario/1).
+        scenario: PathBuf,
+        /// Planner URL; without it a planner is started in-process on a loopback port.
+        #[arg(long)]
+        server: Option<String>,
+        /// Time budget, ms.
+        #[arg(long, default_value_t = 2000)]
+        budget_ms: u64,
+        /// Node cap (0: the server's default).
+        #[arg(long, default_value_t = 0)]
+        max_nodes: u64,
+        /// Seed of the planner's RNG.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Turn the gradient-descent heuristic off.
+        #[arg(long)]
+        no_gd: bool,
+        /// Parallel trees.
+        #[arg(long, default_value_t = 1)]
+        workers: u32,
+        /// Model file (default: the scenario's reference models).
+        #[arg(long)]
+        models: Option<PathBuf>,
+        /// Where to write the plan.
+        #[arg(long, default_value = "plan.json")]
+        out: PathBuf,
+    },
     /// Prints the paper's Fig. 9 columns for the shipped scenarios (a benchmark, not a test).
     Bench {
         /// Scenario files (default: every scenario in scenarios/).
@@ -41,9 +70,73 @@ enum Command {
     },
 }
 
-fn main() -> anyhow::Result<()> {
+#[tokio::main]
+async fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
     let cli = Cli::parse();
     match cli.command {
+        Command::Plan {
+            scenario,
+            server,
+            budget_ms,
+            max_nodes,
+            seed,
+            no_gd,
+            workers,
+            models,
+            out,
+        } => {
+            let s = scenario::Scenario::load(&scenario)?;
+            let models = plan::models_for(&s, models.as_deref())?;
+            let settings = plan::PlanSettings {
+                budget_ms,
+                max_nodes,
+                seed,
+                no_gd,
+                workers,
+                target_cost: None,
+            };
+            let _embedded;
+            let url = match server {
+                Some(url) => url,
+                None => {
+                    _embedded =
+                        embedded::start_planner(taskspace_server::Limits::default()).await?;
+                    _embedded.url.clone()
+                }
+            };
+            let mut client = plan::connect(&url)
+                .await
+                .with_context(|| format!("connecting to the planner at {url}"))?;
+            let bar = plan::spinner(&format!("planning {}", s.name));
+            let file = plan::stream_plan(
+                &mut client,
+                &s.name,
+                plan::request(&s, models, None, &settings),
+                Some(&bar),
+            )
+            .await?;
+            bar.finish_and_clear();
+            std::fs::write(&out, serde_json::to_string_pretty(&file)?)?;
+            println!(
+                "{}: {} ({}), {} pushes, cost {:.4} -> {:.4}, {} nodes in {:.3} s; wrote {}",
+                file.scenario,
+                file.status,
+                file.reason,
+                file.steps.len(),
+                file.initial_cost,
+                file.cost,
+                file.nodes,
+                file.seconds,
+                out.display()
+            );
+        }
         Command::Bench {
             scenarios,
             seeds,

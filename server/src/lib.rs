@@ -1,1 +1,57 @@
+//! # taskspace-server
+//!
+//! The planner gRPC service (`taskspace.v1.Planner`) with grpc.health.v1 health and server
+//! reflection. Handlers only validate and convert (through `taskspace-proto`), schedule the
+//! pure core planner on a blocking thread, and stream its anytime plans; a drop guard on the
+//! response stream stops the planner when the client goes away.
 
+pub mod deadline;
+pub mod limits;
+pub mod observer;
+pub mod service;
+
+pub use limits::Limits;
+pub use service::PlannerService;
+
+use std::future::Future;
+use taskspace_proto::v1::planner_server::PlannerServer;
+use tokio::net::TcpListener;
+use tokio_stream::wrappers::TcpListenerStream;
+
+/// Errors starting or running the server.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// The reflection service could not load the descriptors.
+    #[error("reflection: {0}")]
+    Reflection(#[from] tonic_reflection::server::Error),
+    /// The transport failed.
+    #[error("transport: {0}")]
+    Transport(#[from] tonic::transport::Error),
+}
+
+/// Serves the planner on `listener` until `shutdown` completes, then drains in-flight
+/// streams.
+pub async fn serve(
+    listener: TcpListener,
+    limits: Limits,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<(), ServeError> {
+    let max_bytes = limits.max_message_bytes;
+    let (reporter, health) = tonic_health::server::health_reporter();
+    reporter
+        .set_serving::<PlannerServer<PlannerService>>()
+        .await;
+    let reflection = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(taskspace_proto::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1()?;
+    let planner =
+        PlannerServer::new(PlannerService::new(limits)).max_decoding_message_size(max_bytes);
+    tonic::transport::Server::builder()
+        .add_service(health)
+        .add_service(reflection)
+        .add_service(planner)
+        .serve_with_incoming_shutdown(TcpListenerStream::new(listener), shutdown)
+        .await?;
+    Ok(())
+}
