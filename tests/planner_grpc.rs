@@ -1,1 +1,291 @@
+//! The planner service over real gRPC: streaming, evaluation, validation, cancellation.
 
+use std::time::{Duration, Instant};
+use taskspace_client::plan::connect;
+use taskspace_proto::v1;
+use taskspace_tests::{plan_request, start_planner};
+use tonic::Code;
+
+async fn collect(
+    mut stream: tonic::Streaming<v1::PlanUpdate>,
+) -> (Vec<v1::PlanImproved>, v1::PlanFinished) {
+    let mut improved = Vec::new();
+    while let Some(u) = stream.message().await.expect("stream") {
+        match u.update.expect("update set") {
+            v1::plan_update::Update::Improved(i) => improved.push(i),
+            v1::plan_update::Update::Progress(_) => {}
+            v1::plan_update::Update::Finished(f) => return (improved, f),
+        }
+    }
+    panic!("stream ended without a final message");
+}
+
+fn scene_at(request: &v1::PlanRequest, poses: &[v1::ObjectPose]) -> v1::Scene {
+    let mut scene = request.scene.clone().unwrap();
+    for o in &mut scene.objects {
+        if let Some(p) = poses.iter().find(|p| p.id == o.id) {
+            o.pose = p.pose;
+        }
+    }
+    scene
+}
+
+#[tokio::test]
+async fn streams_improving_plans_for_tset3_whose_states_are_all_valid() {
+    let server = start_planner(Default::default()).await;
+    let mut client = connect(&server.url).await.unwrap();
+    let request = plan_request(
+        "tset3",
+        v1::PlannerOptions {
+            budget_ms: 500,
+            seed: 3,
+            ..Default::default()
+        },
+    );
+    let (improved, finished) =
+        collect(client.plan(request.clone()).await.unwrap().into_inner()).await;
+    assert!(!improved.is_empty(), "at least one improvement streamed");
+    let costs: Vec<f64> = improved
+        .iter()
+        .map(|i| i.plan.as_ref().unwrap().cost)
+        .collect();
+    assert!(
+        costs.windows(2).all(|w| w[1] < w[0]),
+        "each streamed plan is cheaper: {costs:?}"
+    );
+    assert_eq!(
+        finished.status,
+        v1::PlannerStatus::ApproximateSolution as i32
+    );
+    let plan = finished.plan.clone().unwrap();
+    assert!(
+        plan.cost < finished.initial_cost - 0.5,
+        "tset3 improves well: {} -> {}",
+        finished.initial_cost,
+        plan.cost
+    );
+    // Every intermediate state of the final plan is valid, judged by Evaluate.
+    let mut poses: Vec<v1::ObjectPose> = Vec::new();
+    for step in &plan.steps {
+        poses.retain(|p| p.id != step.object_id);
+        poses.push(v1::ObjectPose {
+            id: step.object_id.clone(),
+            pose: step.predicted,
+        });
+        let eval = client
+            .evaluate(v1::EvaluateRequest {
+                scene: Some(scene_at(&request, &poses)),
+                objective: request.objective.clone(),
+            })
+            .await
+            .unwrap()
+            .into_inner();
+        assert!(
+            eval.valid,
+            "state after {step:?} breaks {:?}",
+            eval.violations
+        );
+    }
+    let end = client
+        .evaluate(v1::EvaluateRequest {
+            scene: Some(scene_at(&request, &plan.final_poses)),
+            objective: request.objective.clone(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert!((end.cost - plan.cost).abs() < 1e-9);
+    assert_eq!(end.terms.len(), 3);
+}
+
+#[tokio::test]
+async fn a_dropped_stream_stops_its_planner() {
+    let limits = taskspace_server::Limits {
+        max_jobs: 1,
+        ..Default::default()
+    };
+    let server = start_planner(limits).await;
+    let mut client = connect(&server.url).await.unwrap();
+    let long = plan_request(
+        "clean30",
+        v1::PlannerOptions {
+            budget_ms: 60_000,
+            ..Default::default()
+        },
+    );
+    let mut stream = client.plan(long.clone()).await.unwrap().into_inner();
+    let _first = stream.message().await.unwrap();
+    // The one slot is taken.
+    let busy = client
+        .plan(long.clone())
+        .await
+        .err()
+        .expect("second job refused while the first runs");
+    assert_eq!(busy.code(), Code::ResourceExhausted);
+    drop(stream);
+    // The planner notices and frees its slot long before its 60 s budget.
+    let start = Instant::now();
+    loop {
+        let quick = plan_request(
+            "tset3",
+            v1::PlannerOptions {
+                budget_ms: 50,
+                ..Default::default()
+            },
+        );
+        match client.plan(quick).await {
+            Ok(_) => break,
+            Err(s)
+                if s.code() == Code::ResourceExhausted
+                    && start.elapsed() < Duration::from_secs(10) =>
+            {
+                tokio::time::sleep(Duration::from_millis(5)).await;
+            }
+            Err(s) => panic!("planner did not stop after the stream was dropped: {s}"),
+        }
+    }
+    println!("slot freed {:?} after the drop", start.elapsed());
+}
+
+#[tokio::test]
+async fn the_grpc_deadline_caps_the_budget() {
+    let server = start_planner(Default::default()).await;
+    let mut client = connect(&server.url).await.unwrap();
+    let mut request = tonic::Request::new(plan_request(
+        "clean30",
+        v1::PlannerOptions {
+            budget_ms: 60_000,
+            ..Default::default()
+        },
+    ));
+    request.set_timeout(Duration::from_millis(400));
+    let start = Instant::now();
+    let (_, finished) = collect(client.plan(request).await.unwrap().into_inner()).await;
+    assert_eq!(finished.reason, v1::StopReason::Budget as i32);
+    assert!(
+        start.elapsed() < Duration::from_millis(400),
+        "finished within the deadline: {:?}",
+        start.elapsed()
+    );
+}
+
+#[tokio::test]
+async fn bad_requests_get_invalid_argument_naming_the_field() {
+    let server = start_planner(Default::default()).await;
+    let mut client = connect(&server.url).await.unwrap();
+    let good = plan_request(
+        "tset3",
+        v1::PlannerOptions {
+            budget_ms: 50,
+            ..Default::default()
+        },
+    );
+    type Break = fn(&mut v1::PlanRequest);
+    let cases: Vec<(&str, Break)> = vec![
+        ("scene.objects[0].pose.x", |r| {
+            r.scene.as_mut().unwrap().objects[0]
+                .pose
+                .as_mut()
+                .unwrap()
+                .x = f64::NAN
+        }),
+        ("scene.objects[2].shape.box.length", |r| {
+            r.scene.as_mut().unwrap().objects[2].shape = Some(v1::Shape {
+                kind: Some(v1::shape::Kind::Box(v1::Box {
+                    length: -1.0,
+                    width: 0.2,
+                })),
+            })
+        }),
+        ("scene.objects[1].id", |r| {
+            r.scene.as_mut().unwrap().objects[1].id = "plate-1".into()
+        }),
+        ("scene.table.x_max", |r| {
+            r.scene.as_mut().unwrap().table.as_mut().unwrap().x_max = -1.0
+        }),
+        ("objective.terms[0].select", |r| {
+            r.objective.as_mut().unwrap().terms[0].select = vec!["class:bowl".into()]
+        }),
+        ("objective.terms[1].select[0]", |r| {
+            r.objective.as_mut().unwrap().terms[1].select = vec!["bowl".into()]
+        }),
+        ("objective.terms[2].kind", |r| {
+            r.objective.as_mut().unwrap().terms[2].kind = 0
+        }),
+        ("models", |r| {
+            r.models
+                .retain(|m| m.key != Some(v1::action_model::Key::ClassName("plate".into())))
+        }),
+        ("models[0].primitives[0].primitive", |r| {
+            r.models[0].primitives[0].primitive = 99
+        }),
+        ("options.epsilon", |r| {
+            r.options.as_mut().unwrap().epsilon = Some(1.5)
+        }),
+        ("scene", |r| r.scene = None),
+    ];
+    for (field, break_it) in cases {
+        let mut r = good.clone();
+        break_it(&mut r);
+        let status = client
+            .plan(r)
+            .await
+            .err()
+            .unwrap_or_else(|| panic!("{field}: accepted"));
+        assert_eq!(status.code(), Code::InvalidArgument, "{field}: {status:?}");
+        assert!(
+            status.message().starts_with(field),
+            "{field}: message was {:?}",
+            status.message()
+        );
+    }
+    // The server still plans afterwards.
+    let (_, finished) = collect(client.plan(good).await.unwrap().into_inner()).await;
+    assert_ne!(finished.status, v1::PlannerStatus::Unspecified as i32);
+}
+
+#[tokio::test]
+async fn an_overlapping_start_is_a_status_naming_the_objects() {
+    let server = start_planner(Default::default()).await;
+    let mut client = connect(&server.url).await.unwrap();
+    let mut r = plan_request(
+        "tset3",
+        v1::PlannerOptions {
+            budget_ms: 50,
+            ..Default::default()
+        },
+    );
+    let objects = &mut r.scene.as_mut().unwrap().objects;
+    objects[1].pose = objects[0].pose;
+    let (improved, finished) = collect(client.plan(r).await.unwrap().into_inner()).await;
+    assert!(improved.is_empty());
+    assert_eq!(finished.status, v1::PlannerStatus::InvalidStart as i32);
+    assert_eq!(finished.reason, v1::StopReason::NotStarted as i32);
+    let v = &finished.violations[0];
+    assert_eq!(
+        (v.object_id.as_str(), v.other_id.as_str()),
+        ("plate-1", "plate-2")
+    );
+}
+
+#[tokio::test]
+async fn health_reports_serving() {
+    let server = start_planner(Default::default()).await;
+    let channel = tonic::transport::Endpoint::from_shared(server.url.clone())
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let mut health = tonic_health::pb::health_client::HealthClient::new(channel);
+    let reply = health
+        .check(tonic_health::pb::HealthCheckRequest {
+            service: "taskspace.v1.Planner".into(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(
+        reply.status,
+        tonic_health::pb::health_check_response::ServingStatus::Serving as i32
+    );
+}

@@ -1,0 +1,265 @@
+//! Invariants of the planner's plans, over random scenes: every state of every streamed plan
+//! is valid; the same seed gives the same plan; a scene where nothing is reachable still
+//! returns a status before its deadline.
+
+use proptest::prelude::*;
+use rand::SeedableRng;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+use taskspace_core::*;
+
+fn model(step: f64, turn: f64) -> ActionModel {
+    let m = |dx, dy, dtheta| PrimitiveModel {
+        mean: Displacement { dx, dy, dtheta },
+        covariance: [[0.0; 3]; 3],
+        samples: 0,
+    };
+    ActionModel::new([
+        m(step, 0.0, 0.0),
+        m(-step, 0.0, 0.0),
+        m(0.0, step * 0.9, 0.0),
+        m(0.0, -step * 0.9, 0.0),
+        m(0.0, step * 0.5, turn),
+        m(0.0, -step * 0.5, -turn),
+    ])
+}
+
+fn spec(kind: TermKind, sel: &str, weight: f64) -> TermSpec {
+    TermSpec {
+        kind,
+        select: vec![Selector::parse(sel).unwrap()],
+        weight,
+        target: None,
+        period: None,
+    }
+}
+
+/// A scene of disks and boxes at the given poses, with one fixed obstacle in the middle.
+fn problem(poses: Vec<Pose>, boxes: usize) -> Option<Problem> {
+    let table = Table {
+        x_min: 0.0,
+        x_max: 1.0,
+        y_min: 0.0,
+        y_max: 0.7,
+    };
+    let objects: Vec<Object> = (0..poses.len())
+        .map(|i| Object {
+            id: format!("o{i}"),
+            class: if i < boxes {
+                "box".into()
+            } else {
+                "disk".into()
+            },
+            shape: if i < boxes {
+                Shape::Box {
+                    length: 0.16,
+                    width: 0.08,
+                }
+            } else {
+                Shape::Disk { radius: 0.06 }
+            },
+        })
+        .collect();
+    let scene = Scene {
+        table,
+        objects,
+        obstacles: vec![Obstacle {
+            id: "post".into(),
+            shape: Shape::Box {
+                length: 0.1,
+                width: 0.1,
+            },
+            pose: Pose::new(0.5, 0.35, 0.3),
+        }],
+    };
+    let objective = Objective::new(
+        &scene,
+        &[
+            spec(TermKind::Spread, "*", 1.0),
+            spec(TermKind::Distance, "class:box", 2.0),
+            spec(TermKind::Align, "class:box", 0.5),
+        ],
+    )
+    .ok()?;
+    let models = (0..poses.len()).map(|_| model(0.04, 0.12)).collect();
+    let p = Problem::new(scene, Configuration::new(poses), objective, models, 0.01).ok()?;
+    p.constraints.is_valid(&p.start.poses).then_some(p)
+}
+
+struct Collect(Mutex<Vec<Plan>>);
+
+impl Observer for Collect {
+    fn improved(&self, plan: &Plan, _: &Stats) {
+        self.0.lock().unwrap().push(plan.clone());
+    }
+    fn progress(&self, _: &Stats) {}
+}
+
+fn assert_every_state_valid(p: &Problem, plan: &Plan) {
+    let mut poses = p.start.poses.clone();
+    for step in &plan.steps {
+        let to = p.predict(&poses, step.action);
+        assert_eq!(to, step.predicted, "a step's predicted pose is the model's");
+        assert!(
+            p.push_valid(&poses, step.action, &to),
+            "push {step:?} breaks the constraints along its motion"
+        );
+        poses[step.action.object] = to;
+        assert!(
+            p.constraints.is_valid(&poses),
+            "state after {step:?} is invalid"
+        );
+    }
+    assert_eq!(poses, plan.end);
+    assert!((p.objective.cost(&poses) - plan.cost).abs() < 1e-9);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+    #[test]
+    fn every_state_of_every_streamed_plan_is_valid(
+        raw in prop::collection::vec((0.08f64..0.92, 0.08f64..0.62, -3.1f64..3.1), 2..6),
+        boxes in 0usize..3,
+        seed in 0u64..1000,
+        gd in any::<bool>(),
+    ) {
+        let poses: Vec<Pose> = raw.into_iter().map(|(x, y, t)| Pose::new(x, y, t)).collect();
+        let boxes = boxes.min(poses.len());
+        let Some(p) = problem(poses, boxes) else { return Ok(()) };
+        let options = Options { gradient_descent: gd, improve_interval: Duration::ZERO, ..Options::default() };
+        let seen = Collect(Mutex::new(Vec::new()));
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let out = plan(&p, &options, &Termination::MaxNodes(300), &mut rng, &seen);
+        for plan in seen.0.lock().unwrap().iter().chain(std::iter::once(&out.plan)) {
+            assert_every_state_valid(&p, plan);
+            prop_assert!(plan.cost <= out.initial_cost);
+        }
+        prop_assert!(matches!(out.status, PlannerStatus::ApproximateSolution | PlannerStatus::NoImprovement));
+    }
+}
+
+#[test]
+fn the_same_seed_gives_the_same_plan() {
+    let poses = vec![
+        Pose::new(0.2, 0.2, 0.4),
+        Pose::new(0.3, 0.5, 1.0),
+        Pose::new(0.75, 0.3, -0.5),
+        Pose::new(0.8, 0.55, 2.0),
+    ];
+    let p = problem(poses, 2).expect("valid start");
+    let run = |seed| {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        plan(
+            &p,
+            &Options::default(),
+            &Termination::MaxNodes(2000),
+            &mut rng,
+            &Silent,
+        )
+    };
+    let (a, b, c) = (run(11), run(11), run(12));
+    assert_eq!(a.plan, b.plan);
+    assert_eq!(a.nodes, b.nodes);
+    assert!(a.plan.cost < a.initial_cost);
+    // A different seed explores differently (the plans may still agree in cost).
+    assert!(c.nodes > 0);
+}
+
+#[test]
+fn a_scene_where_nothing_is_reachable_still_returns_a_status_before_its_deadline() {
+    // One disk boxed in by four walls a millimetre away: no room for the pusher, every push is
+    // blocked.
+    let table = Table {
+        x_min: 0.0,
+        x_max: 1.0,
+        y_min: 0.0,
+        y_max: 1.0,
+    };
+    let wall = |id: &str, x, y, l, w| Obstacle {
+        id: id.into(),
+        shape: Shape::Box {
+            length: l,
+            width: w,
+        },
+        pose: Pose::new(x, y, 0.0),
+    };
+    let scene = Scene {
+        table,
+        objects: vec![Object {
+            id: "puck".into(),
+            class: "puck".into(),
+            shape: Shape::Disk { radius: 0.05 },
+        }],
+        obstacles: vec![
+            wall("w", 0.434, 0.5, 0.03, 0.2),
+            wall("e", 0.566, 0.5, 0.03, 0.2),
+            wall("s", 0.5, 0.434, 0.2, 0.03),
+            wall("n", 0.5, 0.566, 0.2, 0.03),
+        ],
+    };
+    let objective = Objective::new(
+        &scene,
+        &[TermSpec {
+            target: Some([0.9, 0.9]),
+            ..spec(TermKind::Distance, "*", 1.0)
+        }],
+    )
+    .unwrap();
+    let p = Problem::new(
+        scene,
+        Configuration::new(vec![Pose::new(0.5, 0.5, 0.0)]),
+        objective,
+        vec![model(0.04, 0.1)],
+        0.01,
+    )
+    .unwrap();
+    assert!(p.constraints.is_valid(&p.start.poses));
+    let budget = Duration::from_millis(200);
+    let started = Instant::now();
+    let out = plan_parallel(
+        &p,
+        &Options::default(),
+        &Termination::Deadline(started + budget),
+        1,
+        &Silent,
+    );
+    assert!(
+        started.elapsed() < budget + Duration::from_millis(100),
+        "returned after {:?}",
+        started.elapsed()
+    );
+    assert_eq!(out.status, PlannerStatus::NoImprovement);
+    assert_eq!(out.reason, StopReason::Budget);
+    assert!(out.plan.is_empty());
+}
+
+#[test]
+fn an_invalid_start_is_a_status_not_an_error() {
+    let p = problem(vec![Pose::new(0.2, 0.2, 0.0), Pose::new(0.8, 0.5, 0.0)], 1).unwrap();
+    let mut bad = p.start.clone();
+    bad.poses[1] = Pose::new(0.25, 0.2, 0.0);
+    let p = Problem::new(
+        p.scene.clone(),
+        bad,
+        Objective::new(&p.scene, &[spec(TermKind::Spread, "*", 1.0)]).unwrap(),
+        p.models.clone(),
+        0.01,
+    )
+    .unwrap();
+    let out = plan_parallel(
+        &p,
+        &Options::default(),
+        &Termination::MaxNodes(10),
+        0,
+        &Silent,
+    );
+    assert_eq!(out.status, PlannerStatus::InvalidStart);
+    assert_eq!(
+        out.violations,
+        vec![Violation::Overlap {
+            object: 0,
+            other: Other::Object(1)
+        }]
+    );
+}
