@@ -6,6 +6,7 @@
 //! finely) stays on the table and clear of everything, and the pusher disk at the primitive's
 //! contact point is clear of every other object and obstacle from approach to release.
 
+use crate::metric::{planar_distance, within};
 use crate::pose::Pose;
 use crate::primitive::Primitive;
 use crate::scene::Scene;
@@ -117,12 +118,12 @@ impl Constraints {
     /// True when objects `i` at `pi` and `j` at `pj` overlap.
     pub fn objects_overlap(&self, i: usize, pi: &Pose, j: usize, pj: &Pose) -> bool {
         let (a, b) = (&self.bodies[i], &self.bodies[j]);
-        pi.distance(pj) < a.radius + b.radius && intersects(pi, &a.collider, pj, &b.collider)
+        within(pi, pj, a.radius + b.radius) && intersects(pi, &a.collider, pj, &b.collider)
     }
 
     fn overlaps_obstacle(&self, i: usize, pi: &Pose, k: usize) -> bool {
         let (a, o) = (&self.bodies[i], &self.obstacles[k]);
-        pi.distance(&o.pose) < a.radius + o.radius
+        within(pi, &o.pose, a.radius + o.radius)
             && intersects(pi, &a.collider, &o.pose, &o.collider)
     }
 
@@ -185,7 +186,8 @@ impl Constraints {
         if !self.pusher_clear(i, &from, primitive, poses) {
             return false;
         }
-        let travel = from.distance(to) + self.bodies[i].radius * (to.theta - from.theta).abs();
+        let travel =
+            planar_distance(&from, to) + self.bodies[i].radius * (to.theta - from.theta).abs();
         let steps = (travel / MOTION_RESOLUTION).ceil().max(1.0) as usize;
         (1..=steps).all(|s| {
             let p = from.lerp(to, s as f64 / steps as f64);
@@ -209,11 +211,11 @@ impl Constraints {
         let r = self.pusher_radius;
         let hits_object = poses.iter().enumerate().any(|(j, q)| {
             j != i
-                && at.distance(q) < r + self.bodies[j].radius
+                && within(&at, q, r + self.bodies[j].radius)
                 && intersects(&at, &self.pusher, q, &self.bodies[j].collider)
         });
         let hits_obstacle = self.obstacles.iter().any(|o| {
-            at.distance(&o.pose) < r + o.radius
+            within(&at, &o.pose, r + o.radius)
                 && intersects(&at, &self.pusher, &o.pose, &o.collider)
         });
         !hits_object && !hits_obstacle
@@ -232,7 +234,7 @@ impl Constraints {
         let a = &self.bodies[i];
         let mut out = Vec::new();
         let mut probe = |other, q: &Pose, collider: &SharedShape, radius: f64| {
-            if pose.distance(q) >= a.radius + radius + margin {
+            if !within(pose, q, a.radius + radius + margin) {
                 return;
             }
             if let Ok(Some(c)) = parry2d::query::contact(

@@ -9,6 +9,21 @@ pub const DEFAULT_POSITION_WEIGHT: f64 = 1.0;
 /// over position.
 pub const DEFAULT_ORIENTATION_WEIGHT: f64 = 40.0;
 
+/// The Euclidean distance between the positions of two poses — `sqrt` of the squares, which
+/// is several times faster than `hypot` and as exact at table scale.
+#[inline]
+pub fn planar_distance(a: &Pose, b: &Pose) -> f64 {
+    let (dx, dy) = (a.x - b.x, a.y - b.y);
+    (dx * dx + dy * dy).sqrt()
+}
+
+/// True when the positions of two poses are closer than `r`.
+#[inline]
+pub fn within(a: &Pose, b: &Pose, r: f64) -> bool {
+    let (dx, dy) = (a.x - b.x, a.y - b.y);
+    dx * dx + dy * dy < r * r
+}
+
 /// ρ of Eq. 11: `Σ_i w_p ‖p_i − p'_i‖ + w_θ,i |wrap(θ_i − θ'_i)|`, summed over objects. Disks
 /// are rotationally symmetric, so their orientation carries no weight: sampling it would only
 /// send the tree turning plates for nothing.
@@ -46,7 +61,7 @@ impl Metric {
         } else {
             0.0
         };
-        self.position * a.distance(b) + turn
+        self.position * planar_distance(a, b) + turn
     }
 
     /// ρ between two configurations.

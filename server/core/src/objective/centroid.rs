@@ -26,12 +26,12 @@ impl Centroid {
 impl Term for Centroid {
     fn cost(&self, poses: &[Pose]) -> f64 {
         let [dx, dy] = self.offset(poses);
-        dx.hypot(dy)
+        (dx * dx + dy * dy).sqrt()
     }
 
     fn add_gradient(&self, poses: &[Pose], scale: f64, grad: &mut [f64]) {
         let [dx, dy] = self.offset(poses);
-        let d = dx.hypot(dy).max(super::SMOOTHING);
+        let d = (dx * dx + dy * dy).sqrt().max(super::SMOOTHING);
         let n = self.objects.len() as f64;
         for &i in &self.objects {
             grad[3 * i] += scale * dx / (d * n);

@@ -17,14 +17,17 @@ impl Term for Distance {
     fn cost(&self, poses: &[Pose]) -> f64 {
         self.objects
             .iter()
-            .map(|&i| (poses[i].x - self.target[0]).hypot(poses[i].y - self.target[1]))
+            .map(|&i| {
+                let (dx, dy) = (poses[i].x - self.target[0], poses[i].y - self.target[1]);
+                (dx * dx + dy * dy).sqrt()
+            })
             .sum()
     }
 
     fn add_gradient(&self, poses: &[Pose], scale: f64, grad: &mut [f64]) {
         for &i in &self.objects {
             let (dx, dy) = (poses[i].x - self.target[0], poses[i].y - self.target[1]);
-            let d = dx.hypot(dy).max(super::SMOOTHING);
+            let d = (dx * dx + dy * dy).sqrt().max(super::SMOOTHING);
             grad[3 * i] += scale * dx / d;
             grad[3 * i + 1] += scale * dy / d;
         }

@@ -16,7 +16,7 @@ impl Term for Spread {
         let mut sum = 0.0;
         for (k, &i) in self.objects.iter().enumerate() {
             for &j in &self.objects[k + 1..] {
-                sum += poses[i].distance(&poses[j]);
+                sum += crate::metric::planar_distance(&poses[i], &poses[j]);
             }
         }
         -sum
@@ -26,7 +26,7 @@ impl Term for Spread {
         for (k, &i) in self.objects.iter().enumerate() {
             for &j in &self.objects[k + 1..] {
                 let (dx, dy) = (poses[i].x - poses[j].x, poses[i].y - poses[j].y);
-                let d = dx.hypot(dy);
+                let d = (dx * dx + dy * dy).sqrt();
                 if d > 1e-12 {
                     let (gx, gy) = (-scale * dx / d, -scale * dy / d);
                     grad[3 * i] += gx;

@@ -1,16 +1,75 @@
-//! RRT-CONNECT (Sect. III-C): greedily extends the tree toward a target configuration — the
-//! state DIRECTGD found — with the primitives, one push at a time, taking at each step the
-//! valid push that brings the configuration closest to the target under ρ (Eq. 11).
+//! RRT-CONNECT (Sect. III-C): extends the tree toward a target configuration — the state
+//! DIRECTGD found. Object by object, each moved by the fewest pushes the route search finds
+//! while the others stay put; an object whose way or target is blocked waits for a later pass,
+//! after the others have moved. What no pass can route is then extended greedily: at each step
+//! the valid push that brings the configuration closest to the target under ρ (Eq. 11).
 
+use crate::planner::route::route;
 use crate::planner::search::Search;
 use crate::pose::Pose;
 use crate::primitive::Primitive;
 use crate::tree::Action;
 
 impl Search<'_> {
-    /// Extends from node `from` toward `target` until no valid push brings it closer, or the
-    /// search must stop; returns the last node reached.
+    /// Extends from node `from` toward `target`, routing objects one at a time and then
+    /// greedily, until no push brings it closer or the search must stop; returns the last node
+    /// reached.
     pub(crate) fn connect(&mut self, from: usize, target: &[Pose]) -> usize {
+        let at = self.connect_by_objects(from, target);
+        self.connect_greedy(at, target)
+    }
+
+    /// Passes over the objects, farthest first, routing each to its target; stops when a pass
+    /// moves nothing.
+    fn connect_by_objects(&mut self, from: usize, target: &[Pose]) -> usize {
+        let mut at = from;
+        let mut done = vec![false; target.len()];
+        loop {
+            let mut moved = false;
+            for i in self.routing_order(at, target, &done) {
+                if self.should_stop() {
+                    return at;
+                }
+                let counts_turn = self.tree.metric().counts_orientation(i);
+                let config = self.tree.config(at);
+                let Some(path) = route(
+                    self.problem,
+                    config,
+                    i,
+                    &target[i],
+                    counts_turn,
+                    &self.options.route,
+                ) else {
+                    continue;
+                };
+                for (action, to) in path {
+                    at = self.add_push(at, action, to);
+                }
+                done[i] = true;
+                moved = true;
+            }
+            if !moved {
+                return at;
+            }
+        }
+    }
+
+    /// The objects not yet routed, farthest from their targets under ρ first.
+    fn routing_order(&self, at: usize, target: &[Pose], done: &[bool]) -> Vec<usize> {
+        let metric = self.tree.metric();
+        let config = self.tree.config(at);
+        let mut order: Vec<(f64, usize)> = (0..target.len())
+            .filter(|&i| !done[i])
+            .map(|i| (metric.object(i, &config[i], &target[i]), i))
+            .filter(|&(d, _)| d > 1e-9)
+            .collect();
+        order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        order.into_iter().map(|(_, i)| i).collect()
+    }
+
+    /// The greedy RRT-CONNECT of the paper: the valid push that brings the configuration
+    /// closest to `target` under ρ, until none does.
+    fn connect_greedy(&mut self, from: usize, target: &[Pose]) -> usize {
         let mut at = from;
         let mut candidates: Vec<(f64, Action, Pose)> = Vec::new();
         loop {

@@ -29,9 +29,9 @@ pub struct DescentSettings {
 impl Default for DescentSettings {
     fn default() -> Self {
         DescentSettings {
-            max_iterations: 400,
+            max_iterations: 150,
             initial_step: 0.05,
-            min_step: 2e-4,
+            min_step: 1e-3,
             margin: 0.01,
         }
     }

@@ -8,6 +8,8 @@
 mod connect;
 mod descend;
 pub mod direct_gd;
+pub mod restart;
+pub mod route;
 mod search;
 pub mod shortcut;
 
@@ -19,6 +21,7 @@ use crate::status::PlannerStatus;
 use crate::termination::{StopReason, Termination};
 use direct_gd::DescentSettings;
 use rand::{RngCore, SeedableRng};
+use route::RouteSettings;
 use search::Search;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
@@ -38,6 +41,11 @@ pub struct Options {
     pub gd_period: usize,
     /// Settings of each descent.
     pub descent: DescentSettings,
+    /// Probability that a DIRECTGD round descends from a perturbation of the best minimum
+    /// found so far (a multi-start, basin-hopping restart) rather than from a tree node.
+    pub restart_probability: f64,
+    /// Bounds of RRT-CONNECT's per-object route searches.
+    pub route: RouteSettings,
     /// Whether plans are shortcut before they are reported.
     pub shortcut: bool,
     /// Least time between two reported improvements.
@@ -57,6 +65,8 @@ impl Default for Options {
             gradient_descent: true,
             gd_period: 50,
             descent: DescentSettings::default(),
+            restart_probability: 0.7,
+            route: RouteSettings::default(),
             shortcut: true,
             improve_interval: Duration::from_millis(5),
             progress_interval: Duration::from_millis(100),

@@ -3,6 +3,7 @@
 
 use crate::plan::Plan;
 use crate::planner::direct_gd;
+use crate::planner::restart;
 use crate::planner::shortcut::shortcut;
 use crate::planner::{Observer, Options, Stats};
 use crate::pose::Pose;
@@ -18,7 +19,7 @@ use std::time::Instant;
 pub(crate) struct Search<'a> {
     pub(crate) problem: &'a Problem,
     pub(crate) tree: Tree,
-    options: &'a Options,
+    pub(crate) options: &'a Options,
     termination: &'a Termination,
     observer: &'a dyn Observer,
     rng: &'a mut dyn RngCore,
@@ -26,6 +27,7 @@ pub(crate) struct Search<'a> {
     best: usize,
     stop: Option<StopReason>,
     gd_target: Option<Vec<Pose>>,
+    gd_target_cost: f64,
     iterations: usize,
     last_emit: Option<Instant>,
     emitted_cost: f64,
@@ -61,6 +63,7 @@ impl<'a> Search<'a> {
             best: 0,
             stop: None,
             gd_target: None,
+            gd_target_cost: f64::INFINITY,
             iterations: 0,
             last_emit: None,
             emitted_cost: cost,
@@ -107,24 +110,54 @@ impl<'a> Search<'a> {
         self.stop.is_some()
     }
 
-    /// One DIRECTGD round: descend from a tree node (the root first, then the best node or a
-    /// random one); if the minimum beats the tree's best, connect toward it and finish with
-    /// cost-lowering pushes.
+    /// One DIRECTGD round: descend from the root first, then from a perturbation of the best
+    /// minimum so far (multi-start) or from a tree node (the best or a random one), keeping the
+    /// best minimum as the target. When the target beats the tree's best, connect toward it —
+    /// from the best node when the target is new, else now and then from a random node — and
+    /// finish with cost-lowering pushes.
     fn gd_round(&mut self) {
-        let leaf = if self.iterations == 0 {
+        let leaf = self.gd_leaf();
+        let restart =
+            self.gd_target.is_some() && self.rng.random_bool(self.options.restart_probability);
+        let seed = match &self.gd_target {
+            Some(t) if restart => {
+                restart::perturb(self.problem, t, self.options.descent.margin, self.rng)
+            }
+            _ => None,
+        };
+        let seed = seed.unwrap_or_else(|| self.tree.config(leaf).to_vec());
+        let found = direct_gd::descend(self.problem, &seed, &self.options.descent);
+        let found_cost = self.problem.objective.cost(&found);
+        let new_target = found_cost < self.gd_target_cost - 1e-9;
+        if new_target {
+            self.gd_target = Some(found);
+            self.gd_target_cost = found_cost;
+        }
+        if self.gd_target_cost >= self.tree.node(self.best).cost - 1e-9 {
+            return;
+        }
+        let from = if new_target {
+            self.best
+        } else if self.rng.random_bool(0.25) {
+            self.rng.random_range(0..self.tree.len())
+        } else {
+            return;
+        };
+        let target = self.gd_target.as_deref().expect("set above");
+        let target = restart::assign(self.problem, self.tree.config(from), target);
+        let reached = self.connect(from, &target);
+        self.descend_with_pushes(reached);
+    }
+
+    /// The tree node a descent starts from when it does not restart: the root first, then the
+    /// best node or a random one.
+    fn gd_leaf(&mut self) -> usize {
+        if self.iterations == 0 {
             0
         } else if self.rng.random_bool(0.5) {
             self.best
         } else {
             self.rng.random_range(0..self.tree.len())
-        };
-        let target =
-            direct_gd::descend(self.problem, self.tree.config(leaf), &self.options.descent);
-        let target_cost = self.problem.objective.cost(&target);
-        if target_cost < self.tree.node(self.best).cost - 1e-9 {
-            let reached = self.connect(leaf, &target);
-            self.descend_with_pushes(reached);
-            self.gd_target = Some(target);
         }
     }
 
@@ -169,7 +202,13 @@ impl<'a> Search<'a> {
         let &(_, action, to) = candidates
             .iter()
             .find(|(_, action, to)| self.problem.push_valid(config, *action, to))?;
-        let mut next = config.to_vec();
+        Some(self.add_push(at, action, to))
+    }
+
+    /// Adds the push `action` from node `at`, ending at `to` — which the caller has checked
+    /// valid along its motion — and tracks the best node; returns the new node.
+    pub(crate) fn add_push(&mut self, at: usize, action: Action, to: Pose) -> usize {
+        let mut next = self.tree.config(at).to_vec();
         next[action.object] = to;
         let cost = self.problem.objective.cost(&next);
         let id = self.tree.add_child(at, action, to, cost);
@@ -178,7 +217,7 @@ impl<'a> Search<'a> {
             self.pending = true;
             self.maybe_emit();
         }
-        Some(id)
+        id
     }
 
     /// A configuration drawn uniformly: each object somewhere its bounding disk fits on the
