@@ -119,8 +119,7 @@ async fn a_dropped_stream_stops_its_planner() {
     let busy = client
         .plan(long.clone())
         .await
-        .err()
-        .expect("second job refused while the first runs");
+        .expect_err("second job refused while the first runs");
     assert_eq!(busy.code(), Code::ResourceExhausted);
     drop(stream);
     // The planner notices and frees its slot long before its 60 s budget.
