@@ -3,5 +3,6 @@
 
 pub mod bench;
 pub mod embedded;
+pub mod learn;
 pub mod plan;
 pub mod scenario;
