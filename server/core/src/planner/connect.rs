@@ -4,7 +4,7 @@
 //! after the others have moved. What no pass can route is then extended greedily: at each step
 //! the valid push that brings the configuration closest to the target under ρ (Eq. 11).
 
-use crate::planner::route::route;
+use crate::planner::route::{Route, route};
 use crate::planner::search::Search;
 use crate::pose::Pose;
 use crate::primitive::Primitive;
@@ -19,39 +19,44 @@ impl Search<'_> {
         self.connect_greedy(at, target)
     }
 
-    /// Passes over the objects, farthest first, routing each to its target; stops when a pass
-    /// moves nothing.
+    /// Passes over the objects, farthest first, routing each to its target — or nearer it when
+    /// its way is blocked, which may free the way of others; stops when a pass moves nothing,
+    /// after a few passes.
     fn connect_by_objects(&mut self, from: usize, target: &[Pose]) -> usize {
         let mut at = from;
         let mut done = vec![false; target.len()];
-        loop {
+        for _ in 0..2 * target.len() {
             let mut moved = false;
             for i in self.routing_order(at, target, &done) {
                 if self.should_stop() {
                     return at;
                 }
                 let counts_turn = self.tree.metric().counts_orientation(i);
-                let config = self.tree.config(at);
-                let Some(path) = route(
+                let path = match route(
                     self.problem,
-                    config,
+                    self.tree.config(at),
                     i,
                     &target[i],
                     counts_turn,
                     &self.options.route,
-                ) else {
-                    continue;
+                ) {
+                    Route::Reached(path) => {
+                        done[i] = true;
+                        path
+                    }
+                    Route::Closer(path) if self.options.route.partial => path,
+                    Route::Closer(_) => Vec::new(),
                 };
+                moved |= !path.is_empty();
                 for (action, to) in path {
                     at = self.add_push(at, action, to);
                 }
-                done[i] = true;
-                moved = true;
             }
             if !moved {
-                return at;
+                break;
             }
         }
+        at
     }
 
     /// The objects not yet routed, farthest from their targets under ρ first.

@@ -121,12 +121,12 @@ pub fn project(problem: &Problem, poses: &mut [Pose], margin: f64) {
         for i in 0..poses.len() {
             let b = c.shape(i).aabb(&poses[i]);
             let grown = [b[0] - margin, b[1] + margin, b[2] - margin, b[3] + margin];
-            if let Some([dx, dy]) = t.shift_onto(&grown).or_else(|| t.shift_onto(&b)) {
-                if dx != 0.0 || dy != 0.0 {
-                    poses[i].x += dx;
-                    poses[i].y += dy;
-                    moved = true;
-                }
+            if let Some([dx, dy]) = t.shift_onto(&grown).or_else(|| t.shift_onto(&b))
+                && (dx != 0.0 || dy != 0.0)
+            {
+                poses[i].x += dx;
+                poses[i].y += dy;
+                moved = true;
             }
             for (other, n, depth) in c.penetrations(i, &poses[i], poses, margin) {
                 let push = depth + 1e-5;

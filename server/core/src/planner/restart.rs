@@ -95,3 +95,42 @@ fn nearest_equivalent(problem: &Problem, i: usize, from: &Pose, target: &Pose) -
     }
     t
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::route::tests::problem;
+    use rand::SeedableRng;
+
+    #[test]
+    fn interchangeable_objects_swap_targets_when_that_is_shorter() {
+        let p = problem(
+            vec![Pose::new(0.2, 0.3, 0.5), Pose::new(0.8, 0.3, 1.0)],
+            false,
+        );
+        let target = [Pose::new(0.9, 0.3, 0.0), Pose::new(0.1, 0.3, 0.0)];
+        let out = assign(&p, &p.start.poses, &target);
+        assert_eq!((out[0].x, out[1].x), (0.1, 0.9));
+        // Disks keep their own orientation.
+        assert_eq!((out[0].theta, out[1].theta), (0.5, 1.0));
+        assert!((p.objective.cost(&out) - p.objective.cost(&target)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn perturbations_are_valid_and_differ_from_the_base() {
+        let p = problem(
+            vec![Pose::new(0.2, 0.3, 0.0), Pose::new(0.8, 0.3, 0.0)],
+            true,
+        );
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut seen = 0;
+        for _ in 0..50 {
+            if let Some(q) = perturb(&p, &p.start.poses, 0.01, &mut rng) {
+                assert!(p.constraints.is_valid(&q));
+                assert_ne!(q, p.start.poses);
+                seen += 1;
+            }
+        }
+        assert!(seen > 10, "most perturbations project onto the constraints");
+    }
+}

@@ -25,15 +25,19 @@ pub struct RouteSettings {
     pub position_tolerance: f64,
     /// Goal tolerance in orientation, as a fraction of the object's largest turn.
     pub turn_tolerance: f64,
+    /// Whether RRT-CONNECT takes a blocked object part of the way (toward the reachable pose
+    /// nearest its target) — which may free the way of others, but makes plans wander.
+    pub partial: bool,
 }
 
 impl Default for RouteSettings {
     fn default() -> Self {
         RouteSettings {
-            max_expansions: 600,
+            max_expansions: 400,
             greed: 1.5,
-            position_tolerance: 0.5,
+            position_tolerance: 0.7,
             turn_tolerance: 0.6,
+            partial: true,
         }
     }
 }
@@ -102,10 +106,21 @@ struct Node {
     pushes: u32,
 }
 
+/// Where a route search ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Route {
+    /// The pushes (with the poses they reach) that bring the object within tolerance of its
+    /// goal.
+    Reached(Vec<(Action, Pose)>),
+    /// The goal is blocked or out of reach within the bounds: the pushes to the expanded pose
+    /// nearest the goal, which may be none.
+    Closer(Vec<(Action, Pose)>),
+}
+
 /// The pushes (with the poses they reach) that move object `i` from its pose in `config` to
-/// within tolerance of `goal`, the other objects fixed, every push valid along its motion;
-/// `None` when the search finds none within its bounds. `counts_turn` says whether the
-/// object's orientation matters (as in ρ).
+/// within tolerance of `goal`, the other objects fixed, every push valid along its motion —
+/// or, when the search finds none within its bounds, toward the valid pose nearest the goal
+/// it found. `counts_turn` says whether the object's orientation matters (as in ρ).
 pub fn route(
     problem: &Problem,
     config: &[Pose],
@@ -113,7 +128,7 @@ pub fn route(
     goal: &Pose,
     counts_turn: bool,
     settings: &RouteSettings,
-) -> Option<Vec<(Action, Pose)>> {
+) -> Route {
     let model = &problem.models[i];
     let goal = Goal {
         pose: *goal,
@@ -123,9 +138,12 @@ pub fn route(
         position_tolerance: settings.position_tolerance * model.max_translation(),
         turn_tolerance: settings.turn_tolerance * model.max_turn(),
     };
-    if !problem.constraints.object_clear(i, &goal.pose, config) {
-        return None;
-    }
+    let blocked = !problem.constraints.object_clear(i, &goal.pose, config);
+    let max_expansions = if blocked {
+        settings.max_expansions / 4
+    } else {
+        settings.max_expansions
+    };
     let mut scratch = config.to_vec();
     let mut nodes = vec![Node {
         pose: config[i],
@@ -141,6 +159,7 @@ pub fn route(
     });
     let mut closed = HashSet::new();
     let mut expansions = 0;
+    let mut nearest = (goal.heuristic(&config[i]), 0);
     while let Some(Entry { node, .. }) = open.pop() {
         let (pose, pushes) = (nodes[node].pose, nodes[node].pushes);
         if !closed.insert(cell(&pose)) {
@@ -153,12 +172,16 @@ pub fn route(
                 continue;
             }
         }
-        if goal.reached(&pose) {
-            return Some(unwind(&nodes, node, i));
+        if !blocked && goal.reached(&pose) {
+            return Route::Reached(unwind(&nodes, node, i));
+        }
+        let h = goal.heuristic(&pose);
+        if h < nearest.0 {
+            nearest = (h, node);
         }
         expansions += 1;
-        if expansions > settings.max_expansions {
-            return None;
+        if expansions > max_expansions {
+            break;
         }
         for p in Primitive::ALL {
             let to = model.predict(&pose, p);
@@ -179,17 +202,23 @@ pub fn route(
             });
         }
     }
-    None
+    Route::Closer(unwind(&nodes, nearest.1, i))
 }
 
-/// The grid cell of a pose, for duplicate detection (5 mm, 0.02 rad).
+/// The grid cell of a pose, for duplicate detection. Turning pushes break the lattice the
+/// straight pushes make, so without coarse cells the search would be a tree of 6^depth nodes.
 fn cell(p: &Pose) -> (i64, i64, i64) {
     (
-        (p.x / 0.005).round() as i64,
-        (p.y / 0.005).round() as i64,
-        (wrap_angle(p.theta) / 0.02).round() as i64,
+        (p.x / CELL).round() as i64,
+        (p.y / CELL).round() as i64,
+        (wrap_angle(p.theta) / CELL_TURN).round() as i64,
     )
 }
+
+/// Cell size in position (m).
+const CELL: f64 = 0.012;
+/// Cell size in orientation (rad).
+const CELL_TURN: f64 = 0.08;
 
 fn unwind(nodes: &[Node], mut at: usize, object: usize) -> Vec<(Action, Pose)> {
     let mut out = Vec::new();
@@ -199,4 +228,142 @@ fn unwind(nodes: &[Node], mut at: usize, object: usize) -> Vec<(Action, Pose)> {
     }
     out.reverse();
     out
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::action_model::{ActionModel, PrimitiveModel};
+    use crate::objective::{Objective, Selector, TermKind, TermSpec};
+    use crate::pose::Displacement;
+    use crate::scene::{Configuration, Object, Obstacle, Scene};
+    use crate::shape::Shape;
+    use crate::table::Table;
+
+    fn model() -> ActionModel {
+        let m = |dx, dy, dtheta| PrimitiveModel {
+            mean: Displacement { dx, dy, dtheta },
+            covariance: [[0.0; 3]; 3],
+            samples: 0,
+        };
+        ActionModel::new([
+            m(0.04, 0.0, 0.0),
+            m(-0.04, 0.0, 0.0),
+            m(0.0, 0.036, 0.0),
+            m(0.0, -0.036, 0.0),
+            m(0.0, 0.02, 0.12),
+            m(0.0, -0.02, -0.12),
+        ])
+    }
+
+    /// Two disks (r = 5 cm) on a 1 × 0.6 table, with a wall across the middle when `wall`.
+    pub(crate) fn problem(poses: Vec<Pose>, wall: bool) -> Problem {
+        let disk = |id: &str| Object {
+            id: id.into(),
+            class: "disk".into(),
+            shape: Shape::Disk { radius: 0.05 },
+        };
+        let scene = Scene {
+            table: Table {
+                x_min: 0.0,
+                x_max: 1.0,
+                y_min: 0.0,
+                y_max: 0.6,
+            },
+            objects: vec![disk("a"), disk("b")],
+            obstacles: if wall {
+                vec![Obstacle {
+                    id: "wall".into(),
+                    shape: Shape::Box {
+                        length: 0.02,
+                        width: 0.36,
+                    },
+                    pose: Pose::new(0.5, 0.2, 0.0),
+                }]
+            } else {
+                vec![]
+            },
+        };
+        let spec = TermSpec {
+            kind: TermKind::Spread,
+            select: vec![Selector::parse("*").unwrap()],
+            weight: 1.0,
+            target: None,
+            period: None,
+        };
+        let objective = Objective::new(&scene, &[spec]).unwrap();
+        Problem::new(
+            scene,
+            Configuration::new(poses),
+            objective,
+            vec![model(), model()],
+            0.01,
+        )
+        .unwrap()
+    }
+
+    fn end_of(p: &Problem, path: &[(Action, Pose)]) -> Vec<Pose> {
+        let mut poses = p.start.poses.clone();
+        for &(a, to) in path {
+            assert!(p.push_valid(&poses, a, &to), "every push is valid");
+            assert_eq!(p.predict(&poses, a), to, "poses follow the model");
+            poses[a.object] = to;
+        }
+        poses
+    }
+
+    #[test]
+    fn straight_runs_take_the_fewest_pushes() {
+        let p = problem(
+            vec![Pose::new(0.2, 0.3, 0.0), Pose::new(0.9, 0.5, 0.0)],
+            false,
+        );
+        let goal = Pose::new(0.36, 0.3, 0.0);
+        let Route::Reached(path) = route(&p, &p.start.poses, 0, &goal, false, &Default::default())
+        else {
+            panic!("an open table is routable");
+        };
+        assert_eq!(path.len(), 4);
+        assert!(path.iter().all(|(a, _)| a.primitive == Primitive::PushPosX));
+    }
+
+    #[test]
+    fn routes_go_around_obstacles() {
+        let p = problem(
+            vec![Pose::new(0.3, 0.2, 0.0), Pose::new(0.9, 0.5, 0.0)],
+            true,
+        );
+        let goal = Pose::new(0.7, 0.2, 0.0);
+        let settings = RouteSettings {
+            max_expansions: 5000,
+            ..Default::default()
+        };
+        let Route::Reached(path) = route(&p, &p.start.poses, 0, &goal, false, &settings) else {
+            panic!("the way round the wall's open end is free");
+        };
+        let end = end_of(&p, &path);
+        assert!(planar_distance(&end[0], &goal) <= 0.7 * 0.04 + 1e-9);
+        assert!(
+            path.len() > 10,
+            "around, not through: {} pushes",
+            path.len()
+        );
+    }
+
+    #[test]
+    fn a_blocked_goal_gets_only_closer() {
+        // The goal is where the other disk sits.
+        let p = problem(
+            vec![Pose::new(0.2, 0.3, 0.0), Pose::new(0.6, 0.3, 0.0)],
+            false,
+        );
+        let goal = Pose::new(0.6, 0.3, 0.0);
+        let Route::Closer(path) = route(&p, &p.start.poses, 0, &goal, false, &Default::default())
+        else {
+            panic!("the goal is occupied");
+        };
+        let end = end_of(&p, &path);
+        assert!(planar_distance(&end[0], &goal) < planar_distance(&p.start.poses[0], &goal));
+        assert!(p.constraints.is_valid(&end));
+    }
 }

@@ -76,7 +76,10 @@ impl<'a> Search<'a> {
     /// best plan (shortcut if enabled).
     pub(crate) fn run(&mut self) -> (StopReason, Plan) {
         while !self.should_stop() {
-            if self.options.gradient_descent && self.iterations % self.options.gd_period.max(1) == 0
+            if self.options.gradient_descent
+                && self
+                    .iterations
+                    .is_multiple_of(self.options.gd_period.max(1))
             {
                 self.gd_round();
             }

@@ -53,11 +53,11 @@ fn replay_cost(problem: &Problem, poses: &[Pose], actions: &[Action]) -> Option<
 fn drop_single(problem: &Problem, actions: &mut Vec<Action>, cost: &mut f64) {
     let before = states(problem, actions);
     for k in (0..actions.len()).rev() {
-        if let Some(c) = replay_cost(problem, &before[k], &actions[k + 1..]) {
-            if c <= *cost + 1e-12 {
-                actions.remove(k);
-                *cost = c;
-            }
+        if let Some(c) = replay_cost(problem, &before[k], &actions[k + 1..])
+            && c <= *cost + 1e-12
+        {
+            actions.remove(k);
+            *cost = c;
         }
     }
 }
@@ -83,11 +83,11 @@ fn drop_opposite_pairs(problem: &Problem, actions: &mut Vec<Action>, cost: &mut 
         let start = states(problem, &actions[..k])
             .pop()
             .expect("states holds the start");
-        if let Some(c) = replay_cost(problem, &start, &without[k..]) {
-            if c <= *cost + 1e-12 {
-                *actions = without;
-                *cost = c;
-            }
+        if let Some(c) = replay_cost(problem, &start, &without[k..])
+            && c <= *cost + 1e-12
+        {
+            *actions = without;
+            *cost = c;
         }
     }
 }
