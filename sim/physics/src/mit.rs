@@ -15,9 +15,9 @@ use crate::tip_path::{TipPath, TipWaypoint};
 use crate::world::World;
 
 /// Tip–object Coulomb friction calibrated on `data/mit-push/abs-train.json` (steel on steel).
-pub const CALIBRATED_TIP_FRICTION: f64 = 0.25;
+pub const CALIBRATED_TIP_FRICTION: f64 = 0.15;
 /// Object–surface Coulomb friction calibrated on `data/mit-push/abs-train.json` (steel on ABS).
-pub const CALIBRATED_SURFACE_FRICTION: f64 = 0.15;
+pub const CALIBRATED_SURFACE_FRICTION: f64 = 0.2;
 /// Density used to derive an object's thickness from its mass and outline (steel), kg/m³.
 pub const STEEL_DENSITY: f64 = 7850.0;
 

@@ -1,0 +1,602 @@
+//! Validation and conversions of the `Bridge` service's messages to and from the sim's physics
+//! types (`taskspace-physics`), and the one mapping of their errors into `tonic::Status`.
+//!
+//! Every message is destructured field by field, so that a field added to the proto fails to
+//! compile here until it is handled.
+
+use taskspace_physics as phys;
+
+use crate::v1;
+
+mod error;
+pub use error::SimRequestError;
+
+type Result<T> = std::result::Result<T, SimRequestError>;
+
+fn invalid(field: impl Into<String>, reason: impl Into<String>) -> SimRequestError {
+    SimRequestError::Invalid {
+        field: field.into(),
+        reason: reason.into(),
+    }
+}
+
+fn finite(field: &str, v: f64) -> Result<f64> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(invalid(field, format!("must be finite, got {v}")))
+    }
+}
+
+fn positive(field: &str, v: f64) -> Result<f64> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(invalid(field, format!("must be positive, got {v}")))
+    }
+}
+
+fn non_negative(field: &str, v: f64) -> Result<f64> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(invalid(
+            field,
+            format!("must be finite and non-negative, got {v}"),
+        ))
+    }
+}
+
+fn required<'a, T>(field: &str, v: Option<&'a T>) -> Result<&'a T> {
+    v.ok_or_else(|| invalid(field, "is required"))
+}
+
+/// A world id from a request: must not be empty.
+pub fn world_id(id: &str) -> Result<String> {
+    if id.is_empty() {
+        Err(invalid("world_id", "must not be empty"))
+    } else {
+        Ok(id.to_owned())
+    }
+}
+
+/// Re-roots a physics validation error at `prefix` (e.g. `scene.`).
+fn rooted(e: phys::PhysicsError, prefix: &str) -> SimRequestError {
+    match e {
+        phys::PhysicsError::InvalidInput { field, reason } => {
+            invalid(format!("{prefix}{field}"), reason)
+        }
+        other => other.into(),
+    }
+}
+
+/// A pose from the wire; every coordinate must be finite.
+pub fn pose_from(path: &str, msg: &v1::Pose2) -> Result<phys::Pose2> {
+    let v1::Pose2 { x, y, theta } = msg;
+    Ok(phys::Pose2::new(
+        finite(&format!("{path}.x"), *x)?,
+        finite(&format!("{path}.y"), *y)?,
+        finite(&format!("{path}.theta"), *theta)?,
+    ))
+}
+
+/// A pose to the wire.
+pub fn pose_to(p: phys::Pose2) -> v1::Pose2 {
+    v1::Pose2 {
+        x: p.x,
+        y: p.y,
+        theta: p.theta,
+    }
+}
+
+fn shape_from(path: &str, msg: &v1::Shape) -> Result<phys::Shape> {
+    let v1::Shape { kind } = msg;
+    match required(path, kind.as_ref())? {
+        v1::shape::Kind::Disk(v1::Disk { radius }) => Ok(phys::Shape::Disk {
+            radius: positive(&format!("{path}.disk.radius"), *radius)?,
+        }),
+        v1::shape::Kind::Box(v1::Box { length, width }) => Ok(phys::Shape::Box {
+            length: positive(&format!("{path}.box.length"), *length)?,
+            width: positive(&format!("{path}.box.width"), *width)?,
+        }),
+        v1::shape::Kind::Polygon(v1::Polygon { points }) => {
+            let mut out = Vec::with_capacity(points.len());
+            for (k, p) in points.iter().enumerate() {
+                let v1::Point2 { x, y } = p;
+                out.push([
+                    finite(&format!("{path}.polygon.points[{k}].x"), *x)?,
+                    finite(&format!("{path}.polygon.points[{k}].y"), *y)?,
+                ]);
+            }
+            phys::geometry::Outline::new(&out)
+                .map_err(|r| invalid(format!("{path}.polygon.points"), r))?;
+            Ok(phys::Shape::Polygon { points: out })
+        }
+    }
+}
+
+/// A scene from the wire, validated (field paths start with `scene.`). Objects without
+/// `physics` get the sim's default mass and friction.
+pub fn scene_from(msg: &v1::Scene) -> Result<phys::SceneSpec> {
+    let v1::Scene { table, objects } = msg;
+    let v1::Table {
+        x_min,
+        x_max,
+        y_min,
+        y_max,
+    } = required("scene.table", table.as_ref())?;
+    let table = phys::Table {
+        x_min: finite("scene.table.x_min", *x_min)?,
+        x_max: finite("scene.table.x_max", *x_max)?,
+        y_min: finite("scene.table.y_min", *y_min)?,
+        y_max: finite("scene.table.y_max", *y_max)?,
+    };
+    let mut specs = Vec::with_capacity(objects.len());
+    for (k, o) in objects.iter().enumerate() {
+        let path = format!("scene.objects[{k}]");
+        let v1::Object {
+            id,
+            class_name,
+            shape,
+            pose,
+            movable,
+            physics,
+        } = o;
+        let shape = shape_from(
+            &format!("{path}.shape"),
+            required(&format!("{path}.shape"), shape.as_ref())?,
+        )?;
+        let pose = pose_from(
+            &format!("{path}.pose"),
+            required(&format!("{path}.pose"), pose.as_ref())?,
+        )?;
+        let (mass, friction) = match physics {
+            Some(v1::Physics { mass, friction }) => (
+                if *movable {
+                    positive(&format!("{path}.physics.mass"), *mass)?
+                } else {
+                    finite(&format!("{path}.physics.mass"), *mass)?
+                },
+                non_negative(&format!("{path}.physics.friction"), *friction)?,
+            ),
+            None => (phys::scene::DEFAULT_MASS, phys::scene::DEFAULT_FRICTION),
+        };
+        specs.push(phys::ObjectSpec {
+            id: id.clone(),
+            class: class_name.clone(),
+            shape,
+            pose,
+            movable: *movable,
+            mass,
+            friction,
+            height: None,
+        });
+    }
+    let scene = phys::SceneSpec {
+        table,
+        objects: specs,
+    };
+    scene.validate().map_err(|e| rooted(e, "scene."))?;
+    Ok(scene)
+}
+
+/// World settings from the wire (absent: all defaults), validated (paths `settings.…`).
+pub fn settings_from(msg: Option<&v1::SimSettings>) -> Result<phys::WorldSettings> {
+    let d = phys::WorldSettings::default();
+    let Some(v1::SimSettings {
+        pusher_radius,
+        push_distance,
+        push_speed,
+        position_noise,
+        angle_noise,
+        seed,
+        tip_friction,
+        object_friction,
+    }) = msg
+    else {
+        return Ok(d);
+    };
+    let s = phys::WorldSettings {
+        pusher_radius: match pusher_radius {
+            Some(v) => positive("settings.pusher_radius", *v)?,
+            None => d.pusher_radius,
+        },
+        push_distance: match push_distance {
+            Some(v) => positive("settings.push_distance", *v)?,
+            None => d.push_distance,
+        },
+        push_speed: match push_speed {
+            Some(v) => positive("settings.push_speed", *v)?,
+            None => d.push_speed,
+        },
+        position_noise: non_negative("settings.position_noise", *position_noise)?,
+        angle_noise: non_negative("settings.angle_noise", *angle_noise)?,
+        seed: *seed,
+        tip_friction: match tip_friction {
+            Some(v) => non_negative("settings.tip_friction", *v)?,
+            None => d.tip_friction,
+        },
+        object_friction: match object_friction {
+            Some(v) => non_negative("settings.object_friction", *v)?,
+            None => d.object_friction,
+        },
+        dt: d.dt,
+    };
+    s.validate().map_err(|e| rooted(e, ""))?;
+    if s.pusher_radius > 0.1 {
+        return Err(invalid(
+            "settings.pusher_radius",
+            format!("must be at most 0.1 m, got {}", s.pusher_radius),
+        ));
+    }
+    if s.push_speed > phys::tip_path::MAX_TIP_SPEED {
+        return Err(invalid(
+            "settings.push_speed",
+            format!(
+                "must be at most {} m/s, got {}",
+                phys::tip_path::MAX_TIP_SPEED,
+                s.push_speed
+            ),
+        ));
+    }
+    Ok(s)
+}
+
+/// A primitive from the wire (`PRIMITIVE_UNSPECIFIED` and unknown values are invalid).
+pub fn primitive_from(field: &str, value: i32) -> Result<phys::Primitive> {
+    match v1::Primitive::try_from(value) {
+        Ok(v1::Primitive::PushPosX) => Ok(phys::Primitive::PushPosX),
+        Ok(v1::Primitive::PushNegX) => Ok(phys::Primitive::PushNegX),
+        Ok(v1::Primitive::PushPosY) => Ok(phys::Primitive::PushPosY),
+        Ok(v1::Primitive::PushNegY) => Ok(phys::Primitive::PushNegY),
+        Ok(v1::Primitive::RotPos) => Ok(phys::Primitive::RotPos),
+        Ok(v1::Primitive::RotNeg) => Ok(phys::Primitive::RotNeg),
+        Ok(v1::Primitive::Unspecified) => Err(invalid(field, "must be specified")),
+        Err(_) => Err(invalid(field, format!("unknown primitive {value}"))),
+    }
+}
+
+/// A validated `CreateWorld` request.
+#[derive(Debug, Clone)]
+pub struct CreateWorld {
+    /// The scene to build.
+    pub scene: phys::SceneSpec,
+    /// The world's settings.
+    pub settings: phys::WorldSettings,
+}
+
+impl TryFrom<&v1::CreateWorldRequest> for CreateWorld {
+    type Error = SimRequestError;
+
+    fn try_from(msg: &v1::CreateWorldRequest) -> Result<Self> {
+        let v1::CreateWorldRequest { scene, settings } = msg;
+        Ok(CreateWorld {
+            scene: scene_from(required("scene", scene.as_ref())?)?,
+            settings: settings_from(settings.as_ref())?,
+        })
+    }
+}
+
+/// A validated `ResetWorld` request.
+#[derive(Debug, Clone)]
+pub struct ResetWorld {
+    /// The world.
+    pub world_id: String,
+    /// A new scene, if given.
+    pub scene: Option<phys::SceneSpec>,
+    /// A new seed, if given.
+    pub seed: Option<u64>,
+}
+
+impl TryFrom<&v1::ResetWorldRequest> for ResetWorld {
+    type Error = SimRequestError;
+
+    fn try_from(msg: &v1::ResetWorldRequest) -> Result<Self> {
+        let v1::ResetWorldRequest {
+            world_id: id,
+            scene,
+            seed,
+        } = msg;
+        Ok(ResetWorld {
+            world_id: world_id(id)?,
+            scene: scene.as_ref().map(scene_from).transpose()?,
+            seed: *seed,
+        })
+    }
+}
+
+/// A validated `ApplyPrimitive` request.
+#[derive(Debug, Clone)]
+pub struct ApplyPrimitive {
+    /// The world.
+    pub world_id: String,
+    /// The object to push.
+    pub object_id: String,
+    /// The push.
+    pub primitive: phys::Primitive,
+    /// The push distance, if overridden (meters, in (0, 1]).
+    pub distance: Option<f64>,
+}
+
+impl TryFrom<&v1::ApplyPrimitiveRequest> for ApplyPrimitive {
+    type Error = SimRequestError;
+
+    fn try_from(msg: &v1::ApplyPrimitiveRequest) -> Result<Self> {
+        let v1::ApplyPrimitiveRequest {
+            world_id: id,
+            object_id,
+            primitive,
+            distance,
+        } = msg;
+        if object_id.is_empty() {
+            return Err(invalid("object_id", "must not be empty"));
+        }
+        let distance = distance.map(|d| positive("distance", d)).transpose()?;
+        if let Some(d) = distance
+            && d > 1.0
+        {
+            return Err(invalid("distance", format!("must be at most 1 m, got {d}")));
+        }
+        Ok(ApplyPrimitive {
+            world_id: world_id(id)?,
+            object_id: object_id.clone(),
+            primitive: primitive_from("primitive", *primitive)?,
+            distance,
+        })
+    }
+}
+
+/// A validated `ApplyTipPath` request.
+#[derive(Debug, Clone)]
+pub struct ApplyTipPath {
+    /// The world.
+    pub world_id: String,
+    /// The tip's path.
+    pub path: phys::TipPath,
+    /// The object whose displacement to report, if any.
+    pub object_id: Option<String>,
+}
+
+impl TryFrom<&v1::ApplyTipPathRequest> for ApplyTipPath {
+    type Error = SimRequestError;
+
+    fn try_from(msg: &v1::ApplyTipPathRequest) -> Result<Self> {
+        let v1::ApplyTipPathRequest {
+            world_id: id,
+            waypoints,
+            object_id,
+            height,
+        } = msg;
+        let path = phys::TipPath {
+            waypoints: waypoints
+                .iter()
+                .map(|w| {
+                    let v1::TipWaypoint { t, x, y } = w;
+                    phys::TipWaypoint {
+                        t: *t,
+                        x: *x,
+                        y: *y,
+                    }
+                })
+                .collect(),
+            height: *height,
+        };
+        path.validate().map_err(|e| rooted(e, ""))?;
+        Ok(ApplyTipPath {
+            world_id: world_id(id)?,
+            path,
+            object_id: (!object_id.is_empty()).then(|| object_id.clone()),
+        })
+    }
+}
+
+/// An observation to the wire.
+pub fn observation_to(o: &phys::Observation) -> v1::Observation {
+    let phys::Observation {
+        objects,
+        sim_time_s,
+    } = o;
+    v1::Observation {
+        objects: objects
+            .iter()
+            .map(|o| {
+                let phys::ObservedObject { id, pose, on_table } = o;
+                v1::ObservedObject {
+                    id: id.clone(),
+                    pose: Some(pose_to(*pose)),
+                    on_table: *on_table,
+                }
+            })
+            .collect(),
+        sim_time_s: *sim_time_s,
+    }
+}
+
+/// A push's outcome to the wire.
+pub fn outcome_to(o: &phys::PushOutcome) -> v1::PushOutcome {
+    let phys::PushOutcome {
+        displacement,
+        observation,
+        cpu_s,
+    } = o;
+    v1::PushOutcome {
+        displacement: displacement.map(|d| {
+            let phys::Displacement { dx, dy, dtheta } = d;
+            v1::Displacement { dx, dy, dtheta }
+        }),
+        observation: Some(observation_to(observation)),
+        cpu_s: *cpu_s,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene() -> v1::Scene {
+        v1::Scene {
+            table: Some(v1::Table {
+                x_min: 0.0,
+                x_max: 1.0,
+                y_min: 0.0,
+                y_max: 1.0,
+            }),
+            objects: vec![v1::Object {
+                id: "a".into(),
+                class_name: "box".into(),
+                shape: Some(v1::Shape {
+                    kind: Some(v1::shape::Kind::Box(v1::Box {
+                        length: 0.1,
+                        width: 0.05,
+                    })),
+                }),
+                pose: Some(v1::Pose2 {
+                    x: 0.5,
+                    y: 0.5,
+                    theta: 0.0,
+                }),
+                movable: true,
+                physics: None,
+            }],
+        }
+    }
+
+    fn status_of(e: SimRequestError) -> tonic::Status {
+        e.into()
+    }
+
+    #[test]
+    fn converts_a_scene_with_defaults() {
+        let s = scene_from(&scene()).unwrap();
+        assert_eq!(s.objects[0].mass, phys::scene::DEFAULT_MASS);
+        assert_eq!(
+            s.objects[0].shape,
+            phys::Shape::Box {
+                length: 0.1,
+                width: 0.05
+            }
+        );
+    }
+
+    #[test]
+    fn bad_fields_are_named() {
+        let mut m = scene();
+        if let Some(v1::shape::Kind::Box(b)) =
+            m.objects[0].shape.as_mut().and_then(|s| s.kind.as_mut())
+        {
+            b.length = -1.0;
+        }
+        let e = scene_from(&m).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "scene.objects[0].shape.box.length: must be positive, got -1"
+        );
+        assert_eq!(status_of(e).code(), tonic::Code::InvalidArgument);
+
+        let mut m = scene();
+        m.objects[0].pose.as_mut().unwrap().theta = f64::NAN;
+        assert!(
+            scene_from(&m)
+                .unwrap_err()
+                .to_string()
+                .starts_with("scene.objects[0].pose.theta")
+        );
+
+        let mut m = scene();
+        m.objects.push(m.objects[0].clone());
+        assert!(
+            scene_from(&m)
+                .unwrap_err()
+                .to_string()
+                .starts_with("scene.objects[1].id: duplicate")
+        );
+
+        let e = primitive_from("primitive", 0).unwrap_err();
+        assert_eq!(e.to_string(), "primitive: must be specified");
+        assert!(primitive_from("primitive", 99).is_err());
+        assert_eq!(
+            primitive_from("primitive", 5).unwrap(),
+            phys::Primitive::RotPos
+        );
+    }
+
+    #[test]
+    fn settings_default_and_validate() {
+        let s = settings_from(None).unwrap();
+        assert_eq!(s, phys::WorldSettings::default());
+        let bad = v1::SimSettings {
+            pusher_radius: Some(f64::NAN),
+            ..Default::default()
+        };
+        assert!(
+            settings_from(Some(&bad))
+                .unwrap_err()
+                .to_string()
+                .starts_with("settings.pusher_radius")
+        );
+        let noisy = v1::SimSettings {
+            position_noise: 0.001,
+            seed: 9,
+            ..Default::default()
+        };
+        let s = settings_from(Some(&noisy)).unwrap();
+        assert_eq!((s.position_noise, s.seed), (0.001, 9));
+    }
+
+    #[test]
+    fn requests_convert_and_tip_paths_are_checked() {
+        let r = v1::ApplyPrimitiveRequest {
+            world_id: "w".into(),
+            object_id: "a".into(),
+            primitive: v1::Primitive::PushNegY as i32,
+            distance: Some(0.02),
+        };
+        let a = ApplyPrimitive::try_from(&r).unwrap();
+        assert_eq!(a.primitive, phys::Primitive::PushNegY);
+        let r = v1::ApplyPrimitiveRequest {
+            distance: Some(f64::NAN),
+            ..r
+        };
+        assert!(
+            ApplyPrimitive::try_from(&r)
+                .unwrap_err()
+                .to_string()
+                .starts_with("distance")
+        );
+        let t = v1::ApplyTipPathRequest {
+            world_id: "w".into(),
+            waypoints: vec![
+                v1::TipWaypoint {
+                    t: 0.0,
+                    x: 0.0,
+                    y: 0.0,
+                },
+                v1::TipWaypoint {
+                    t: 0.0,
+                    x: 0.1,
+                    y: 0.0,
+                },
+            ],
+            object_id: String::new(),
+            height: None,
+        };
+        let e = ApplyTipPath::try_from(&t).unwrap_err();
+        assert!(e.to_string().starts_with("waypoints[1].t"), "{e}");
+        let e = world_id("").unwrap_err();
+        assert_eq!(status_of(e).code(), tonic::Code::InvalidArgument);
+    }
+
+    #[test]
+    fn statuses_by_kind() {
+        let nf = status_of(SimRequestError::UnknownWorld("w".into()));
+        assert_eq!(nf.code(), tonic::Code::NotFound);
+        let obj: SimRequestError = phys::PhysicsError::UnknownObject("x".into()).into();
+        assert_eq!(status_of(obj).code(), tonic::Code::InvalidArgument);
+        let fixed: SimRequestError = phys::PhysicsError::FixedObstacle("x".into()).into();
+        let st = status_of(fixed);
+        assert_eq!(st.code(), tonic::Code::InvalidArgument);
+        assert!(st.message().starts_with("object_id"), "{}", st.message());
+        let off: SimRequestError = phys::PhysicsError::OffTable("x".into()).into();
+        assert_eq!(status_of(off).code(), tonic::Code::FailedPrecondition);
+    }
+}

@@ -1,0 +1,62 @@
+//! # taskspace-sim
+//!
+//! The sim / robot bridge gRPC service (`taskspace.v1.Bridge`) over the rapier3d tabletop
+//! physics of `taskspace-physics`, with grpc.health.v1 health and server reflection. Several
+//! worlds live in one server, each with its own id.
+//!
+//! Run it in-process (tests, the client):
+//!
+//! ```no_run
+//! # async fn run() -> Result<(), taskspace_sim::ServeError> {
+//! let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+//! let addr = listener.local_addr().unwrap();
+//! tokio::spawn(taskspace_sim::serve(listener, taskspace_sim::DEFAULT_MAX_WORLDS, std::future::pending()));
+//! // connect a taskspace_proto::v1::bridge_client::BridgeClient to format!("http://{addr}")
+//! # Ok(()) }
+//! ```
+
+pub mod bench;
+pub mod service;
+
+pub use service::{BridgeService, DEFAULT_MAX_WORLDS};
+
+use std::future::Future;
+use taskspace_proto::v1::bridge_server::BridgeServer;
+use tokio::net::TcpListener;
+use tokio_stream::wrappers::TcpListenerStream;
+
+/// The name under which health reports the Bridge service.
+pub const SERVICE_NAME: &str = "taskspace.v1.Bridge";
+
+/// Errors starting or running the server.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// The reflection service could not load the descriptors.
+    #[error("reflection: {0}")]
+    Reflection(#[from] tonic_reflection::server::Error),
+    /// The transport failed.
+    #[error("transport: {0}")]
+    Transport(#[from] tonic::transport::Error),
+}
+
+/// Serves the Bridge (holding at most `max_worlds` worlds), grpc.health.v1 and reflection on
+/// `listener` until `shutdown` completes.
+pub async fn serve(
+    listener: TcpListener,
+    max_worlds: usize,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<(), ServeError> {
+    let (reporter, health) = tonic_health::server::health_reporter();
+    reporter.set_serving::<BridgeServer<BridgeService>>().await;
+    let reflection = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(taskspace_proto::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1()?;
+    tonic::transport::Server::builder()
+        .add_service(health)
+        .add_service(reflection)
+        .add_service(BridgeServer::new(BridgeService::new(max_worlds)))
+        .serve_with_incoming_shutdown(TcpListenerStream::new(listener), shutdown)
+        .await?;
+    Ok(())
+}

@@ -1,0 +1,263 @@
+//! The `taskspace.v1.Bridge` service: handlers validate and convert (through
+//! `taskspace_proto::sim`), run the physics on a blocking thread under the world's own mutex,
+//! and respond. Worlds are independent: pushes in different worlds run in parallel.
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+
+use taskspace_physics::World;
+use taskspace_proto::sim::{
+    self as conv, ApplyPrimitive, ApplyTipPath, CreateWorld, ResetWorld, SimRequestError,
+};
+use taskspace_proto::v1;
+use tonic::{Request, Response, Status};
+use tracing::{Instrument, info, info_span};
+
+/// Most worlds one server holds at once, unless configured otherwise.
+pub const DEFAULT_MAX_WORLDS: usize = 256;
+/// Most objects in one world's scene.
+pub const MAX_OBJECTS: usize = 500;
+
+type SharedWorld = Arc<Mutex<World>>;
+
+/// The Bridge service: a set of worlds by id.
+#[derive(Debug)]
+pub struct BridgeService {
+    worlds: Mutex<HashMap<String, SharedWorld>>,
+    next_id: AtomicU64,
+    max_worlds: usize,
+}
+
+impl Default for BridgeService {
+    fn default() -> Self {
+        Self::new(DEFAULT_MAX_WORLDS)
+    }
+}
+
+impl BridgeService {
+    /// A service holding at most `max_worlds` worlds.
+    pub fn new(max_worlds: usize) -> Self {
+        Self {
+            worlds: Mutex::new(HashMap::new()),
+            next_id: AtomicU64::new(1),
+            max_worlds: max_worlds.max(1),
+        }
+    }
+
+    fn world(&self, id: &str) -> Result<SharedWorld, SimRequestError> {
+        let id = conv::world_id(id)?;
+        self.worlds
+            .lock()
+            .map_err(|_| SimRequestError::Internal("world table poisoned".into()))?
+            .get(&id)
+            .cloned()
+            .ok_or(SimRequestError::UnknownWorld(id))
+    }
+}
+
+/// Runs `f` on the world on a blocking thread.
+async fn with_world<T: Send + 'static>(
+    world: SharedWorld,
+    f: impl FnOnce(&mut World) -> Result<T, SimRequestError> + Send + 'static,
+) -> Result<T, SimRequestError> {
+    let span = tracing::Span::current();
+    tokio::task::spawn_blocking(move || {
+        let _entered = span.enter();
+        let mut w = world
+            .lock()
+            .map_err(|_| SimRequestError::Internal("a push in this world panicked".into()))?;
+        f(&mut w)
+    })
+    .await
+    .map_err(|e| SimRequestError::Internal(format!("physics worker failed: {e}")))?
+}
+
+fn check_size(scene: Option<&v1::Scene>) -> Result<(), SimRequestError> {
+    let n = scene.map_or(0, |s| s.objects.len());
+    if n > MAX_OBJECTS {
+        return Err(SimRequestError::Invalid {
+            field: "scene.objects".into(),
+            reason: format!("at most {MAX_OBJECTS} objects, got {n}"),
+        });
+    }
+    Ok(())
+}
+
+#[tonic::async_trait]
+impl v1::bridge_server::Bridge for BridgeService {
+    async fn create_world(
+        &self,
+        request: Request<v1::CreateWorldRequest>,
+    ) -> Result<Response<v1::CreateWorldResponse>, Status> {
+        let msg = request.into_inner();
+        let span = info_span!(
+            "create_world",
+            objects = msg.scene.as_ref().map_or(0, |s| s.objects.len()),
+            world_id = tracing::field::Empty
+        );
+        async move {
+            check_size(msg.scene.as_ref())?;
+            let CreateWorld { scene, settings } = CreateWorld::try_from(&msg)?;
+            if self.worlds.lock().map_or(0, |w| w.len()) >= self.max_worlds {
+                return Err(SimRequestError::TooManyWorlds(self.max_worlds));
+            }
+            let (world, observation) = tokio::task::spawn_blocking(move || {
+                World::new(scene, settings).map(|mut w| {
+                    let o = w.observe();
+                    (w, o)
+                })
+            })
+            .await
+            .map_err(|e| SimRequestError::Internal(format!("physics worker failed: {e}")))??;
+            let id = format!("world-{}", self.next_id.fetch_add(1, Ordering::Relaxed));
+            {
+                let mut worlds = self
+                    .worlds
+                    .lock()
+                    .map_err(|_| SimRequestError::Internal("world table poisoned".into()))?;
+                if worlds.len() >= self.max_worlds {
+                    return Err(SimRequestError::TooManyWorlds(self.max_worlds));
+                }
+                worlds.insert(id.clone(), Arc::new(Mutex::new(world)));
+            }
+            tracing::Span::current().record("world_id", id.as_str());
+            info!("created");
+            Ok(Response::new(v1::CreateWorldResponse {
+                world_id: id,
+                observation: Some(conv::observation_to(&observation)),
+            }))
+        }
+        .instrument(span)
+        .await
+        .map_err(|e: SimRequestError| Status::from(e))
+    }
+
+    async fn reset_world(
+        &self,
+        request: Request<v1::ResetWorldRequest>,
+    ) -> Result<Response<v1::Observation>, Status> {
+        let msg = request.into_inner();
+        let span = info_span!("reset_world", world_id = %msg.world_id);
+        async move {
+            check_size(msg.scene.as_ref())?;
+            let ResetWorld {
+                world_id,
+                scene,
+                seed,
+            } = ResetWorld::try_from(&msg)?;
+            let world = self.world(&world_id)?;
+            let o = with_world(world, move |w| {
+                w.reset(scene, seed)?;
+                Ok(w.observe())
+            })
+            .await?;
+            Ok(Response::new(conv::observation_to(&o)))
+        }
+        .instrument(span)
+        .await
+        .map_err(|e: SimRequestError| Status::from(e))
+    }
+
+    async fn observe(
+        &self,
+        request: Request<v1::ObserveRequest>,
+    ) -> Result<Response<v1::Observation>, Status> {
+        let v1::ObserveRequest { world_id } = request.into_inner();
+        let span = info_span!("observe", world_id = %world_id);
+        async move {
+            let world = self.world(&world_id)?;
+            let o = with_world(world, |w| Ok(w.observe())).await?;
+            Ok(Response::new(conv::observation_to(&o)))
+        }
+        .instrument(span)
+        .await
+        .map_err(|e: SimRequestError| Status::from(e))
+    }
+
+    async fn apply_primitive(
+        &self,
+        request: Request<v1::ApplyPrimitiveRequest>,
+    ) -> Result<Response<v1::PushOutcome>, Status> {
+        let msg = request.into_inner();
+        let span = info_span!(
+            "apply_primitive",
+            world_id = %msg.world_id,
+            object_id = %msg.object_id,
+            primitive = msg.primitive
+        );
+        async move {
+            let ApplyPrimitive {
+                world_id,
+                object_id,
+                primitive,
+                distance,
+            } = ApplyPrimitive::try_from(&msg)?;
+            let world = self.world(&world_id)?;
+            let out = with_world(world, move |w| {
+                Ok(w.apply_primitive(&object_id, primitive, distance)?)
+            })
+            .await?;
+            info!(cpu_ms = out.cpu_s * 1e3, "pushed");
+            Ok(Response::new(conv::outcome_to(&out)))
+        }
+        .instrument(span)
+        .await
+        .map_err(|e: SimRequestError| Status::from(e))
+    }
+
+    async fn apply_tip_path(
+        &self,
+        request: Request<v1::ApplyTipPathRequest>,
+    ) -> Result<Response<v1::PushOutcome>, Status> {
+        let msg = request.into_inner();
+        let span = info_span!(
+            "apply_tip_path",
+            world_id = %msg.world_id,
+            waypoints = msg.waypoints.len()
+        );
+        async move {
+            let ApplyTipPath {
+                world_id,
+                path,
+                object_id,
+            } = ApplyTipPath::try_from(&msg)?;
+            let world = self.world(&world_id)?;
+            let out = with_world(world, move |w| {
+                Ok(w.apply_tip_path(&path, object_id.as_deref())?)
+            })
+            .await?;
+            info!(cpu_ms = out.cpu_s * 1e3, "pushed");
+            Ok(Response::new(conv::outcome_to(&out)))
+        }
+        .instrument(span)
+        .await
+        .map_err(|e: SimRequestError| Status::from(e))
+    }
+
+    async fn close_world(
+        &self,
+        request: Request<v1::CloseWorldRequest>,
+    ) -> Result<Response<v1::CloseWorldResponse>, Status> {
+        let v1::CloseWorldRequest { world_id } = request.into_inner();
+        let span = info_span!("close_world", world_id = %world_id);
+        async move {
+            let id = conv::world_id(&world_id)?;
+            let removed = self
+                .worlds
+                .lock()
+                .map_err(|_| SimRequestError::Internal("world table poisoned".into()))?
+                .remove(&id);
+            match removed {
+                Some(_) => {
+                    info!("closed");
+                    Ok(Response::new(v1::CloseWorldResponse {}))
+                }
+                None => Err(SimRequestError::UnknownWorld(id)),
+            }
+        }
+        .instrument(span)
+        .await
+        .map_err(|e: SimRequestError| Status::from(e))
+    }
+}
