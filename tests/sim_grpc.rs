@@ -149,7 +149,7 @@ async fn serves_health_and_pushes_objects_through_grpc() {
         .await
         .unwrap()
         .into_inner();
-    let p = pose_of(&seen, "far").clone();
+    let p = *pose_of(&seen, "far");
     let (s, co) = p.theta.sin_cos();
     // From 8 cm behind the centre (face at 6 cm, ball radius 1 cm: 1 cm of free travel), 4 cm
     // along the object's x axis: the object moves about 3 cm.

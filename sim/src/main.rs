@@ -164,13 +164,32 @@ fn serve(listen: &str, max_worlds: usize) -> anyhow::Result<ExitCode> {
             .await
             .with_context(|| format!("binding {listen}"))?;
         tracing::info!(addr = %listener.local_addr()?, "taskspace-sim listening");
-        taskspace_sim::serve(listener, max_worlds, async {
-            let _ = tokio::signal::ctrl_c().await;
-            tracing::info!("shutting down");
-        })
-        .await?;
+        taskspace_sim::serve(listener, max_worlds, shutdown_signal()).await?;
         Ok(ExitCode::SUCCESS)
     })
+}
+
+/// Completes on SIGINT or SIGTERM (as sent by `docker stop`).
+async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        _ = ctrl_c => {}
+        _ = term => {}
+    }
+    tracing::info!("shutting down");
 }
 
 fn probe(addr: &str) -> anyhow::Result<ExitCode> {
@@ -252,6 +271,7 @@ fn print_replay(file: &str, p: &ReplayParams, r: &mit::ReplayReport) {
         .outline_yaw_offsets_deg
         .iter()
         .filter(|(_, a)| **a != 0.0)
+        .map(|(k, a)| (k, format!("{a:.1}")))
         .collect();
     if !offsets.is_empty() {
         println!("outline heading offsets (deg): {offsets:?}");
