@@ -50,3 +50,18 @@ pub fn plan_request(name: &str, options: v1::PlannerOptions) -> v1::PlanRequest 
         options: Some(options),
     }
 }
+
+/// Starts a sim bridge on 127.0.0.1:0.
+pub async fn start_sim() -> Server {
+    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind port 0");
+    let url = format!("http://{}", listener.local_addr().expect("local addr"));
+    let (tx, rx) = oneshot::channel::<()>();
+    tokio::spawn(async move {
+        taskspace_sim::serve(listener, taskspace_sim::DEFAULT_MAX_WORLDS, async {
+            let _ = rx.await;
+        })
+        .await
+        .expect("sim serves");
+    });
+    Server { url, _stop: tx }
+}

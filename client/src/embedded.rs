@@ -38,3 +38,23 @@ pub async fn start_planner(limits: taskspace_server::Limits) -> anyhow::Result<E
         stop: Some(tx),
     })
 }
+
+/// Starts a sim bridge on a free loopback port.
+pub async fn start_sim() -> anyhow::Result<Embedded> {
+    let listener = TcpListener::bind("127.0.0.1:0").await?;
+    let url = format!("http://{}", listener.local_addr()?);
+    let (tx, rx) = oneshot::channel::<()>();
+    tokio::spawn(async move {
+        if let Err(e) = taskspace_sim::serve(listener, taskspace_sim::DEFAULT_MAX_WORLDS, async {
+            let _ = rx.await;
+        })
+        .await
+        {
+            tracing::error!(error = %e, "embedded sim stopped");
+        }
+    });
+    Ok(Embedded {
+        url,
+        stop: Some(tx),
+    })
+}

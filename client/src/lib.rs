@@ -5,4 +5,6 @@ pub mod bench;
 pub mod embedded;
 pub mod learn;
 pub mod plan;
+pub mod report;
+pub mod run;
 pub mod scenario;

@@ -4,7 +4,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::time::Duration;
-use taskspace_client::{bench, embedded, plan, scenario};
+use taskspace_client::{bench, embedded, learn, plan, report, run, scenario};
 
 #[derive(Parser)]
 #[command(
@@ -47,6 +47,55 @@ enum Command {
         /// Where to write the plan.
         #[arg(long, default_value = "plan.json")]
         out: PathBuf,
+    },
+    /// LEARN_MODEL (Fig. 2): pushes every movable object with every primitive on the bridge
+    /// until each model's mean is known; saves every sample as it arrives and resumes from them.
+    Learn {
+        /// The scenario.
+        scenario: PathBuf,
+        /// Bridge URL; without it a sim is started in-process on a loopback port.
+        #[arg(long)]
+        sim: Option<String>,
+        /// Where to write the models (the sample log goes beside it, MODELS.samples.jsonl).
+        #[arg(long, default_value = "models.json")]
+        out: PathBuf,
+        #[command(flatten)]
+        learning: LearnArgs,
+    },
+    /// The closed loop: learn (or load --models), plan, execute on the bridge, replan on drift;
+    /// prints a summary and writes a report.
+    Run {
+        /// The scenario.
+        scenario: PathBuf,
+        /// Planner URL; without it a planner is started in-process.
+        #[arg(long)]
+        planner: Option<String>,
+        /// Bridge URL; without it a sim is started in-process.
+        #[arg(long)]
+        sim: Option<String>,
+        /// Budget of each (re)plan, ms.
+        #[arg(long, default_value_t = 2000)]
+        budget_ms: u64,
+        /// Most pushes executed.
+        #[arg(long, default_value_t = 400)]
+        push_budget: usize,
+        /// Replan when an object is this far from its prediction (m).
+        #[arg(long, default_value_t = 0.02)]
+        drift: f64,
+        /// Models to use instead of learning.
+        #[arg(long)]
+        models: Option<PathBuf>,
+        /// Where to keep learned models and their samples (default: DIR/models.json with --report, else models.json).
+        #[arg(long)]
+        models_out: Option<PathBuf>,
+        /// Write index.html and run.json here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Seed of the planner (and, offset, of the bridge's noise).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[command(flatten)]
+        learning: LearnArgs,
     },
     /// Prints the paper's Fig. 9 columns for the shipped scenarios (a benchmark, not a test).
     Bench {
@@ -100,7 +149,7 @@ async fn main() -> anyhow::Result<()> {
                 seed,
                 no_gd,
                 workers,
-                target_cost: None,
+                ..Default::default()
             };
             let _embedded;
             let url = match server {
@@ -136,6 +185,104 @@ async fn main() -> anyhow::Result<()> {
                 file.seconds,
                 out.display()
             );
+        }
+        Command::Learn {
+            scenario,
+            sim,
+            out,
+            learning,
+        } => {
+            let s = scenario::Scenario::load(&scenario)?;
+            let _embedded;
+            let url = match sim {
+                Some(url) => url,
+                None => {
+                    _embedded = embedded::start_sim().await?;
+                    _embedded.url.clone()
+                }
+            };
+            let mut bridge = connect_bridge(&url).await?;
+            learn_and_save(&mut bridge, &s, &learning.settings(1), &out).await?;
+            println!("wrote {}", out.display());
+        }
+        Command::Run {
+            scenario,
+            planner,
+            sim,
+            budget_ms,
+            push_budget,
+            drift,
+            models,
+            models_out,
+            report,
+            seed,
+            learning,
+        } => {
+            let s = scenario::Scenario::load(&scenario)?;
+            let (_p, _s);
+            let planner_url = match planner {
+                Some(url) => url,
+                None => {
+                    _p = embedded::start_planner(taskspace_server::Limits::default()).await?;
+                    _p.url.clone()
+                }
+            };
+            let sim_url = match sim {
+                Some(url) => url,
+                None => {
+                    _s = embedded::start_sim().await?;
+                    _s.url.clone()
+                }
+            };
+            let mut services = run::Services {
+                planner: plan::connect(&planner_url).await?,
+                bridge: connect_bridge(&sim_url).await?,
+            };
+            let (models, learn_pushes, learn_seconds) = match models {
+                Some(p) => (scenario::ModelsFile::load(&p)?, 0, 0.0),
+                None => {
+                    let out = models_out.unwrap_or_else(|| {
+                        report
+                            .as_ref()
+                            .map_or(PathBuf::from("models.json"), |d| d.join("models.json"))
+                    });
+                    learn_and_save(
+                        &mut services.bridge,
+                        &s,
+                        &learning.settings(seed.wrapping_add(1)),
+                        &out,
+                    )
+                    .await?
+                }
+            };
+            let settings = run::RunSettings {
+                plan: plan::PlanSettings {
+                    budget_ms,
+                    seed,
+                    clearance: Some(run::EXECUTION_CLEARANCE),
+                    ..Default::default()
+                },
+                push_budget,
+                drift_position: drift,
+                sim: learning.sim_settings(seed.wrapping_add(2)),
+                ..Default::default()
+            };
+            let bar = plan::spinner("running");
+            let record = run::run_loop(
+                &mut services,
+                &s,
+                &models,
+                &settings,
+                (learn_pushes, learn_seconds),
+                Some(&bar),
+            )
+            .await?;
+            bar.finish_and_clear();
+            print!("{}", run::format_summary(&record.summary));
+            if let Some(dir) = report {
+                report::write(&dir, &s, &record)?;
+                println!("report: {}", dir.join("index.html").display());
+            }
         }
         Command::Bench {
             scenarios,
@@ -182,6 +329,108 @@ async fn main() -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// Settings of learning and of the bridge's camera.
+#[derive(clap::Args, Clone)]
+struct LearnArgs {
+    /// Stop a model once the standard error of dx and dy is under this (m)…
+    #[arg(long, default_value_t = 0.001)]
+    sem_position: f64,
+    /// …and of dθ under this (rad).
+    #[arg(long, default_value_t = 0.005)]
+    sem_angle: f64,
+    /// Fewest pushes per (object, primitive).
+    #[arg(long, default_value_t = 5)]
+    min_samples: u64,
+    /// Most pushes per (object, primitive).
+    #[arg(long, default_value_t = 40)]
+    max_samples: u64,
+    /// Objects of one class share their samples (one model per class).
+    #[arg(long)]
+    share_class: bool,
+    /// Camera noise: position std (m).
+    #[arg(long, default_value_t = 0.001)]
+    position_noise: f64,
+    /// Camera noise: angle std (rad).
+    #[arg(long, default_value_t = 0.005)]
+    angle_noise: f64,
+}
+
+impl LearnArgs {
+    fn sim_settings(&self, seed: u64) -> taskspace_proto::v1::SimSettings {
+        taskspace_proto::v1::SimSettings {
+            position_noise: self.position_noise,
+            angle_noise: self.angle_noise,
+            seed,
+            ..Default::default()
+        }
+    }
+
+    fn settings(&self, seed: u64) -> learn::LearnSettings {
+        learn::LearnSettings {
+            rule: learn::stopping::StoppingRule {
+                position_sem: self.sem_position,
+                angle_sem: self.sem_angle,
+                min_samples: self.min_samples,
+                max_samples: self.max_samples.max(self.min_samples),
+            },
+            share_class: self.share_class,
+            sim: self.sim_settings(seed),
+            ..Default::default()
+        }
+    }
+}
+
+/// Connects to a bridge at `url`.
+async fn connect_bridge(
+    url: &str,
+) -> anyhow::Result<taskspace_proto::v1::bridge_client::BridgeClient<tonic::transport::Channel>> {
+    let channel = tonic::transport::Endpoint::from_shared(url.to_string())?
+        .connect_timeout(Duration::from_secs(5))
+        .connect()
+        .await
+        .with_context(|| format!("connecting to the bridge at {url}"))?;
+    Ok(taskspace_proto::v1::bridge_client::BridgeClient::new(
+        channel,
+    ))
+}
+
+/// The sample log beside a models file.
+fn log_path(models: &std::path::Path) -> PathBuf {
+    models.with_extension("samples.jsonl")
+}
+
+/// Learns and saves the models; returns them with the pushes it made and the seconds it took.
+async fn learn_and_save(
+    bridge: &mut taskspace_proto::v1::bridge_client::BridgeClient<tonic::transport::Channel>,
+    s: &scenario::Scenario,
+    settings: &learn::LearnSettings,
+    out: &std::path::Path,
+) -> anyhow::Result<(scenario::ModelsFile, usize, f64)> {
+    let t = std::time::Instant::now();
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("learning {bar:30} {pos}/{len} {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let learned = learn::learn(bridge, s, settings, &log_path(out), Some(&bar)).await?;
+    bar.finish_and_clear();
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(out, serde_json::to_string_pretty(&learned.models)?)?;
+    eprintln!(
+        "learned {} models ({} pushes now, {} resumed from {})",
+        learned.models.objects.len() + learned.models.classes.len(),
+        learned.pushes,
+        learned.resumed,
+        log_path(out).display()
+    );
+    Ok((learned.models, learned.pushes, t.elapsed().as_secs_f64()))
 }
 
 fn default_scenarios() -> anyhow::Result<Vec<PathBuf>> {

@@ -26,6 +26,8 @@ pub struct PlanSettings {
     pub workers: u32,
     /// Stop at this cost.
     pub target_cost: Option<f64>,
+    /// Room pushes keep from edges and other objects (m); `None`: the planner's default.
+    pub clearance: Option<f64>,
 }
 
 /// PLAN.json.
@@ -78,6 +80,7 @@ pub fn request(
             target_cost: settings.target_cost,
             seed: settings.seed,
             workers: settings.workers,
+            clearance: settings.clearance,
             ..Default::default()
         }),
     }

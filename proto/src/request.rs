@@ -7,6 +7,9 @@ use crate::scene::SceneParts;
 use crate::v1;
 use std::time::Duration;
 use taskspace_core::constraints::DEFAULT_PUSHER_RADIUS;
+
+/// Default clearance of pushes from the table's edge and from other objects (m).
+pub const DEFAULT_CLEARANCE: f64 = 0.005;
 use taskspace_core::{Configuration, Objective, Options, Problem, Scene};
 
 /// A validated `PlanRequest`.
@@ -41,8 +44,9 @@ impl TryFrom<&v1::PlanRequest> for PlanJob {
         let default = v1::PlannerOptions::default();
         let o = options.as_ref().unwrap_or(&default);
         let (options, pusher_radius, limits) = options_from(o)?;
-        let problem = Problem::new(scene, start, objective, models, pusher_radius)
+        let mut problem = Problem::new(scene, start, objective, models, pusher_radius)
             .map_err(|e| FieldError::new("scene", e.to_string()))?;
+        problem.set_clearance(limits.clearance);
         Ok(PlanJob {
             problem,
             options,
@@ -90,6 +94,7 @@ fn objective_for(scene: &Scene, msg: &v1::Objective) -> Result<Objective, FieldE
 }
 
 struct Limits {
+    clearance: f64,
     seed: u64,
     budget: Option<Duration>,
     max_nodes: Option<usize>,
@@ -111,6 +116,7 @@ fn options_from(o: &v1::PlannerOptions) -> Result<(Options, f64, Limits), FieldE
         pusher_radius,
         disable_shortcut,
         progress_interval_ms,
+        clearance,
     } = *o;
     let mut options = Options::default();
     if let Some(e) = epsilon {
@@ -160,10 +166,26 @@ fn options_from(o: &v1::PlannerOptions) -> Result<(Options, f64, Limits), FieldE
         }
         None => DEFAULT_PUSHER_RADIUS,
     };
+    let clearance = match clearance {
+        Some(c) => {
+            let c = non_negative("options.clearance", c)?;
+            if c > 0.1 {
+                return Err(FieldError::new(
+                    "options.clearance",
+                    format!("must be at most 0.1 m, got {c}"),
+                ));
+            }
+            c
+        }
+        None => DEFAULT_CLEARANCE,
+    };
+    // DIRECTGD's minima keep a little more room than pushes need, so they can be reached.
+    options.descent.margin = options.descent.margin.max(clearance + 0.002);
     let target_cost = target_cost
         .map(|c| finite("options.target_cost", c))
         .transpose()?;
     let limits = Limits {
+        clearance,
         seed,
         budget: (budget_ms > 0).then(|| Duration::from_millis(budget_ms)),
         max_nodes: (max_nodes > 0).then_some(max_nodes.min(usize::MAX as u64) as usize),

@@ -67,6 +67,7 @@ pub struct Constraints {
     obstacles: Vec<Fixed>,
     pusher: SharedShape,
     pusher_radius: f64,
+    clearance: f64,
 }
 
 impl Constraints {
@@ -97,7 +98,21 @@ impl Constraints {
             obstacles,
             pusher: SharedShape::new(Ball::new(pusher_radius as f32)),
             pusher_radius,
+            clearance: 0.0,
         }
+    }
+
+    /// Sets the clearance pushes keep: a push may not end closer than `clearance` to the
+    /// table's edge, another object or an obstacle, unless it ends no closer than it began.
+    /// A margin for execution error — real pushes never land exactly where the model says —
+    /// that never traps an object which starts closer.
+    pub fn set_clearance(&mut self, clearance: f64) {
+        self.clearance = clearance.max(0.0);
+    }
+
+    /// The clearance pushes keep (m).
+    pub fn clearance(&self) -> f64 {
+        self.clearance
     }
 
     /// The table.
@@ -192,7 +207,53 @@ impl Constraints {
         (1..=steps).all(|s| {
             let p = from.lerp(to, s as f64 / steps as f64);
             self.object_clear(i, &p, poses) && self.pusher_clear(i, &p, primitive, poses)
-        })
+        }) && self.keeps_clearance(i, &from, to, poses)
+    }
+
+    /// True when object `i`, moved from `from` to `to`, ends at least the clearance from the
+    /// table's edge and from everything else — or no closer than it started.
+    fn keeps_clearance(&self, i: usize, from: &Pose, to: &Pose, poses: &[Pose]) -> bool {
+        let c = self.clearance;
+        if c <= 0.0 {
+            return true;
+        }
+        let enough = |before: f64, after: f64| after >= c.min(before) - 1e-9;
+        let edge = |p: &Pose| {
+            let b = self.bodies[i].shape.aabb(p);
+            let t = &self.table;
+            (b[0] - t.x_min)
+                .min(t.x_max - b[1])
+                .min(b[2] - t.y_min)
+                .min(t.y_max - b[3])
+        };
+        if !enough(edge(from), edge(to)) {
+            return false;
+        }
+        let a = &self.bodies[i];
+        let gap = |p: &Pose, q: &Pose, collider: &SharedShape| {
+            parry2d::query::distance(
+                &parry_pose(p),
+                a.collider.as_ref(),
+                &parry_pose(q),
+                collider.as_ref(),
+            )
+            .map_or(0.0, |d| f64::from(d.distance))
+        };
+        let near = |q: &Pose, radius: f64| within(to, q, a.radius + radius + c);
+        let objects_ok = poses.iter().enumerate().all(|(j, q)| {
+            j == i || !near(q, self.bodies[j].radius) || {
+                let collider = &self.bodies[j].collider;
+                enough(gap(from, q, collider), gap(to, q, collider))
+            }
+        });
+        objects_ok
+            && self.obstacles.iter().all(|o| {
+                !near(&o.pose, o.radius)
+                    || enough(
+                        gap(from, &o.pose, &o.collider),
+                        gap(to, &o.pose, &o.collider),
+                    )
+            })
     }
 
     /// True when the pusher disk, touching object `i` at `pose` where `primitive` pushes, is
@@ -386,6 +447,25 @@ mod tests {
         assert!(!c.push_valid(&poses, 0, Primitive::PushPosX, &to));
         let free = [Pose::new(0.3, 0.5, 0.0), Pose::new(0.3, 0.2, 0.0)];
         assert!(c.push_valid(&free, 0, Primitive::PushPosX, &to));
+    }
+
+    #[test]
+    fn clearance_keeps_pushes_off_the_edge_but_never_traps() {
+        let mut c = Constraints::new(&scene(), 0.01);
+        c.set_clearance(0.02);
+        let poses = [Pose::new(0.5, 0.3, 0.0), Pose::new(0.3, 0.12, 0.0)];
+        // The disk (radius 0.05) may not end 1 cm from the bottom edge…
+        assert!(!c.push_valid(&poses, 1, Primitive::PushNegY, &Pose::new(0.3, 0.06, 0.0)));
+        // …but may end 3 cm from it.
+        assert!(c.push_valid(&poses, 1, Primitive::PushNegY, &Pose::new(0.3, 0.08, 0.0)));
+        // Starting 1 cm from the edge, it may move along it, and away from it.
+        let close = [Pose::new(0.5, 0.3, 0.0), Pose::new(0.3, 0.06, 0.0)];
+        assert!(c.push_valid(&close, 1, Primitive::PushPosX, &Pose::new(0.34, 0.06, 0.0)));
+        assert!(c.push_valid(&close, 1, Primitive::PushPosY, &Pose::new(0.3, 0.1, 0.0)));
+        // Between objects too: the box's +x face is at 0.6; the disk may not stop 1 cm short.
+        let pair = [Pose::new(0.5, 0.3, 0.0), Pose::new(0.7, 0.3, 0.0)];
+        assert!(!c.push_valid(&pair, 1, Primitive::PushNegX, &Pose::new(0.66, 0.3, 0.0)));
+        assert!(c.push_valid(&pair, 1, Primitive::PushNegX, &Pose::new(0.68, 0.3, 0.0)));
     }
 
     #[test]

@@ -82,6 +82,12 @@ impl Problem {
         })
     }
 
+    /// Keeps every push at least `clearance` from the table's edge and from everything else
+    /// (see [`Constraints::set_clearance`]).
+    pub fn set_clearance(&mut self, clearance: f64) {
+        self.constraints.set_clearance(clearance);
+    }
+
     /// Number of movable objects.
     pub fn objects(&self) -> usize {
         self.scene.objects.len()

@@ -1,0 +1,386 @@
+//! The run report: one self-contained HTML page with SVG drawings — the table with every state
+//! each object visited (like the paper's Fig. 1, 6, 7), the learned models with 95 % intervals
+//! (like Fig. 3), and the cost over pushes with the replans marked — beside `run.json`.
+
+use crate::run::RunRecord;
+use crate::scenario::{ObjectSpec, PoseSpec, Scenario, ShapeSpec};
+use std::fmt::Write;
+use std::path::Path;
+
+const PALETTE: [&str; 10] = [
+    "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2",
+    "#bcbd22", "#7f7f7f",
+];
+
+/// Writes `index.html` and `run.json` into `dir`.
+pub fn write(dir: &Path, scenario: &Scenario, record: &RunRecord) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    std::fs::write(dir.join("run.json"), serde_json::to_string_pretty(record)?)?;
+    std::fs::write(dir.join("index.html"), html(scenario, record))?;
+    Ok(())
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// The page.
+pub fn html(s: &Scenario, r: &RunRecord) -> String {
+    let m = &r.summary;
+    let mut out = String::new();
+    let _ = write!(
+        out,
+        r#"<!doctype html><html lang="en"><head><meta charset="utf-8"><title>taskspace run: {name}</title>
+<style>
+body{{font:15px/1.45 system-ui,-apple-system,Segoe UI,sans-serif;margin:2rem auto;max-width:1100px;color:#222;padding:0 1rem}}
+h1{{font-size:1.5rem;margin-bottom:.2rem}} h2{{font-size:1.15rem;margin-top:2rem;border-bottom:1px solid #ddd;padding-bottom:.2rem}}
+.sub{{color:#666;margin-top:0}} .cards{{display:flex;gap:.8rem;flex-wrap:wrap;margin:1rem 0}}
+.card{{border:1px solid #ddd;border-radius:8px;padding:.5rem .9rem;min-width:7.5rem}} .card b{{display:block;font-size:1.3rem}}
+.card span{{color:#666;font-size:.85rem}} svg{{background:#fff}} table{{border-collapse:collapse;font-size:.85rem}}
+td,th{{padding:.15rem .5rem;border-bottom:1px solid #eee;text-align:right}} th:first-child,td:first-child{{text-align:left}}
+.legend span{{display:inline-block;margin-right:1rem}} .sw{{display:inline-block;width:.8rem;height:.8rem;border-radius:2px;margin-right:.3rem;vertical-align:-1px}}
+</style></head><body>
+<h1>{name}</h1><p class="sub">{summary}</p>
+<div class="cards">
+<div class="card"><b>{pushes}</b><span>pushes executed</span></div>
+<div class="card"><b>{replans}</b><span>replans</span></div>
+<div class="card"><b>{c0:.3} → {c1:.3}</b><span>observed cost</span></div>
+<div class="card"><b>{valid}</b><span>final state</span></div>
+<div class="card"><b>{tl:.1} / {tp:.1} / {te:.1} s</b><span>learn / plan / execute</span></div>
+</div>
+<p>Stopped: {stop}.</p>
+"#,
+        name = esc(&s.name),
+        summary = esc(&s.summary),
+        pushes = m.pushes,
+        replans = m.replans,
+        c0 = m.initial_cost,
+        c1 = m.final_cost,
+        valid = if m.final_valid { "valid" } else { "INVALID" },
+        tl = m.learn_seconds,
+        tp = m.plan_seconds,
+        te = m.execute_seconds,
+        stop = esc(&m.stop),
+    );
+    out += "<h2>The table: start (dashed), every state visited (thin), end (filled)</h2>\n";
+    out += &legend(s);
+    out += &table_svg(s, r);
+    out += "<h2>Cost over pushes (observed), replans marked</h2>\n";
+    out += &cost_svg(r);
+    out += "<h2>Learned models: mean displacement per push, bars ±1.96σ (95 % of pushes)</h2>\n";
+    out += &models_svg(s, r);
+    out += &plans_table(r);
+    out += "</body></html>\n";
+    out
+}
+
+fn legend(s: &Scenario) -> String {
+    let mut out = String::from("<p class=\"legend\">");
+    for (i, o) in s.objects.iter().enumerate() {
+        let color = if o.movable {
+            PALETTE[i % PALETTE.len()]
+        } else {
+            "#888"
+        };
+        let _ = write!(
+            out,
+            "<span><i class=\"sw\" style=\"background:{color}\"></i>{}</span>",
+            esc(&o.id)
+        );
+    }
+    out + "</p>\n"
+}
+
+struct Frame {
+    x0: f64,
+    y1: f64,
+    scale: f64,
+}
+
+impl Frame {
+    fn px(&self, x: f64, y: f64) -> (f64, f64) {
+        (
+            (x - self.x0) * self.scale + 20.0,
+            (self.y1 - y) * self.scale + 20.0,
+        )
+    }
+}
+
+fn outline(f: &Frame, o: &ObjectSpec, p: &PoseSpec, style: &str) -> String {
+    let pts: Vec<[f64; 2]> = match &o.shape {
+        ShapeSpec::Disk { radius } => {
+            let (cx, cy) = f.px(p.x, p.y);
+            // A radius line shows the disk's orientation.
+            let (ex, ey) = f.px(p.x + radius * p.theta.cos(), p.y + radius * p.theta.sin());
+            return format!(
+                "<circle cx=\"{cx:.1}\" cy=\"{cy:.1}\" r=\"{:.1}\" {style}/><line x1=\"{cx:.1}\" y1=\"{cy:.1}\" x2=\"{ex:.1}\" y2=\"{ey:.1}\" {style} fill=\"none\"/>",
+                radius * f.scale
+            );
+        }
+        ShapeSpec::Box { length, width } => {
+            let (l, w) = (length / 2.0, width / 2.0);
+            vec![[-l, -w], [l, -w], [l, w], [-l, w]]
+        }
+        ShapeSpec::Polygon { points } => points.clone(),
+    };
+    let (s, c) = p.theta.sin_cos();
+    let d: Vec<String> = pts
+        .iter()
+        .map(|q| {
+            let (x, y) = f.px(p.x + c * q[0] - s * q[1], p.y + s * q[0] + c * q[1]);
+            format!("{x:.1},{y:.1}")
+        })
+        .collect();
+    format!("<polygon points=\"{}\" {style}/>", d.join(" "))
+}
+
+fn table_svg(s: &Scenario, r: &RunRecord) -> String {
+    let t = s.table;
+    let scale = 900.0 / (t.x_max - t.x_min).max(1e-9);
+    let f = Frame {
+        x0: t.x_min,
+        y1: t.y_max,
+        scale,
+    };
+    let (w, h) = (
+        (t.x_max - t.x_min) * scale + 40.0,
+        (t.y_max - t.y_min) * scale + 40.0,
+    );
+    let mut out = format!(
+        "<svg viewBox=\"0 0 {w:.0} {h:.0}\" width=\"100%\" role=\"img\" aria-label=\"table\">"
+    );
+    let _ = write!(
+        out,
+        "<rect x=\"20\" y=\"20\" width=\"{:.1}\" height=\"{:.1}\" fill=\"#f6f1e7\" stroke=\"#8a7a5c\" stroke-width=\"2\"/>",
+        w - 40.0,
+        h - 40.0
+    );
+    for (i, o) in s.objects.iter().enumerate() {
+        if !o.movable {
+            out += &outline(&f, o, &o.pose, "fill=\"#999\" stroke=\"#555\"");
+            continue;
+        }
+        let color = PALETTE[i % PALETTE.len()];
+        let start = r.initial_observed_poses.get(&o.id).unwrap_or(&o.pose);
+        out += &outline(
+            &f,
+            o,
+            start,
+            &format!(
+                "fill=\"none\" stroke=\"{color}\" stroke-width=\"2\" stroke-dasharray=\"6 4\""
+            ),
+        );
+        let mut last = *start;
+        for step in &r.steps {
+            if let Some(p) = step.observed.get(&o.id) {
+                if (p.x - last.x).hypot(p.y - last.y) > 1e-4 || (p.theta - last.theta).abs() > 1e-3
+                {
+                    out += &outline(
+                        &f,
+                        o,
+                        p,
+                        &format!(
+                            "fill=\"none\" stroke=\"{color}\" stroke-width=\"0.8\" stroke-opacity=\"0.45\""
+                        ),
+                    );
+                    last = *p;
+                }
+            }
+        }
+        let end = r.final_observed_poses.get(&o.id).unwrap_or(start);
+        out += &outline(
+            &f,
+            o,
+            end,
+            &format!(
+                "fill=\"{color}\" fill-opacity=\"0.25\" stroke=\"{color}\" stroke-width=\"2.2\""
+            ),
+        );
+        let (lx, ly) = f.px(end.x, end.y);
+        let _ = write!(
+            out,
+            "<text x=\"{lx:.1}\" y=\"{ly:.1}\" font-size=\"12\" text-anchor=\"middle\" fill=\"#222\">{}</text>",
+            esc(&o.id)
+        );
+    }
+    out + "</svg>\n"
+}
+
+fn cost_svg(r: &RunRecord) -> String {
+    let (w, h, pad) = (900.0, 260.0, 45.0);
+    let mut costs = vec![r.summary.initial_cost];
+    costs.extend(r.steps.iter().map(|s| s.observed_cost));
+    let (lo, hi) = costs
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), c| {
+            (a.min(*c), b.max(*c))
+        });
+    let span = (hi - lo).max(1e-9);
+    let n = (costs.len() - 1).max(1) as f64;
+    let x = |i: f64| pad + i / n * (w - 2.0 * pad);
+    let y = |c: f64| h - pad - (c - lo) / span * (h - 2.0 * pad);
+    let mut out =
+        format!("<svg viewBox=\"0 0 {w} {h}\" width=\"100%\" role=\"img\" aria-label=\"cost\">");
+    let _ = write!(
+        out,
+        "<line x1=\"{pad}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#999\"/><line x1=\"{pad}\" y1=\"{pad}\" x2=\"{pad}\" y2=\"{}\" stroke=\"#999\"/>",
+        h - pad,
+        w - pad,
+        h - pad,
+        h - pad
+    );
+    for (k, p) in r.plans.iter().enumerate().skip(1) {
+        let px = x(p.after_pushes as f64);
+        let _ = write!(
+            out,
+            "<line x1=\"{px:.1}\" y1=\"{pad}\" x2=\"{px:.1}\" y2=\"{}\" stroke=\"#d62728\" stroke-dasharray=\"4 3\"/><text x=\"{:.1}\" y=\"{}\" font-size=\"11\" fill=\"#d62728\">replan {k}</text>",
+            h - pad,
+            px + 3.0,
+            pad + 12.0
+        );
+    }
+    let pts: Vec<String> = costs
+        .iter()
+        .enumerate()
+        .map(|(i, c)| format!("{:.1},{:.1}", x(i as f64), y(*c)))
+        .collect();
+    let _ = write!(
+        out,
+        "<polyline points=\"{}\" fill=\"none\" stroke=\"#1f77b4\" stroke-width=\"2\"/>",
+        pts.join(" ")
+    );
+    let _ = write!(
+        out,
+        "<text x=\"{pad}\" y=\"{}\" font-size=\"11\">{hi:.3}</text><text x=\"4\" y=\"{}\" font-size=\"11\">{lo:.3}</text><text x=\"{}\" y=\"{}\" font-size=\"11\" text-anchor=\"end\">pushes: {}</text>",
+        pad - 6.0,
+        h - pad,
+        w - pad,
+        h - pad + 18.0,
+        costs.len() - 1
+    );
+    out + "</svg>\n"
+}
+
+fn models_svg(s: &Scenario, r: &RunRecord) -> String {
+    let mut rows: Vec<(
+        String,
+        &std::collections::BTreeMap<String, crate::scenario::GaussianSpec>,
+    )> = r
+        .models
+        .objects
+        .iter()
+        .map(|(k, v)| (k.clone(), v))
+        .collect();
+    rows.extend(
+        r.models
+            .classes
+            .iter()
+            .map(|(k, v)| (format!("class {k}"), v)),
+    );
+    let prims = ["push+x", "push-x", "push+y", "push-y", "rot+", "rot-"];
+    let comps = [
+        ("dx mm", 1e3),
+        ("dy mm", 1e3),
+        ("dθ deg", 180.0 / std::f64::consts::PI),
+    ];
+    let (cw, ch, label) = (125.0, 74.0, 110.0);
+    let (w, h) = (label + cw * 6.0, 30.0 + ch * rows.len() as f64 * 1.0 + 10.0);
+    // One scale per component across all models.
+    let mut maxes = [1e-9f64; 3];
+    for (_, t) in &rows {
+        for g in t.values() {
+            for (k, (_, u)) in comps.iter().enumerate() {
+                let sd = g
+                    .covariance
+                    .map_or(g.std.map_or(0.0, |s| s[k]), |c| c[k][k].max(0.0).sqrt());
+                maxes[k] = maxes[k].max((g.mean[k].abs() + 1.96 * sd) * u);
+            }
+        }
+    }
+    let mut out =
+        format!("<svg viewBox=\"0 0 {w} {h}\" width=\"100%\" role=\"img\" aria-label=\"models\">");
+    for (j, p) in prims.iter().enumerate() {
+        let _ = write!(
+            out,
+            "<text x=\"{:.1}\" y=\"18\" font-size=\"12\" text-anchor=\"middle\" font-weight=\"600\">{p}</text>",
+            label + cw * (j as f64 + 0.5)
+        );
+    }
+    for (i, (name, table)) in rows.iter().enumerate() {
+        let y0 = 30.0 + ch * i as f64;
+        let mid = y0 + ch / 2.0;
+        let n = table.values().map(|g| g.samples).max().unwrap_or(0);
+        let _ = write!(
+            out,
+            "<text x=\"4\" y=\"{mid:.1}\" font-size=\"12\">{}</text><text x=\"4\" y=\"{:.1}\" font-size=\"10\" fill=\"#777\">n ≤ {n}</text>",
+            esc(name),
+            mid + 13.0
+        );
+        let _ = s;
+        for (j, p) in prims.iter().enumerate() {
+            let Some(g) = table.get(*p) else { continue };
+            let x0 = label + cw * j as f64;
+            let _ = write!(
+                out,
+                "<line x1=\"{:.1}\" y1=\"{mid:.1}\" x2=\"{:.1}\" y2=\"{mid:.1}\" stroke=\"#ccc\"/>",
+                x0 + 6.0,
+                x0 + cw - 6.0
+            );
+            for (k, (cname, unit)) in comps.iter().enumerate() {
+                let sd = g
+                    .covariance
+                    .map_or(g.std.map_or(0.0, |s| s[k]), |c| c[k][k].max(0.0).sqrt());
+                let scale = (ch / 2.0 - 8.0) / maxes[k];
+                let v = g.mean[k] * unit;
+                let bx = x0 + 14.0 + k as f64 * 36.0;
+                let (top, bottom) = if v >= 0.0 {
+                    (mid - v * scale, mid)
+                } else {
+                    (mid, mid - v * scale)
+                };
+                let color = ["#1f77b4", "#2ca02c", "#ff7f0e"][k];
+                let (e1, e2) = (
+                    mid - (v + 1.96 * sd * unit) * scale,
+                    mid - (v - 1.96 * sd * unit) * scale,
+                );
+                let _ = write!(
+                    out,
+                    "<rect x=\"{bx:.1}\" y=\"{top:.1}\" width=\"22\" height=\"{:.1}\" fill=\"{color}\" fill-opacity=\"0.75\"><title>{} {p} {cname}: {v:.2} ± {:.2}</title></rect><line x1=\"{:.1}\" y1=\"{e1:.1}\" x2=\"{:.1}\" y2=\"{e2:.1}\" stroke=\"#222\"/>",
+                    (bottom - top).max(0.5),
+                    esc(name),
+                    1.96 * sd * unit,
+                    bx + 11.0,
+                    bx + 11.0
+                );
+            }
+        }
+    }
+    let _ = write!(
+        out,
+        "</svg><p class=\"legend\"><span><i class=\"sw\" style=\"background:#1f77b4\"></i>dx (mm, max {:.0})</span><span><i class=\"sw\" style=\"background:#2ca02c\"></i>dy (mm, max {:.0})</span><span><i class=\"sw\" style=\"background:#ff7f0e\"></i>dθ (deg, max {:.1})</span></p>\n",
+        maxes[0], maxes[1], maxes[2]
+    );
+    out
+}
+
+fn plans_table(r: &RunRecord) -> String {
+    let mut out = String::from(
+        "<h2>Plans</h2><table><tr><th>plan</th><th>after pushes</th><th>status</th><th>pushes</th><th>predicted cost</th><th>planning s</th></tr>",
+    );
+    for (i, p) in r.plans.iter().enumerate() {
+        let _ = write!(
+            out,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.4}</td><td>{:.3}</td></tr>",
+            i + 1,
+            p.after_pushes,
+            esc(&p.status),
+            p.pushes,
+            p.predicted_cost,
+            p.seconds
+        );
+    }
+    out + "</table>\n"
+}

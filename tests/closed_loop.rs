@@ -1,0 +1,191 @@
+//! The closed loop end to end against in-process servers: learn → plan → execute → replan on
+//! tset3, then the report.
+
+use std::collections::BTreeMap;
+use taskspace_client::learn::{self, LearnSettings, stopping::StoppingRule};
+use taskspace_client::plan::{PlanSettings, connect};
+use taskspace_client::run::{RunSettings, Services, run_loop};
+use taskspace_client::scenario::PoseSpec;
+use taskspace_proto::v1;
+use taskspace_tests::{scenario, start_planner, start_sim};
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn learn_plan_execute_replan_on_tset3() {
+    let planner = start_planner(Default::default()).await;
+    let sim = start_sim().await;
+    let s = scenario("tset3");
+    let bridge_channel = tonic::transport::Endpoint::from_shared(sim.url.clone())
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let mut services = Services {
+        planner: connect(&planner.url).await.unwrap(),
+        bridge: v1::bridge_client::BridgeClient::new(bridge_channel),
+    };
+    let noise = v1::SimSettings {
+        position_noise: 0.001,
+        angle_noise: 0.005,
+        seed: 5,
+        ..Default::default()
+    };
+    let dir = std::env::temp_dir().join(format!("taskspace-loop-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let settings = LearnSettings {
+        rule: StoppingRule {
+            min_samples: 3,
+            max_samples: 8,
+            ..Default::default()
+        },
+        sim: noise,
+        ..Default::default()
+    };
+    let learned = learn::learn(
+        &mut services.bridge,
+        &s,
+        &settings,
+        &dir.join("samples.jsonl"),
+        None,
+    )
+    .await
+    .unwrap();
+    assert_eq!(
+        learned.models.objects.len(),
+        3,
+        "one model per movable object"
+    );
+    assert!(learned.pushes >= 3 * 6 * 3);
+    let push_x = &learned.models.objects["plate-1"]["push+x"];
+    assert!(
+        push_x.mean[0] > 0.02,
+        "push+x moves a plate along +x: {:?}",
+        push_x.mean
+    );
+
+    let run = RunSettings {
+        plan: PlanSettings {
+            budget_ms: 400,
+            ..Default::default()
+        },
+        push_budget: 150,
+        sim: noise,
+        ..Default::default()
+    };
+    let record = run_loop(
+        &mut services,
+        &s,
+        &learned.models,
+        &run,
+        (learned.pushes, 0.0),
+        None,
+    )
+    .await
+    .unwrap();
+    let m = &record.summary;
+    assert!(m.pushes > 0 && !record.plans.is_empty());
+    assert!(
+        m.final_cost < m.initial_cost - 0.3,
+        "the loop lowers the observed cost: {} -> {}",
+        m.initial_cost,
+        m.final_cost
+    );
+    // Every observed state is valid.
+    for step in &record.steps {
+        let eval = evaluate(&mut services, &step.observed).await;
+        assert!(
+            eval.valid,
+            "observed state after {} {} breaks {:?}",
+            step.object, step.primitive, eval.violations
+        );
+    }
+    assert!(m.final_valid);
+
+    taskspace_client::report::write(&dir, &s, &record).unwrap();
+    let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    for o in &s.objects {
+        assert!(html.contains(&o.id), "the report names {}", o.id);
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
+    for key in [
+        "pushes",
+        "replans",
+        "initial_cost",
+        "final_cost",
+        "final_observed_poses",
+        "steps",
+        "models",
+    ] {
+        assert!(json.get(key).is_some(), "run.json has {key}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+
+    async fn evaluate(
+        services: &mut Services,
+        poses: &BTreeMap<String, PoseSpec>,
+    ) -> v1::EvaluateResponse {
+        let s = scenario("tset3");
+        services
+            .planner
+            .evaluate(v1::EvaluateRequest {
+                scene: Some(s.scene(Some(poses))),
+                objective: Some(s.objective()),
+            })
+            .await
+            .unwrap()
+            .into_inner()
+    }
+}
+
+#[tokio::test]
+async fn an_interrupted_learn_resumes_without_losing_a_sample() {
+    let sim = start_sim().await;
+    let s = scenario("clean");
+    let channel = tonic::transport::Endpoint::from_shared(sim.url.clone())
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let mut bridge = v1::bridge_client::BridgeClient::new(channel);
+    let dir = std::env::temp_dir().join(format!("taskspace-resume-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("samples.jsonl");
+    let rule = StoppingRule {
+        min_samples: 3,
+        max_samples: 5,
+        ..Default::default()
+    };
+    let full = LearnSettings {
+        rule,
+        ..Default::default()
+    };
+    let first = learn::learn(&mut bridge, &s, &full, &log, None)
+        .await
+        .unwrap();
+    let lines = std::fs::read_to_string(&log).unwrap().lines().count();
+    assert_eq!(lines, first.pushes, "every push is logged");
+    // Cut the log as an interruption would, mid-way through and mid-line.
+    let text = std::fs::read_to_string(&log).unwrap();
+    let keep: Vec<&str> = text.lines().take(lines / 2).collect();
+    std::fs::write(
+        &log,
+        format!(
+            "{}\n{}",
+            keep.join("\n"),
+            &text.lines().nth(lines / 2).unwrap()[..10]
+        ),
+    )
+    .unwrap();
+    let second = learn::learn(&mut bridge, &s, &full, &log, None)
+        .await
+        .unwrap();
+    assert_eq!(second.resumed, lines / 2, "the whole lines are read back");
+    assert!(
+        second.pushes < first.pushes,
+        "resuming pushes less than starting over"
+    );
+    // The kept samples are still the first ones of each model.
+    let again = std::fs::read_to_string(&log).unwrap();
+    assert!(again.starts_with(&keep.join("\n")));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
