@@ -143,7 +143,7 @@ impl Default for ReplayParams {
             surface_friction: CALIBRATED_SURFACE_FRICTION,
             tip_friction: CALIBRATED_TIP_FRICTION,
             density: STEEL_DENSITY,
-            dt: 1.0 / 240.0,
+            dt: WorldSettings::default().dt,
             align_outlines: true,
         }
     }

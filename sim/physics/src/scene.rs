@@ -319,7 +319,7 @@ impl Default for WorldSettings {
             seed: 0,
             tip_friction: crate::mit::CALIBRATED_TIP_FRICTION,
             object_friction: 0.3,
-            dt: 1.0 / 120.0,
+            dt: 1.0 / 60.0,
         }
     }
 }
