@@ -63,9 +63,11 @@ async fn learn_plan_execute_replan_on_tset3() {
     );
 
     let run = RunSettings {
+        // A node cap rather than a time budget: the same seeds give the same run on any machine.
         plan: PlanSettings {
-            budget_ms: 400,
-            ..Default::default()
+            budget_ms: 20_000,
+            max_nodes: 1500,
+            ..RunSettings::default().plan
         },
         push_budget: 150,
         sim: noise,
@@ -94,8 +96,12 @@ async fn learn_plan_execute_replan_on_tset3() {
         let eval = evaluate(&mut services, &step.observed).await;
         assert!(
             eval.valid,
-            "observed state after {} {} breaks {:?}",
-            step.object, step.primitive, eval.violations
+            "observed state after {} {} (predicted {:?}, observed {:?}) breaks {:?}",
+            step.object,
+            step.primitive,
+            step.predicted,
+            step.observed.get(&step.object),
+            eval.violations
         );
     }
     assert!(m.final_valid);

@@ -80,7 +80,7 @@ enum Command {
         #[arg(long, default_value_t = 400)]
         push_budget: usize,
         /// Replan when an object is this far from its prediction (m).
-        #[arg(long, default_value_t = 0.02)]
+        #[arg(long, default_value_t = 0.01)]
         drift: f64,
         /// Models to use instead of learning.
         #[arg(long)]

@@ -43,7 +43,7 @@ impl Default for RunSettings {
                 ..Default::default()
             },
             push_budget: 400,
-            drift_position: 0.02,
+            drift_position: 0.01,
             drift_angle: 0.25,
             stall: 1e-3,
             max_plans: 25,
@@ -218,12 +218,17 @@ pub async fn run_loop(
         }
         let t = Instant::now();
         let mut expected = observed.clone();
+        let mut cut_short = false;
         for step in &plan.steps {
             if steps.len() >= settings.push_budget {
                 break;
             }
             let primitive = taskspace_core::Primitive::from_name(&step.primitive)
                 .ok_or_else(|| anyhow::anyhow!("unknown primitive {}", step.primitive))?;
+            if !next_push_is_safe(services, scenario, models, &observed, step).await? {
+                cut_short = true;
+                break;
+            }
             let outcome = services
                 .bridge
                 .apply_primitive(v1::ApplyPrimitiveRequest {
@@ -269,7 +274,7 @@ pub async fn run_loop(
             .cost;
         // A plan cut short by drift is replanned at once; only plans run to their end can
         // stall — when they no longer beat the best observed cost.
-        let interrupted = steps.last().is_some_and(|s| s.replan);
+        let interrupted = cut_short || steps.last().is_some_and(|s| s.replan);
         if !interrupted {
             stalls = if best - after < settings.stall {
                 stalls + 1
@@ -308,6 +313,48 @@ pub async fn run_loop(
         plans,
         models: models.clone(),
     })
+}
+
+/// True when the next push, predicted from where its object is observed now (not where the
+/// plan expected it), leads to a valid state: the plan's margin may have been eaten by
+/// earlier pushes that landed off their prediction.
+async fn next_push_is_safe(
+    services: &mut Services,
+    scenario: &Scenario,
+    models: &ModelsFile,
+    observed: &BTreeMap<String, PoseSpec>,
+    step: &crate::plan::StepEntry,
+) -> anyhow::Result<bool> {
+    let class = scenario
+        .objects
+        .iter()
+        .find(|o| o.id == step.object)
+        .map_or("", |o| o.class.as_str());
+    let (Some(mean), Some(here)) = (
+        models.mean_of(&step.object, class, &step.primitive),
+        observed.get(&step.object),
+    ) else {
+        return Ok(true);
+    };
+    let next = taskspace_core::Pose::new(here.x, here.y, here.theta).compose(
+        &taskspace_core::Displacement {
+            dx: mean[0],
+            dy: mean[1],
+            dtheta: mean[2],
+        },
+    );
+    let mut trial = observed.clone();
+    trial.insert(
+        step.object.clone(),
+        PoseSpec {
+            x: next.x,
+            y: next.y,
+            theta: next.theta,
+        },
+    );
+    Ok(evaluate(&mut services.planner, scenario, &trial)
+        .await?
+        .valid)
 }
 
 /// The largest position error (m) and turn error (rad) of any object against `expected`.

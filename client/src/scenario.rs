@@ -257,6 +257,16 @@ fn shape_to(s: &ShapeSpec) -> v1::Shape {
 }
 
 impl ModelsFile {
+    /// The mean displacement of `primitive` for object `id` of class `class`: its own model
+    /// first, else its class's.
+    pub fn mean_of(&self, id: &str, class: &str, primitive: &str) -> Option<[f64; 3]> {
+        self.objects
+            .get(id)
+            .and_then(|t| t.get(primitive))
+            .or_else(|| self.classes.get(class).and_then(|t| t.get(primitive)))
+            .map(|g| g.mean)
+    }
+
     /// Reads a model file.
     pub fn load(path: &Path) -> Result<ModelsFile, ScenarioError> {
         let p = path.display().to_string();

@@ -103,9 +103,10 @@ impl Constraints {
     }
 
     /// Sets the clearance pushes keep: a push may not end closer than `clearance` to the
-    /// table's edge, another object or an obstacle, unless it ends no closer than it began.
+    /// table's edge, another object or an obstacle, unless it ends at least a millimetre
+    /// farther from it than it began.
     /// A margin for execution error — real pushes never land exactly where the model says —
-    /// that never traps an object which starts closer.
+    /// that lets an object which starts closer get out.
     pub fn set_clearance(&mut self, clearance: f64) {
         self.clearance = clearance.max(0.0);
     }
@@ -211,13 +212,15 @@ impl Constraints {
     }
 
     /// True when object `i`, moved from `from` to `to`, ends at least the clearance from the
-    /// table's edge and from everything else — or no closer than it started.
+    /// table's edge and from everything else — or farther than it started.
     fn keeps_clearance(&self, i: usize, from: &Pose, to: &Pose, poses: &[Pose]) -> bool {
         let c = self.clearance;
         if c <= 0.0 {
             return true;
         }
-        let enough = |before: f64, after: f64| after >= c.min(before) - 1e-9;
+        // Outside the clearance zone a push must stay outside; inside it, it must move out by
+        // at least a millimetre, so an object never creeps along an edge it nearly leaves.
+        let enough = |before: f64, after: f64| after >= c - 1e-9 || after >= before + 1e-3;
         let edge = |p: &Pose| {
             let b = self.bodies[i].shape.aabb(p);
             let t = &self.table;
@@ -450,7 +453,7 @@ mod tests {
     }
 
     #[test]
-    fn clearance_keeps_pushes_off_the_edge_but_never_traps() {
+    fn clearance_keeps_pushes_off_the_edge_and_lets_objects_out() {
         let mut c = Constraints::new(&scene(), 0.01);
         c.set_clearance(0.02);
         let poses = [Pose::new(0.5, 0.3, 0.0), Pose::new(0.3, 0.12, 0.0)];
@@ -458,10 +461,10 @@ mod tests {
         assert!(!c.push_valid(&poses, 1, Primitive::PushNegY, &Pose::new(0.3, 0.06, 0.0)));
         // …but may end 3 cm from it.
         assert!(c.push_valid(&poses, 1, Primitive::PushNegY, &Pose::new(0.3, 0.08, 0.0)));
-        // Starting 1 cm from the edge, it may move along it, and away from it.
+        // Starting 1 cm from the edge, it may move away from it, but not along it.
         let close = [Pose::new(0.5, 0.3, 0.0), Pose::new(0.3, 0.06, 0.0)];
-        assert!(c.push_valid(&close, 1, Primitive::PushPosX, &Pose::new(0.34, 0.06, 0.0)));
-        assert!(c.push_valid(&close, 1, Primitive::PushPosY, &Pose::new(0.3, 0.1, 0.0)));
+        assert!(!c.push_valid(&close, 1, Primitive::PushPosX, &Pose::new(0.34, 0.06, 0.0)));
+        assert!(c.push_valid(&close, 1, Primitive::PushPosY, &Pose::new(0.3, 0.065, 0.0)));
         // Between objects too: the box's +x face is at 0.6; the disk may not stop 1 cm short.
         let pair = [Pose::new(0.5, 0.3, 0.0), Pose::new(0.7, 0.3, 0.0)];
         assert!(!c.push_valid(&pair, 1, Primitive::PushNegX, &Pose::new(0.66, 0.3, 0.0)));
