@@ -2,6 +2,7 @@
 //! toward the objective, execute on the bridge step by step, and replan from the observed
 //! state when the world drifts from the prediction or a plan ends before the objective stalls.
 
+use crate::plan::Conn as Channel;
 use crate::plan::{PlanSettings, stream_plan};
 use crate::scenario::{ModelsFile, PoseSpec, Scenario};
 use serde::Serialize;
@@ -10,7 +11,6 @@ use std::time::Instant;
 use taskspace_proto::v1;
 use taskspace_proto::v1::bridge_client::BridgeClient;
 use taskspace_proto::v1::planner_client::PlannerClient;
-use tonic::transport::Channel;
 
 /// Room the loop's plans keep from edges and other objects, for the pushes that land off
 /// their prediction (m).
@@ -185,9 +185,6 @@ pub async fn run_loop(
         if steps.len() >= settings.push_budget {
             break "push budget".to_string();
         }
-        let before = evaluate(&mut services.planner, scenario, &observed)
-            .await?
-            .cost;
         let mut plan_settings = settings.plan.clone();
         plan_settings.seed = settings.plan.seed.wrapping_add(plans.len() as u64);
         let request = crate::plan::request(

@@ -83,7 +83,7 @@ pub fn assign(problem: &Problem, from: &[Pose], target: &[Pose]) -> Vec<Pose> {
 }
 
 /// The pose with `target`'s footprint nearest `from` in orientation.
-fn nearest_equivalent(problem: &Problem, i: usize, from: &Pose, target: &Pose) -> Pose {
+pub(crate) fn nearest_equivalent(problem: &Problem, i: usize, from: &Pose, target: &Pose) -> Pose {
     let shape = &problem.scene.objects[i].shape;
     let mut t = *target;
     if shape.is_rotationally_symmetric() {

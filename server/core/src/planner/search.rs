@@ -15,6 +15,9 @@ use rand::{Rng, RngCore};
 use std::f64::consts::PI;
 use std::time::Instant;
 
+/// Tree nodes between two extractions of the best plan outside DIRECTGD rounds.
+const EXTRACT_EVERY: usize = 64;
+
 /// The state of one tree search.
 pub(crate) struct Search<'a> {
     pub(crate) problem: &'a Problem,
@@ -31,7 +34,9 @@ pub(crate) struct Search<'a> {
     iterations: usize,
     last_emit: Option<Instant>,
     emitted_cost: f64,
-    pending: bool,
+    kept: Plan,
+    dirty: bool,
+    extracted_at: usize,
     last_progress: Instant,
 }
 
@@ -67,7 +72,9 @@ impl<'a> Search<'a> {
             iterations: 0,
             last_emit: None,
             emitted_cost: cost,
-            pending: false,
+            kept: Plan::empty(problem),
+            dirty: false,
+            extracted_at: 0,
             last_progress: now,
         }
     }
@@ -90,12 +97,28 @@ impl<'a> Search<'a> {
             self.iterations += 1;
             self.maybe_progress();
         }
-        let plan = self.best_plan();
-        if plan.cost < self.emitted_cost - 1e-12 {
-            self.emitted_cost = plan.cost;
-            self.observer.improved(&plan, &self.stats());
+        self.refresh_kept();
+        self.last_emit = None;
+        self.maybe_emit();
+        (self.stop.unwrap_or(StopReason::Budget), self.kept.clone())
+    }
+
+    /// Extracts and shortcuts the best node's plan if the best changed, keeping the cheapest
+    /// plan extracted so far (shortcutting may give back a hair of cost for many pushes, so a
+    /// later node is not always a better plan). Called at points fixed by the search, never by
+    /// the clock, so a node-capped run is reproducible.
+    fn refresh_kept(&mut self) {
+        if !self.dirty {
+            return;
         }
-        (self.stop.unwrap_or(StopReason::Budget), plan)
+        self.dirty = false;
+        self.extracted_at = self.tree.len();
+        let plan = self.best_plan();
+        let better = plan.cost < self.kept.cost - 1e-12
+            || (plan.cost <= self.kept.cost + 1e-12 && plan.len() < self.kept.len());
+        if better {
+            self.kept = plan;
+        }
     }
 
     /// Nodes in the tree.
@@ -130,6 +153,10 @@ impl<'a> Search<'a> {
         };
         let seed = seed.unwrap_or_else(|| self.tree.config(leaf).to_vec());
         let found = direct_gd::descend(self.problem, &seed, &self.options.descent);
+        // The same minimum, in the orientations and object assignment nearest the start: the
+        // RRT's samples and connects head for it, and a box turned half a turn from where it
+        // started is the same footprint but many pushes away.
+        let found = restart::assign(self.problem, &self.problem.start.poses, &found);
         let found_cost = self.problem.objective.cost(&found);
         let new_target = found_cost < self.gd_target_cost - 1e-9;
         if new_target {
@@ -140,7 +167,9 @@ impl<'a> Search<'a> {
             return;
         }
         let from = if new_target {
-            self.best
+            // From the start: a plan straight to the new minimum, not through the wanderings
+            // that reached the old best.
+            0
         } else if self.rng.random_bool(0.25) {
             self.rng.random_range(0..self.tree.len())
         } else {
@@ -150,6 +179,7 @@ impl<'a> Search<'a> {
         let target = restart::assign(self.problem, self.tree.config(from), target);
         let reached = self.connect(from, &target);
         self.descend_with_pushes(reached);
+        self.refresh_kept();
     }
 
     /// The tree node a descent starts from when it does not restart: the root first, then the
@@ -217,8 +247,7 @@ impl<'a> Search<'a> {
         let id = self.tree.add_child(at, action, to, cost);
         if cost < self.tree.node(self.best).cost {
             self.best = id;
-            self.pending = true;
-            self.maybe_emit();
+            self.dirty = true;
         }
         id
     }
@@ -264,23 +293,23 @@ impl<'a> Search<'a> {
         }
     }
 
+    /// Reports the kept plan if it beats the last one reported and the throttle allows.
     fn maybe_emit(&mut self) {
         let due = self
             .last_emit
             .is_none_or(|t| t.elapsed() >= self.options.improve_interval);
-        if !(self.pending && due) {
+        if !(due && self.kept.cost < self.emitted_cost - 1e-12) {
             return;
         }
-        self.pending = false;
         self.last_emit = Some(Instant::now());
-        let plan = self.best_plan();
-        if plan.cost < self.emitted_cost - 1e-12 {
-            self.emitted_cost = plan.cost;
-            self.observer.improved(&plan, &self.stats());
-        }
+        self.emitted_cost = self.kept.cost;
+        self.observer.improved(&self.kept, &self.stats());
     }
 
     fn maybe_progress(&mut self) {
+        if self.tree.len() >= self.extracted_at + EXTRACT_EVERY {
+            self.refresh_kept();
+        }
         self.maybe_emit();
         if self.last_progress.elapsed() >= self.options.progress_interval {
             self.last_progress = Instant::now();

@@ -1,19 +1,23 @@
-//! Plan shortcutting: drops pushes that do not help, and pairs of pushes that undo each other,
-//! re-validating every remaining step — so plans stay short (the paper needed 114 pushes for
-//! TSet 6; a tree path wanders).
+//! Plan shortcutting: re-routes objects whose pushes wander, drops pushes that do not help and
+//! pairs of pushes that undo each other, re-validating every remaining step — so plans stay
+//! short (the paper needed 114 pushes for TSet 6; a tree path wanders).
 
 use crate::plan::Plan;
+use crate::planner::restart::nearest_equivalent;
+use crate::planner::route::{Route, RouteSettings, route};
 use crate::pose::Pose;
 use crate::primitive::Primitive;
 use crate::problem::Problem;
 use crate::tree::Action;
 
-/// A shorter plan no costlier than `plan`, every step valid.
+/// A shorter plan, every step valid, no costlier than `plan` but for re-routes that give back
+/// at most 1 % of its gain.
 pub fn shortcut(problem: &Problem, plan: Plan) -> Plan {
     let mut actions = plan.actions();
     let mut cost = plan.cost;
     for _ in 0..4 {
         let before = actions.len();
+        reroute_objects(problem, &mut actions, &mut cost);
         drop_single(problem, &mut actions, &mut cost);
         drop_opposite_pairs(problem, &mut actions, &mut cost);
         if actions.len() == before {
@@ -21,6 +25,116 @@ pub fn shortcut(problem: &Problem, plan: Plan) -> Plan {
         }
     }
     Plan::replay(problem, &actions).unwrap_or(plan)
+}
+
+/// For each object with more pushes than its straight-line bound needs, most wasteful first:
+/// takes all its pushes out and routes it afresh from its start to (the footprint-equivalent
+/// of) where the plan left it — at the end of the plan, the others at their final poses —
+/// then lets it take a few cost-lowering pushes; kept when valid, shorter, and giving back at
+/// most 1 % of the plan's gain.
+fn reroute_objects(problem: &Problem, actions: &mut Vec<Action>, cost: &mut f64) {
+    let settings = RouteSettings {
+        partial: false,
+        position_tolerance: 0.35,
+        turn_tolerance: 0.35,
+        max_expansions: 800,
+        ..RouteSettings::default()
+    };
+    // A re-route may give back at most 1 % of what the plan gained: far fewer pushes for a
+    // hair of the objective.
+    let slack = 0.01 * (problem.objective.cost(&problem.start.poses) - *cost).max(0.0);
+    let start = &problem.start.poses;
+    let mut order: Vec<(f64, usize)> = (0..problem.objects())
+        .map(|i| {
+            let end = states(problem, actions)
+                .pop()
+                .expect("states holds the start");
+            let pushes = actions.iter().filter(|a| a.object == i).count() as f64;
+            (
+                pushes - straight_line_pushes(problem, i, &start[i], &end[i]),
+                i,
+            )
+        })
+        .filter(|&(waste, _)| waste >= 2.0)
+        .collect();
+    order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    for (_, i) in order {
+        let end = states(problem, actions)
+            .pop()
+            .expect("states holds the start");
+        let mut without: Vec<Action> = actions.iter().copied().filter(|a| a.object != i).collect();
+        let Some(mut last) = replay_end(problem, start, &without) else {
+            continue;
+        };
+        let goal = nearest_equivalent(problem, i, &start[i], &end[i]);
+        let counts_turn = !problem.scene.objects[i].shape.is_rotationally_symmetric();
+        let Route::Reached(path) = route(problem, &last, i, &goal, counts_turn, &settings) else {
+            continue;
+        };
+        for (action, to) in &path {
+            without.push(*action);
+            last[i] = *to;
+        }
+        polish(problem, &mut without, &mut last, i, 6);
+        if without.len() >= actions.len() {
+            continue;
+        }
+        if let Some(c) = replay_cost(problem, start, &without).filter(|c| *c <= *cost + slack) {
+            *actions = without;
+            *cost = c;
+        }
+    }
+}
+
+/// Up to `most` pushes of object `i` appended to `actions`, each the valid one that lowers
+/// the cost most.
+fn polish(problem: &Problem, actions: &mut Vec<Action>, poses: &mut [Pose], i: usize, most: usize) {
+    for _ in 0..most {
+        let now = problem.objective.cost(poses);
+        let keep = poses[i];
+        let mut best: Option<(f64, Action, Pose)> = None;
+        for primitive in Primitive::ALL {
+            let action = Action {
+                object: i,
+                primitive,
+            };
+            let to = problem.predict(poses, action);
+            poses[i] = to;
+            let c = problem.objective.cost(poses);
+            poses[i] = keep;
+            if c < now - 1e-12
+                && best.is_none_or(|b| c < b.0)
+                && problem.push_valid(poses, action, &to)
+            {
+                best = Some((c, action, to));
+            }
+        }
+        let Some((_, action, to)) = best else { return };
+        actions.push(action);
+        poses[i] = to;
+    }
+}
+
+/// The straight-line lower bound on pushes from `a` to `b` for object `i`: the larger of
+/// distance over its longest push and turn over its largest turn.
+fn straight_line_pushes(problem: &Problem, i: usize, a: &Pose, b: &Pose) -> f64 {
+    let m = &problem.models[i];
+    let moves = a.distance(b) / m.max_translation().max(1e-12);
+    let turns = crate::pose::wrap_angle(b.theta - a.theta).abs() / m.max_turn().max(1e-12);
+    moves.max(turns)
+}
+
+/// Replays `actions` from `poses`; the end configuration if every push stays valid.
+fn replay_end(problem: &Problem, poses: &[Pose], actions: &[Action]) -> Option<Vec<Pose>> {
+    let mut poses = poses.to_vec();
+    for &a in actions {
+        let to = problem.predict(&poses, a);
+        if !problem.push_valid(&poses, a, &to) {
+            return None;
+        }
+        poses[a.object] = to;
+    }
+    Some(poses)
 }
 
 /// Configurations before each step (and after the last).
@@ -37,15 +151,7 @@ fn states(problem: &Problem, actions: &[Action]) -> Vec<Vec<Pose>> {
 
 /// Replays `actions` from `poses`; the end cost if every push stays valid.
 fn replay_cost(problem: &Problem, poses: &[Pose], actions: &[Action]) -> Option<f64> {
-    let mut poses = poses.to_vec();
-    for &a in actions {
-        let to = problem.predict(&poses, a);
-        if !problem.push_valid(&poses, a, &to) {
-            return None;
-        }
-        poses[a.object] = to;
-    }
-    Some(problem.objective.cost(&poses))
+    replay_end(problem, poses, actions).map(|end| problem.objective.cost(&end))
 }
 
 /// One pass from the last step to the first, dropping each step whose removal keeps the plan
