@@ -43,7 +43,7 @@ impl Default for RunSettings {
                 ..Default::default()
             },
             push_budget: 400,
-            drift_position: 0.01,
+            drift_position: 0.02,
             drift_angle: 0.25,
             stall: 1e-3,
             max_plans: 25,
