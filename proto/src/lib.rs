@@ -24,6 +24,7 @@ pub mod objective;
 pub mod plan;
 pub mod request;
 pub mod scene;
+pub mod security;
 
 pub use error::{ApiError, FieldError};
 pub use request::{EvaluateJob, PlanJob};

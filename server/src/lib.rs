@@ -14,9 +14,11 @@ pub use limits::Limits;
 pub use service::PlannerService;
 
 use std::future::Future;
+pub use taskspace_proto::security::Security;
 use taskspace_proto::v1::planner_server::PlannerServer;
 use tokio::net::TcpListener;
 use tokio_stream::wrappers::TcpListenerStream;
+use tonic::service::interceptor::InterceptedService;
 
 /// Errors starting or running the server.
 #[derive(Debug, thiserror::Error)]
@@ -30,13 +32,30 @@ pub enum ServeError {
 }
 
 /// Serves the planner on `listener` until `shutdown` completes, then drains in-flight
-/// streams.
+/// streams. Plaintext and without a token; see [`serve_with`].
 pub async fn serve(
     listener: TcpListener,
     limits: Limits,
     shutdown: impl Future<Output = ()> + Send,
 ) -> Result<(), ServeError> {
-    let max_bytes = limits.max_message_bytes;
+    serve_with(
+        listener,
+        PlannerService::new(limits),
+        Security::default(),
+        shutdown,
+    )
+    .await
+}
+
+/// Serves `service` (keep a clone to read its [`PlannerService::active_jobs`] gauge) with
+/// optional TLS and bearer token on the Planner; health and reflection stay open for probes.
+pub async fn serve_with(
+    listener: TcpListener,
+    service: PlannerService,
+    security: Security,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<(), ServeError> {
+    let max_bytes = service.limits().max_message_bytes;
     let (reporter, health) = tonic_health::server::health_reporter();
     reporter
         .set_serving::<PlannerServer<PlannerService>>()
@@ -45,9 +64,15 @@ pub async fn serve(
         .register_encoded_file_descriptor_set(taskspace_proto::FILE_DESCRIPTOR_SET)
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1()?;
-    let planner =
-        PlannerServer::new(PlannerService::new(limits)).max_decoding_message_size(max_bytes);
-    tonic::transport::Server::builder()
+    let planner = InterceptedService::new(
+        PlannerServer::new(service).max_decoding_message_size(max_bytes),
+        security.interceptor(),
+    );
+    let mut builder = tonic::transport::Server::builder();
+    if let Some(tls) = security.server_tls() {
+        builder = builder.tls_config(tls)?;
+    }
+    builder
         .add_service(health)
         .add_service(reflection)
         .add_service(planner)

@@ -1,8 +1,9 @@
 //! `taskspace-planner`: the planner gRPC server.
 
 use clap::Parser;
+use std::path::PathBuf;
 use std::time::Duration;
-use taskspace_server::{Limits, serve};
+use taskspace_server::{Limits, PlannerService, Security, serve_with};
 use tracing_subscriber::EnvFilter;
 
 #[derive(Parser)]
@@ -35,6 +36,28 @@ struct Cli {
     /// Largest request, bytes.
     #[arg(long, default_value_t = 16 * 1024 * 1024)]
     max_message_bytes: usize,
+    /// Most parallel workers one request may ask for (default: the cores).
+    #[arg(long)]
+    max_workers: Option<usize>,
+    #[command(flatten)]
+    security: SecurityArgs,
+}
+
+/// TLS and bearer-token flags (both off by default).
+#[derive(clap::Args)]
+struct SecurityArgs {
+    /// Serve TLS with this certificate chain (PEM); needs --tls-key.
+    #[arg(long)]
+    tls_cert: Option<PathBuf>,
+    /// The certificate's private key (PEM).
+    #[arg(long)]
+    tls_key: Option<PathBuf>,
+    /// Require `authorization: Bearer TOKEN` on the Planner (health stays open).
+    #[arg(long, env = "TASKSPACE_TOKEN", hide_env_values = true)]
+    token: Option<String>,
+    /// Read the token from the first line of this file (wins over --token).
+    #[arg(long)]
+    token_file: Option<PathBuf>,
 }
 
 #[derive(clap::Subcommand)]
@@ -71,9 +94,32 @@ async fn main() -> anyhow::Result<()> {
     if let Some(j) = cli.max_jobs {
         limits.max_jobs = j.max(1);
     }
+    if let Some(w) = cli.max_workers {
+        limits.max_workers = w.max(1);
+    }
+    let a = &cli.security;
+    let security = Security::from_flags(
+        a.tls_cert.as_deref(),
+        a.tls_key.as_deref(),
+        a.token.as_deref(),
+        a.token_file.as_deref(),
+    )?;
     let listener = tokio::net::TcpListener::bind(&cli.listen).await?;
-    tracing::info!(addr = %listener.local_addr()?, "taskspace-planner listening");
-    serve(listener, limits, shutdown_signal()).await?;
+    let addr = listener.local_addr()?;
+    if !addr.ip().is_loopback() && security.token.is_none() {
+        tracing::warn!(%addr, "listening beyond loopback without --token: anyone who reaches this port can plan");
+    }
+    if security.token.is_some() && security.tls.is_none() && !addr.ip().is_loopback() {
+        tracing::warn!(%addr, "the bearer token travels in plaintext: add --tls-cert/--tls-key");
+    }
+    tracing::info!(%addr, tls = security.tls.is_some(), token = security.token.is_some(), ?limits, "taskspace-planner listening");
+    serve_with(
+        listener,
+        PlannerService::new(limits),
+        security,
+        shutdown_signal(),
+    )
+    .await?;
     Ok(())
 }
 

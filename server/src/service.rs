@@ -6,7 +6,7 @@ use crate::limits::Limits;
 use crate::observer::{StopOnDrop, StreamObserver};
 use std::pin::Pin;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 use taskspace_core::{
     Constraints, Outcome, StopFlag, Termination, constraints::DEFAULT_PUSHER_RADIUS,
@@ -25,6 +25,23 @@ pub struct PlannerService {
     limits: Arc<Limits>,
     jobs: Arc<Semaphore>,
     next_id: Arc<AtomicU64>,
+    active: Arc<AtomicUsize>,
+}
+
+/// Counts a planning thread as busy while alive.
+struct Busy(Arc<AtomicUsize>);
+
+impl Busy {
+    fn new(gauge: &Arc<AtomicUsize>) -> Self {
+        gauge.fetch_add(1, Ordering::SeqCst);
+        Busy(gauge.clone())
+    }
+}
+
+impl Drop for Busy {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::SeqCst);
+    }
 }
 
 impl PlannerService {
@@ -35,7 +52,19 @@ impl PlannerService {
             limits: Arc::new(limits),
             jobs,
             next_id: Arc::new(AtomicU64::new(1)),
+            active: Arc::new(AtomicUsize::new(0)),
         }
+    }
+
+    /// The limits this service enforces.
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+
+    /// Planning jobs whose core planner is running right now (a gauge: it drops as soon as
+    /// `plan_parallel` returns, e.g. after a stop flag set by a dropped stream).
+    pub fn active_jobs(&self) -> usize {
+        self.active.load(Ordering::SeqCst)
     }
 
     fn check_size(&self, scene: Option<&v1::Scene>) -> Result<(), ApiError> {
@@ -156,6 +185,7 @@ impl Planner for PlannerService {
         let (tx, rx) = mpsc::channel(64);
         let worker_span = span.clone();
         let flag = stop.clone();
+        let busy = Busy::new(&self.active);
         drop(_entered);
         tokio::task::spawn_blocking(move || {
             let _entered = worker_span.enter();
@@ -173,6 +203,7 @@ impl Planner for PlannerService {
                 job.seed,
                 &observer,
             );
+            drop(busy);
             worker_span.record("outcome", format!("{:?}", outcome.status));
             worker_span.record("ms", started.elapsed().as_millis() as u64);
             info!(nodes = outcome.nodes, cost = outcome.plan.cost, pushes = outcome.plan.len(), reason = ?outcome.reason, "finished");

@@ -18,12 +18,14 @@
 pub mod bench;
 pub mod service;
 
-pub use service::{BridgeService, DEFAULT_MAX_WORLDS};
+pub use service::{BridgeService, DEFAULT_MAX_WORLDS, SimLimits};
+pub use taskspace_proto::security::Security;
 
 use std::future::Future;
 use taskspace_proto::v1::bridge_server::BridgeServer;
 use tokio::net::TcpListener;
 use tokio_stream::wrappers::TcpListenerStream;
+use tonic::service::interceptor::InterceptedService;
 
 /// The name under which health reports the Bridge service.
 pub const SERVICE_NAME: &str = "taskspace.v1.Bridge";
@@ -40,10 +42,26 @@ pub enum ServeError {
 }
 
 /// Serves the Bridge (holding at most `max_worlds` worlds), grpc.health.v1 and reflection on
-/// `listener` until `shutdown` completes.
+/// `listener` until `shutdown` completes. Plaintext, no token, default limits otherwise; see
+/// [`serve_with`].
 pub async fn serve(
     listener: TcpListener,
     max_worlds: usize,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<(), ServeError> {
+    let limits = SimLimits {
+        max_worlds,
+        ..SimLimits::default()
+    };
+    serve_with(listener, limits, Security::default(), shutdown).await
+}
+
+/// Serves the Bridge under `limits`, with optional TLS and bearer token on the Bridge (health
+/// and reflection stay open for probes).
+pub async fn serve_with(
+    listener: TcpListener,
+    limits: SimLimits,
+    security: Security,
     shutdown: impl Future<Output = ()> + Send,
 ) -> Result<(), ServeError> {
     let (reporter, health) = tonic_health::server::health_reporter();
@@ -52,10 +70,19 @@ pub async fn serve(
         .register_encoded_file_descriptor_set(taskspace_proto::FILE_DESCRIPTOR_SET)
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1()?;
-    tonic::transport::Server::builder()
+    let max_bytes = limits.max_message_bytes;
+    let bridge = InterceptedService::new(
+        BridgeServer::new(BridgeService::with_limits(limits)).max_decoding_message_size(max_bytes),
+        security.interceptor(),
+    );
+    let mut builder = tonic::transport::Server::builder();
+    if let Some(tls) = security.server_tls() {
+        builder = builder.tls_config(tls)?;
+    }
+    builder
         .add_service(health)
         .add_service(reflection)
-        .add_service(BridgeServer::new(BridgeService::new(max_worlds)))
+        .add_service(bridge)
         .serve_with_incoming_shutdown(TcpListenerStream::new(listener), shutdown)
         .await?;
     Ok(())

@@ -1,6 +1,7 @@
 //! `taskspace-sim`: the sim / robot bridge server, the MIT push replay and the stepping bench.
 
 use std::collections::BTreeMap;
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
@@ -19,9 +20,30 @@ struct Cli {
     /// Address to listen on when serving (the default command).
     #[arg(long, default_value = "127.0.0.1:50052")]
     listen: String,
-    /// Most worlds held at once.
+    /// Most worlds held at once (one more gets RESOURCE_EXHAUSTED until one is closed).
     #[arg(long, default_value_t = taskspace_sim::DEFAULT_MAX_WORLDS)]
     max_worlds: usize,
+    /// Most objects in one scene.
+    #[arg(long, default_value_t = taskspace_sim::service::MAX_OBJECTS)]
+    max_objects: usize,
+    /// Most waypoints in one tip path.
+    #[arg(long, default_value_t = taskspace_sim::service::MAX_WAYPOINTS)]
+    max_waypoints: usize,
+    /// Largest request, bytes.
+    #[arg(long, default_value_t = taskspace_sim::service::MAX_MESSAGE_BYTES)]
+    max_message_bytes: usize,
+    /// Serve TLS with this certificate chain (PEM); needs --tls-key.
+    #[arg(long)]
+    tls_cert: Option<PathBuf>,
+    /// The certificate's private key (PEM).
+    #[arg(long)]
+    tls_key: Option<PathBuf>,
+    /// Require `authorization: Bearer TOKEN` on the Bridge (health stays open).
+    #[arg(long, env = "TASKSPACE_TOKEN", hide_env_values = true)]
+    token: Option<String>,
+    /// Read the token from the first line of this file (wins over --token).
+    #[arg(long)]
+    token_file: Option<PathBuf>,
     #[command(subcommand)]
     command: Option<Command>,
 }
@@ -87,12 +109,10 @@ fn main() -> ExitCode {
 }
 
 fn run() -> anyhow::Result<ExitCode> {
-    let cli = Cli::parse();
-    match cli.command {
-        None => serve(&cli.listen, cli.max_worlds),
-        Some(Command::Serve { listen }) => {
-            serve(listen.as_deref().unwrap_or(&cli.listen), cli.max_worlds)
-        }
+    let mut cli = Cli::parse();
+    match cli.command.take() {
+        None => serve(&cli.listen, &cli),
+        Some(Command::Serve { listen }) => serve(listen.as_deref().unwrap_or(&cli.listen), &cli),
         Some(Command::ReplayMit {
             file,
             json,
@@ -153,18 +173,37 @@ fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
         .build()?)
 }
 
-fn serve(listen: &str, max_worlds: usize) -> anyhow::Result<ExitCode> {
+fn serve(listen: &str, cli: &Cli) -> anyhow::Result<ExitCode> {
     tracing_subscriber::fmt()
         .with_env_filter(
             EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
         )
         .init();
+    let limits = taskspace_sim::SimLimits {
+        max_worlds: cli.max_worlds.max(1),
+        max_objects: cli.max_objects,
+        max_waypoints: cli.max_waypoints,
+        max_message_bytes: cli.max_message_bytes,
+    };
+    let security = taskspace_sim::Security::from_flags(
+        cli.tls_cert.as_deref(),
+        cli.tls_key.as_deref(),
+        cli.token.as_deref(),
+        cli.token_file.as_deref(),
+    )?;
     runtime()?.block_on(async {
         let listener = tokio::net::TcpListener::bind(listen)
             .await
             .with_context(|| format!("binding {listen}"))?;
-        tracing::info!(addr = %listener.local_addr()?, "taskspace-sim listening");
-        taskspace_sim::serve(listener, max_worlds, shutdown_signal()).await?;
+        let addr = listener.local_addr()?;
+        if !addr.ip().is_loopback() && security.token.is_none() {
+            tracing::warn!(%addr, "listening beyond loopback without --token: anyone who reaches this port can push");
+        }
+        if security.token.is_some() && security.tls.is_none() && !addr.ip().is_loopback() {
+            tracing::warn!(%addr, "the bearer token travels in plaintext: add --tls-cert/--tls-key");
+        }
+        tracing::info!(%addr, tls = security.tls.is_some(), token = security.token.is_some(), ?limits, "taskspace-sim listening");
+        taskspace_sim::serve_with(listener, limits, security, shutdown_signal()).await?;
         Ok(ExitCode::SUCCESS)
     })
 }

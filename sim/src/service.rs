@@ -16,8 +16,36 @@ use tracing::{Instrument, info, info_span};
 
 /// Most worlds one server holds at once, unless configured otherwise.
 pub const DEFAULT_MAX_WORLDS: usize = 256;
-/// Most objects in one world's scene.
+/// Most objects in one world's scene, unless configured otherwise.
 pub const MAX_OBJECTS: usize = 500;
+/// Most waypoints in one tip path, unless configured otherwise.
+pub const MAX_WAYPOINTS: usize = 10_000;
+/// Largest request message, bytes, unless configured otherwise.
+pub const MAX_MESSAGE_BYTES: usize = 4 * 1024 * 1024;
+
+/// What one Bridge server accepts.
+#[derive(Clone, Debug)]
+pub struct SimLimits {
+    /// Worlds held at once; one more is refused with RESOURCE_EXHAUSTED until one is closed.
+    pub max_worlds: usize,
+    /// Objects in one scene (INVALID_ARGUMENT beyond: retrying cannot help).
+    pub max_objects: usize,
+    /// Waypoints in one tip path (INVALID_ARGUMENT beyond).
+    pub max_waypoints: usize,
+    /// Largest request message, bytes.
+    pub max_message_bytes: usize,
+}
+
+impl Default for SimLimits {
+    fn default() -> Self {
+        SimLimits {
+            max_worlds: DEFAULT_MAX_WORLDS,
+            max_objects: MAX_OBJECTS,
+            max_waypoints: MAX_WAYPOINTS,
+            max_message_bytes: MAX_MESSAGE_BYTES,
+        }
+    }
+}
 
 type SharedWorld = Arc<Mutex<World>>;
 
@@ -27,6 +55,7 @@ pub struct BridgeService {
     worlds: Mutex<HashMap<String, SharedWorld>>,
     next_id: AtomicU64,
     max_worlds: usize,
+    limits: SimLimits,
 }
 
 impl Default for BridgeService {
@@ -38,11 +67,43 @@ impl Default for BridgeService {
 impl BridgeService {
     /// A service holding at most `max_worlds` worlds.
     pub fn new(max_worlds: usize) -> Self {
+        Self::with_limits(SimLimits {
+            max_worlds,
+            ..SimLimits::default()
+        })
+    }
+
+    /// A service enforcing `limits`.
+    pub fn with_limits(limits: SimLimits) -> Self {
         Self {
             worlds: Mutex::new(HashMap::new()),
             next_id: AtomicU64::new(1),
-            max_worlds: max_worlds.max(1),
+            max_worlds: limits.max_worlds.max(1),
+            limits,
         }
+    }
+
+    fn check_size(&self, scene: Option<&v1::Scene>) -> Result<(), SimRequestError> {
+        let n = scene.map_or(0, |s| s.objects.len());
+        let max = self.limits.max_objects;
+        if n > max {
+            return Err(SimRequestError::Invalid {
+                field: "scene.objects".into(),
+                reason: format!("at most {max} objects on this server, got {n}"),
+            });
+        }
+        Ok(())
+    }
+
+    fn check_waypoints(&self, n: usize) -> Result<(), SimRequestError> {
+        let max = self.limits.max_waypoints;
+        if n > max {
+            return Err(SimRequestError::Invalid {
+                field: "waypoints".into(),
+                reason: format!("at most {max} waypoints on this server, got {n}"),
+            });
+        }
+        Ok(())
     }
 
     fn world(&self, id: &str) -> Result<SharedWorld, SimRequestError> {
@@ -73,17 +134,6 @@ async fn with_world<T: Send + 'static>(
     .map_err(|e| SimRequestError::Internal(format!("physics worker failed: {e}")))?
 }
 
-fn check_size(scene: Option<&v1::Scene>) -> Result<(), SimRequestError> {
-    let n = scene.map_or(0, |s| s.objects.len());
-    if n > MAX_OBJECTS {
-        return Err(SimRequestError::Invalid {
-            field: "scene.objects".into(),
-            reason: format!("at most {MAX_OBJECTS} objects, got {n}"),
-        });
-    }
-    Ok(())
-}
-
 #[tonic::async_trait]
 impl v1::bridge_server::Bridge for BridgeService {
     async fn create_world(
@@ -97,7 +147,7 @@ impl v1::bridge_server::Bridge for BridgeService {
             world_id = tracing::field::Empty
         );
         async move {
-            check_size(msg.scene.as_ref())?;
+            self.check_size(msg.scene.as_ref())?;
             let CreateWorld { scene, settings } = CreateWorld::try_from(&msg)?;
             if self.worlds.lock().map_or(0, |w| w.len()) >= self.max_worlds {
                 return Err(SimRequestError::TooManyWorlds(self.max_worlds));
@@ -140,7 +190,7 @@ impl v1::bridge_server::Bridge for BridgeService {
         let msg = request.into_inner();
         let span = info_span!("reset_world", world_id = %msg.world_id);
         async move {
-            check_size(msg.scene.as_ref())?;
+            self.check_size(msg.scene.as_ref())?;
             let ResetWorld {
                 world_id,
                 scene,
@@ -217,6 +267,7 @@ impl v1::bridge_server::Bridge for BridgeService {
             waypoints = msg.waypoints.len()
         );
         async move {
+            self.check_waypoints(msg.waypoints.len())?;
             let ApplyTipPath {
                 world_id,
                 path,
