@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 use taskspace_client::learn::{self, LearnSettings, stopping::StoppingRule};
-use taskspace_client::plan::{PlanSettings, connect};
+use taskspace_client::plan::{PlanSettings, connect, connect_bridge};
 use taskspace_client::run::{RunSettings, Services, run_loop};
 use taskspace_client::scenario::PoseSpec;
 use taskspace_proto::v1;
@@ -14,14 +14,9 @@ async fn learn_plan_execute_replan_on_tset3() {
     let planner = start_planner(Default::default()).await;
     let sim = start_sim().await;
     let s = scenario("tset3");
-    let bridge_channel = tonic::transport::Endpoint::from_shared(sim.url.clone())
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
     let mut services = Services {
         planner: connect(&planner.url).await.unwrap(),
-        bridge: v1::bridge_client::BridgeClient::new(bridge_channel),
+        bridge: connect_bridge(&sim.url, &Default::default()).await.unwrap(),
     };
     let noise = v1::SimSettings {
         position_noise: 0.001,
@@ -147,12 +142,7 @@ async fn learn_plan_execute_replan_on_tset3() {
 async fn an_interrupted_learn_resumes_without_losing_a_sample() {
     let sim = start_sim().await;
     let s = scenario("clean");
-    let channel = tonic::transport::Endpoint::from_shared(sim.url.clone())
-        .unwrap()
-        .connect()
-        .await
-        .unwrap();
-    let mut bridge = v1::bridge_client::BridgeClient::new(channel);
+    let mut bridge = connect_bridge(&sim.url, &Default::default()).await.unwrap();
     let dir = std::env::temp_dir().join(format!("taskspace-resume-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let log = dir.join("samples.jsonl");

@@ -15,6 +15,12 @@ use taskspace_client::{bench, embedded, learn, plan, report, run, scenario};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Bearer token for servers started with --token (sent as `authorization: Bearer TOKEN`).
+    #[arg(long, global = true, env = "TASKSPACE_TOKEN", hide_env_values = true)]
+    token: Option<String>,
+    /// PEM of the CA (or self-signed certificate) to trust for https:// server URLs.
+    #[arg(long, global = true)]
+    tls_ca: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -80,7 +86,7 @@ enum Command {
         #[arg(long, default_value_t = 400)]
         push_budget: usize,
         /// Replan when an object is this far from its prediction (m).
-        #[arg(long, default_value_t = 0.01)]
+        #[arg(long, default_value_t = 0.02)]
         drift: f64,
         /// Models to use instead of learning.
         #[arg(long)]
@@ -129,6 +135,13 @@ async fn main() -> anyhow::Result<()> {
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
+    let security = plan::ClientSecurity {
+        token: cli.token.clone(),
+        tls_ca: match &cli.tls_ca {
+            Some(p) => Some(std::fs::read(p).with_context(|| format!("reading {}", p.display()))?),
+            None => None,
+        },
+    };
     match cli.command {
         Command::Plan {
             scenario,
@@ -160,7 +173,7 @@ async fn main() -> anyhow::Result<()> {
                     _embedded.url.clone()
                 }
             };
-            let mut client = plan::connect(&url)
+            let mut client = plan::connect_with(&url, &security)
                 .await
                 .with_context(|| format!("connecting to the planner at {url}"))?;
             let bar = plan::spinner(&format!("planning {}", s.name));
@@ -201,7 +214,7 @@ async fn main() -> anyhow::Result<()> {
                     _embedded.url.clone()
                 }
             };
-            let mut bridge = connect_bridge(&url).await?;
+            let mut bridge = connect_bridge(&url, &security).await?;
             learn_and_save(&mut bridge, &s, &learning.settings(1), &out).await?;
             println!("wrote {}", out.display());
         }
@@ -235,8 +248,10 @@ async fn main() -> anyhow::Result<()> {
                 }
             };
             let mut services = run::Services {
-                planner: plan::connect(&planner_url).await?,
-                bridge: connect_bridge(&sim_url).await?,
+                planner: plan::connect_with(&planner_url, &security)
+                    .await
+                    .with_context(|| format!("connecting to the planner at {planner_url}"))?,
+                bridge: connect_bridge(&sim_url, &security).await?,
             };
             let (models, learn_pushes, learn_seconds) = match models {
                 Some(p) => (scenario::ModelsFile::load(&p)?, 0, 0.0),
@@ -385,15 +400,11 @@ impl LearnArgs {
 /// Connects to a bridge at `url`.
 async fn connect_bridge(
     url: &str,
-) -> anyhow::Result<taskspace_proto::v1::bridge_client::BridgeClient<tonic::transport::Channel>> {
-    let channel = tonic::transport::Endpoint::from_shared(url.to_string())?
-        .connect_timeout(Duration::from_secs(5))
-        .connect()
+    security: &plan::ClientSecurity,
+) -> anyhow::Result<taskspace_proto::v1::bridge_client::BridgeClient<plan::Conn>> {
+    plan::connect_bridge(url, security)
         .await
-        .with_context(|| format!("connecting to the bridge at {url}"))?;
-    Ok(taskspace_proto::v1::bridge_client::BridgeClient::new(
-        channel,
-    ))
+        .with_context(|| format!("connecting to the bridge at {url}"))
 }
 
 /// The sample log beside a models file.
@@ -403,7 +414,7 @@ fn log_path(models: &std::path::Path) -> PathBuf {
 
 /// Learns and saves the models; returns them with the pushes it made and the seconds it took.
 async fn learn_and_save(
-    bridge: &mut taskspace_proto::v1::bridge_client::BridgeClient<tonic::transport::Channel>,
+    bridge: &mut taskspace_proto::v1::bridge_client::BridgeClient<plan::Conn>,
     s: &scenario::Scenario,
     settings: &learn::LearnSettings,
     out: &std::path::Path,

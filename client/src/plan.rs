@@ -8,8 +8,132 @@ use std::path::Path;
 use std::time::Duration;
 use taskspace_core::Primitive;
 use taskspace_proto::v1;
+use taskspace_proto::v1::bridge_client::BridgeClient;
 use taskspace_proto::v1::planner_client::PlannerClient;
-use tonic::transport::Channel;
+use tonic::Code;
+use tonic::metadata::{Ascii, MetadataValue};
+use tonic::service::interceptor::InterceptedService;
+use tonic::transport::{Certificate, Channel, ClientTlsConfig, Endpoint};
+
+/// A connection to a planner or bridge: a channel (plaintext or TLS) that adds the bearer token,
+/// if any, to every request.
+pub type Conn = InterceptedService<Channel, BearerToken>;
+
+/// How the client reaches a server: a token (`--token`, `TASKSPACE_TOKEN`) and the CA that
+/// signed an `https://` server's certificate (`--tls-ca`).
+#[derive(Clone, Default)]
+pub struct ClientSecurity {
+    /// Sent as `authorization: Bearer TOKEN`.
+    pub token: Option<String>,
+    /// PEM of the CA (or the self-signed certificate) to trust for `https://` URLs.
+    pub tls_ca: Option<Vec<u8>>,
+}
+
+impl std::fmt::Debug for ClientSecurity {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ClientSecurity")
+            .field("token", &self.token.as_ref().map(|_| "<redacted>"))
+            .field("tls_ca", &self.tls_ca.is_some())
+            .finish()
+    }
+}
+
+/// Adds `authorization: Bearer TOKEN` to each request (nothing without a token).
+#[derive(Clone, Default)]
+pub struct BearerToken(Option<MetadataValue<Ascii>>);
+
+impl BearerToken {
+    /// The interceptor for `token`.
+    pub fn new(token: Option<&str>) -> anyhow::Result<Self> {
+        Ok(BearerToken(match token {
+            Some(t) => Some(
+                format!("Bearer {t}")
+                    .parse()
+                    .map_err(|_| anyhow::anyhow!("the token must be printable ASCII"))?,
+            ),
+            None => None,
+        }))
+    }
+}
+
+impl tonic::service::Interceptor for BearerToken {
+    fn call(
+        &mut self,
+        mut request: tonic::Request<()>,
+    ) -> Result<tonic::Request<()>, tonic::Status> {
+        if let Some(v) = &self.0 {
+            request.metadata_mut().insert("authorization", v.clone());
+        }
+        Ok(request)
+    }
+}
+
+/// A channel to `url` (`http://` or `https://`, the latter verified against `--tls-ca`),
+/// connected now so a wrong address or certificate fails here. It reconnects by itself after
+/// the server restarts; calls in between fail with `UNAVAILABLE` (see [`retryable`]).
+pub async fn channel(url: &str, security: &ClientSecurity) -> anyhow::Result<Conn> {
+    let mut endpoint = Endpoint::from_shared(url.to_string())?
+        .connect_timeout(Duration::from_secs(5))
+        .tcp_nodelay(true);
+    if url.starts_with("https://") {
+        let ca = security.tls_ca.as_ref().ok_or_else(|| {
+            anyhow::anyhow!("{url}: an https:// server needs --tls-ca PEM (the CA or self-signed certificate to trust)")
+        })?;
+        endpoint = endpoint
+            .tls_config(ClientTlsConfig::new().ca_certificate(Certificate::from_pem(ca)))?;
+    }
+    Ok(InterceptedService::new(
+        endpoint.connect().await?,
+        BearerToken::new(security.token.as_deref())?,
+    ))
+}
+
+/// Whether a failed call may succeed if retried after a pause: the server is down or
+/// restarting (`UNAVAILABLE`, a broken connection as `UNKNOWN`/`CANCELLED`) or busy
+/// (`RESOURCE_EXHAUSTED`). Everything else is the request's fault and is not retried.
+pub fn retryable(status: &tonic::Status) -> bool {
+    matches!(
+        status.code(),
+        Code::Unavailable | Code::Unknown | Code::Cancelled | Code::ResourceExhausted
+    )
+}
+
+/// Exponential backoff with a bounded number of attempts.
+#[derive(Clone, Debug)]
+pub struct Backoff {
+    next: Duration,
+    max: Duration,
+    left: u32,
+}
+
+impl Backoff {
+    /// `attempts` retries, the first after `first`, doubling up to `max`.
+    pub fn new(first: Duration, max: Duration, attempts: u32) -> Self {
+        Backoff {
+            next: first,
+            max,
+            left: attempts,
+        }
+    }
+
+    /// Sleeps before the next retry; `false` when no retry is left.
+    pub async fn wait(&mut self) -> bool {
+        if self.left == 0 {
+            return false;
+        }
+        self.left -= 1;
+        tokio::time::sleep(self.next).await;
+        self.next = (self.next * 2).min(self.max);
+        true
+    }
+}
+
+impl Default for Backoff {
+    /// 8 retries from 100 ms, doubling to 3 s: about 12 s in all.
+    fn default() -> Self {
+        Backoff::new(Duration::from_millis(100), Duration::from_secs(3), 8)
+    }
+}
 
 /// What to ask the planner.
 #[derive(Clone, Debug, Default)]
@@ -86,13 +210,37 @@ pub fn request(
     }
 }
 
-/// Streams one plan, showing best cost, nodes and elapsed live on `bar` (if any).
+/// Streams one plan, showing best cost, nodes and elapsed live on `bar` (if any). If the
+/// planner is down, restarting or busy (see [`retryable`]), the whole request is sent again
+/// with [`Backoff::default`] (the plan starts over: a planner keeps no state between requests).
 pub async fn stream_plan(
-    client: &mut PlannerClient<Channel>,
+    client: &mut PlannerClient<Conn>,
     name: &str,
     request: v1::PlanRequest,
     bar: Option<&ProgressBar>,
 ) -> anyhow::Result<PlanFile> {
+    let mut backoff = Backoff::default();
+    loop {
+        match stream_plan_once(client, name, request.clone(), bar).await {
+            Err(status) if retryable(&status) && backoff.wait().await => {
+                tracing::warn!(%status, "planner call failed; retrying");
+                if let Some(b) = bar {
+                    b.set_message(format!("retrying after {}", status.code()));
+                }
+            }
+            Err(status) => return Err(status.into()),
+            Ok(None) => anyhow::bail!("the planner's stream ended without a final message"),
+            Ok(Some(file)) => return Ok(file),
+        }
+    }
+}
+
+async fn stream_plan_once(
+    client: &mut PlannerClient<Conn>,
+    name: &str,
+    request: v1::PlanRequest,
+    bar: Option<&ProgressBar>,
+) -> Result<Option<PlanFile>, tonic::Status> {
     let mut stream = client.plan(request).await?.into_inner();
     let mut improvements = Vec::new();
     while let Some(update) = stream.message().await? {
@@ -120,12 +268,12 @@ pub async fn stream_plan(
                 }
             }
             Some(v1::plan_update::Update::Finished(f)) => {
-                return Ok(plan_file(name, f, improvements));
+                return Ok(Some(plan_file(name, f, improvements)));
             }
             None => {}
         }
     }
-    anyhow::bail!("the planner's stream ended without a final message")
+    Ok(None)
 }
 
 fn plan_file(name: &str, f: v1::PlanFinished, improvements: Vec<(f64, f64)>) -> PlanFile {
@@ -192,11 +340,25 @@ pub fn spinner(prefix: &str) -> ProgressBar {
     bar
 }
 
-/// Connects to a planner at `url`.
-pub async fn connect(url: &str) -> anyhow::Result<PlannerClient<Channel>> {
-    let channel = tonic::transport::Endpoint::from_shared(url.to_string())?
-        .connect_timeout(Duration::from_secs(5))
-        .connect()
-        .await?;
-    Ok(PlannerClient::new(channel).max_decoding_message_size(64 * 1024 * 1024))
+/// Connects to a planner at `url`, without a token or CA (see [`connect_with`]).
+pub async fn connect(url: &str) -> anyhow::Result<PlannerClient<Conn>> {
+    connect_with(url, &ClientSecurity::default()).await
+}
+
+/// Connects to a planner at `url` with a token and/or TLS.
+pub async fn connect_with(
+    url: &str,
+    security: &ClientSecurity,
+) -> anyhow::Result<PlannerClient<Conn>> {
+    let conn = channel(url, security).await?;
+    Ok(PlannerClient::new(conn).max_decoding_message_size(64 * 1024 * 1024))
+}
+
+/// Connects to a bridge at `url` with a token and/or TLS.
+pub async fn connect_bridge(
+    url: &str,
+    security: &ClientSecurity,
+) -> anyhow::Result<BridgeClient<Conn>> {
+    let conn = channel(url, security).await?;
+    Ok(BridgeClient::new(conn).max_decoding_message_size(64 * 1024 * 1024))
 }

@@ -5,11 +5,17 @@
 //! pushes never touch other objects; when it has drifted more than `recentre_after` from the
 //! centre (or left the table), the world is reset through the bridge (`ResetWorld`). Every
 //! sample is appended to the sample log as it arrives; an interrupted learn resumes from it.
+//!
+//! The bridge may restart mid-learn: a push that fails because the bridge is down or forgot the
+//! world (`UNAVAILABLE`, `NOT_FOUND` for the world) is retried with exponential backoff after
+//! recreating the world; no sample is logged for a push whose answer did not arrive, so every
+//! logged sample is one the bridge reported, and none is lost.
 
 pub mod samples;
 pub mod stopping;
 pub mod welford;
 
+use crate::plan::{Backoff, Conn as Channel, retryable};
 use crate::scenario::{GaussianSpec, ModelsFile, ObjectSpec, PoseSpec, Scenario};
 use indicatif::ProgressBar;
 use samples::{Sample, SampleLog};
@@ -19,7 +25,7 @@ use stopping::StoppingRule;
 use taskspace_core::Primitive;
 use taskspace_proto::v1;
 use taskspace_proto::v1::bridge_client::BridgeClient;
-use tonic::transport::Channel;
+use tonic::Code;
 use welford::RunningGaussian;
 
 /// How to learn.
@@ -54,6 +60,8 @@ pub struct Learned {
     pub pushes: usize,
     /// Samples read back from the log.
     pub resumed: usize,
+    /// Times a world was recreated because the bridge had restarted or was unreachable.
+    pub reconnects: usize,
 }
 
 /// The key of an object's model.
@@ -88,15 +96,30 @@ pub async fn learn(
         b.set_length(total);
     }
     let mut pushes = 0;
+    let mut reconnects = 0;
     for o in &movable {
         let key = key_of(o, settings.share_class);
-        let mut world = LearningWorld::create(bridge, scenario, o, &settings.sim).await?;
+        let mut world = LearningWorld::new(scenario, o, &settings.sim);
         for p in Primitive::ALL {
             let g = gaussians
                 .entry((key.clone(), p.name().to_string()))
                 .or_default();
             while !settings.rule.done(g) {
-                let d = world.push(bridge, p, settings.recentre_after).await?;
+                let mut backoff = Backoff::default();
+                let d = loop {
+                    match world.push(bridge, p, settings.recentre_after).await {
+                        Ok(d) => break d,
+                        Err(status) if lost_bridge(&status) && backoff.wait().await => {
+                            tracing::warn!(%status, object = %o.id, "bridge unreachable or restarted; recreating the world");
+                            world.forget();
+                            reconnects += 1;
+                        }
+                        Err(status) => {
+                            return Err(anyhow::Error::from(status)
+                                .context(format!("pushing {} with {p}", o.id)));
+                        }
+                    }
+                };
                 let sample = Sample {
                     key: key.clone(),
                     object: o.id.clone(),
@@ -124,6 +147,7 @@ pub async fn learn(
         models: models_file(&gaussians),
         pushes,
         resumed,
+        reconnects,
     })
 }
 
@@ -146,20 +170,23 @@ pub fn models_file(gaussians: &BTreeMap<(String, String), RunningGaussian>) -> M
     file
 }
 
-/// One object alone on the table, in a world of its own on the bridge.
+/// Whether a failed bridge call means the bridge went away (down, restarting, busy, or it
+/// forgot our world because it restarted): recreate the world and retry.
+fn lost_bridge(status: &tonic::Status) -> bool {
+    retryable(status) || status.code() == Code::NotFound
+}
+
+/// One object alone on the table, in a world of its own on the bridge (created on first use,
+/// and again after the bridge restarts).
 struct LearningWorld {
-    id: String,
+    id: Option<String>,
+    request: v1::CreateWorldRequest,
     object: String,
     centre: [f64; 2],
 }
 
 impl LearningWorld {
-    async fn create(
-        bridge: &mut BridgeClient<Channel>,
-        scenario: &Scenario,
-        o: &ObjectSpec,
-        sim: &v1::SimSettings,
-    ) -> anyhow::Result<Self> {
+    fn new(scenario: &Scenario, o: &ObjectSpec, sim: &v1::SimSettings) -> Self {
         let t = scenario.table;
         let centre = [(t.x_min + t.x_max) / 2.0, (t.y_min + t.y_max) / 2.0];
         let mut alone = scenario.clone();
@@ -171,31 +198,47 @@ impl LearningWorld {
             },
             ..(*o).clone()
         }];
-        let reply = bridge
-            .create_world(v1::CreateWorldRequest {
+        LearningWorld {
+            id: None,
+            request: v1::CreateWorldRequest {
                 scene: Some(alone.scene(None)),
                 settings: Some(*sim),
-            })
-            .await?
-            .into_inner();
-        Ok(LearningWorld {
-            id: reply.world_id,
+            },
             object: o.id.clone(),
             centre,
-        })
+        }
     }
 
-    /// Applies `p` and returns the observed displacement in the object's frame; resets the
-    /// world first if the object has wandered.
+    /// Drops the world id (the bridge lost it); the next push creates the world again.
+    fn forget(&mut self) {
+        self.id = None;
+    }
+
+    async fn id(&mut self, bridge: &mut BridgeClient<Channel>) -> Result<String, tonic::Status> {
+        if let Some(id) = &self.id {
+            return Ok(id.clone());
+        }
+        let reply = bridge
+            .create_world(self.request.clone())
+            .await?
+            .into_inner();
+        self.id = Some(reply.world_id.clone());
+        Ok(reply.world_id)
+    }
+
+    /// Applies `p` and returns the observed displacement in the object's frame; then resets
+    /// the world if the object has wandered (if that reset fails because the bridge went away,
+    /// the sample still counts and the world is recreated before the next push).
     async fn push(
         &mut self,
         bridge: &mut BridgeClient<Channel>,
         p: Primitive,
         recentre_after: f64,
-    ) -> anyhow::Result<[f64; 3]> {
+    ) -> Result<[f64; 3], tonic::Status> {
+        let id = self.id(bridge).await?;
         let outcome = bridge
             .apply_primitive(v1::ApplyPrimitiveRequest {
-                world_id: self.id.clone(),
+                world_id: id.clone(),
                 object_id: self.object.clone(),
                 primitive: taskspace_proto::models::primitive_to(p) as i32,
                 distance: None,
@@ -204,7 +247,7 @@ impl LearningWorld {
             .into_inner();
         let d = outcome
             .displacement
-            .ok_or_else(|| anyhow::anyhow!("the bridge reported no displacement"))?;
+            .ok_or_else(|| tonic::Status::internal("the bridge reported no displacement"))?;
         let here = outcome
             .observation
             .as_ref()
@@ -216,20 +259,25 @@ impl LearningWorld {
                 })
         });
         if wandered {
-            bridge
+            let reset = bridge
                 .reset_world(v1::ResetWorldRequest {
-                    world_id: self.id.clone(),
+                    world_id: id,
                     scene: None,
                     seed: None,
                 })
-                .await?;
+                .await;
+            match reset {
+                Ok(_) => {}
+                Err(status) if lost_bridge(&status) => self.forget(),
+                Err(status) => return Err(status),
+            }
         }
         Ok([d.dx, d.dy, d.dtheta])
     }
 
     async fn close(self, bridge: &mut BridgeClient<Channel>) {
-        let _ = bridge
-            .close_world(v1::CloseWorldRequest { world_id: self.id })
-            .await;
+        if let Some(world_id) = self.id {
+            let _ = bridge.close_world(v1::CloseWorldRequest { world_id }).await;
+        }
     }
 }
