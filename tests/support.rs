@@ -65,3 +65,49 @@ pub async fn start_sim() -> Server {
     });
     Server { url, _stop: tx }
 }
+
+/// Starts a planner serving `service` (keep a clone to read its gauges) with `security`.
+pub async fn start_planner_with(
+    service: taskspace_server::PlannerService,
+    security: taskspace_server::Security,
+) -> Server {
+    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind port 0");
+    let scheme = if security.tls.is_some() {
+        "https"
+    } else {
+        "http"
+    };
+    let url = format!("{scheme}://{}", listener.local_addr().expect("local addr"));
+    let (tx, rx) = oneshot::channel::<()>();
+    tokio::spawn(async move {
+        taskspace_server::serve_with(listener, service, security, async {
+            let _ = rx.await;
+        })
+        .await
+        .expect("planner serves");
+    });
+    Server { url, _stop: tx }
+}
+
+/// Starts a sim bridge under `limits` with `security` on 127.0.0.1:0.
+pub async fn start_sim_with(
+    limits: taskspace_sim::SimLimits,
+    security: taskspace_sim::Security,
+) -> Server {
+    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind port 0");
+    let scheme = if security.tls.is_some() {
+        "https"
+    } else {
+        "http"
+    };
+    let url = format!("{scheme}://{}", listener.local_addr().expect("local addr"));
+    let (tx, rx) = oneshot::channel::<()>();
+    tokio::spawn(async move {
+        taskspace_sim::serve_with(listener, limits, security, async {
+            let _ = rx.await;
+        })
+        .await
+        .expect("sim serves");
+    });
+    Server { url, _stop: tx }
+}
