@@ -142,6 +142,13 @@ impl<'a> Search<'a> {
     /// from the best node when the target is new, else now and then from a random node — and
     /// finish with cost-lowering pushes.
     fn gd_round(&mut self) {
+        if self.iterations == 0 {
+            // First, the pushes that lower the cost most, greedily from the start: cheap, and
+            // for objectives that gather objects it packs them as gravity would, a bar the
+            // descent's minimum must then beat.
+            self.descend_with_pushes(0);
+            self.refresh_kept();
+        }
         let leaf = self.gd_leaf();
         let restart =
             self.gd_target.is_some() && self.rng.random_bool(self.options.restart_probability);
