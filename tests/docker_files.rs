@@ -1,0 +1,1382 @@
+//! What can be checked about the container files without a Docker engine.
+//!
+//! - Every command and flag in `docker-compose.yml` (service commands, healthcheck tests) and in
+//!   the Dockerfile's CMD / HEALTHCHECK / ENTRYPOINT exists in the built binaries' `--help`, and
+//!   clap itself accepts the argument list.
+//! - Ports and service names agree between the compose file, the Dockerfile's EXPOSE, the
+//!   listen addresses, the health probes and the demo's URLs.
+//! - Every path the Dockerfile COPYs exists in the build context and is not excluded by
+//!   `.dockerignore`; every workspace member's sources reach the build; `target/` stays out.
+//! - `scripts/compose-local.sh` runs the same commands as the compose file, with the container
+//!   addresses mapped to loopback.
+//!
+//! The binaries are built with `cargo build --workspace --bin ...` into `$CARGO_TARGET_DIR`
+//! (else `<workspace>/target`), debug profile, and run with `--help`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+const BINARIES: [&str; 3] = ["taskspace", "taskspace-planner", "taskspace-sim"];
+
+fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ has a parent")
+        .to_path_buf()
+}
+
+fn read(rel: &str) -> String {
+    let p = workspace().join(rel);
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("reading {}: {e}", p.display()))
+}
+
+// ---------------------------------------------------------------------------------------------
+// The binaries and their --help
+
+/// Builds the three binaries once per test process and returns their folder.
+fn bin_dir() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let ws = workspace();
+        let target = std::env::var_os("CARGO_TARGET_DIR")
+            .map(PathBuf::from)
+            .map(|t| if t.is_absolute() { t } else { ws.join(t) })
+            .unwrap_or_else(|| ws.join("target"));
+        let mut cmd = Command::new(env!("CARGO"));
+        cmd.current_dir(&ws)
+            .args(["build", "--workspace", "--quiet"])
+            .env("CARGO_TARGET_DIR", &target);
+        for b in BINARIES {
+            cmd.args(["--bin", b]);
+        }
+        let mut child = cmd.spawn().expect("cargo build starts");
+        // A nested cargo could wait on a lock forever; give up loudly instead.
+        let deadline = Instant::now() + Duration::from_secs(30 * 60);
+        let status = loop {
+            if let Some(s) = child.try_wait().expect("cargo build waits") {
+                break s;
+            }
+            if Instant::now() > deadline {
+                let _ = child.kill();
+                panic!("cargo build of {BINARIES:?} took more than 30 minutes (a lock?)");
+            }
+            std::thread::sleep(Duration::from_millis(200));
+        };
+        assert!(status.success(), "cargo build of {BINARIES:?} failed");
+        target.join("debug")
+    })
+}
+
+/// What `BIN [SUBCOMMAND...] --help` lists.
+#[derive(Debug, Default)]
+struct Help {
+    subcommands: Vec<String>,
+    /// Long (`--name`) and short (`-x`) option names, and whether each takes a value.
+    options: BTreeMap<String, bool>,
+    positionals: usize,
+}
+
+fn help_text(bin: &str, path: &[String]) -> String {
+    let out = Command::new(bin_dir().join(bin))
+        .args(path)
+        .arg("--help")
+        .output()
+        .unwrap_or_else(|e| panic!("running {bin} {path:?} --help: {e}"));
+    assert!(
+        out.status.success(),
+        "`{bin} {} --help` failed: {}",
+        path.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).expect("help is UTF-8")
+}
+
+fn parse_help(text: &str) -> Help {
+    let mut h = Help::default();
+    let mut section = "";
+    for line in text.lines() {
+        if !line.starts_with(' ') {
+            section = line.trim_end();
+            continue;
+        }
+        let t = line.trim_start();
+        let indent = line.len() - t.len();
+        match section {
+            "Commands:" if indent == 2 => {
+                if let Some(name) = t.split_whitespace().next() {
+                    h.subcommands.push(name.to_string());
+                }
+            }
+            "Arguments:" if indent == 2 && (t.starts_with('<') || t.starts_with('[')) => {
+                h.positionals += 1;
+            }
+            "Options:" if t.starts_with('-') => {
+                let toks: Vec<&str> = t.split_whitespace().collect();
+                let names: Vec<String> = toks
+                    .iter()
+                    .take_while(|x| x.starts_with('-'))
+                    .map(|x| x.trim_end_matches(',').to_string())
+                    .collect();
+                let takes_value = toks
+                    .get(names.len())
+                    .is_some_and(|x| x.starts_with('<') || x.starts_with('['));
+                for n in names {
+                    h.options.insert(n, takes_value);
+                }
+            }
+            _ => {}
+        }
+    }
+    h
+}
+
+fn help(bin: &str, path: &[String]) -> Help {
+    parse_help(&help_text(bin, path))
+}
+
+/// Checks an exec-form command line (`[BIN, ARG...]`) against the binaries' help, walking
+/// subcommands as clap does, then lets clap itself parse it (with `--help` appended, which
+/// makes it stop before doing anything).
+fn check_argv(argv: &[String]) -> Result<(), String> {
+    let bin = argv.first().ok_or("empty command")?.as_str();
+    if !BINARIES.contains(&bin) {
+        return Err(format!(
+            "{argv:?}: `{bin}` is not one of the image's binaries {BINARIES:?}"
+        ));
+    }
+    let shown = |p: &[String]| {
+        std::iter::once(bin.to_string())
+            .chain(p.iter().cloned())
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    let mut path: Vec<String> = Vec::new();
+    let mut h = help(bin, &path);
+    let mut positionals = 0;
+    let mut i = 1;
+    while i < argv.len() {
+        let a = &argv[i];
+        if a.starts_with('-') && a.len() > 1 {
+            let (name, inline) = match a.split_once('=') {
+                Some((n, v)) => (n, Some(v)),
+                None => (a.as_str(), None),
+            };
+            let Some(&takes_value) = h.options.get(name) else {
+                return Err(format!(
+                    "{argv:?}: `{}` has no option {name} (see `{} --help`)",
+                    shown(&path),
+                    shown(&path)
+                ));
+            };
+            if takes_value && inline.is_none() {
+                i += 1;
+                if i >= argv.len() {
+                    return Err(format!("{argv:?}: {name} needs a value"));
+                }
+            }
+        } else if positionals == 0 && h.subcommands.iter().any(|s| s == a) {
+            path.push(a.clone());
+            h = help(bin, &path);
+        } else if positionals < h.positionals {
+            positionals += 1;
+        } else {
+            return Err(format!(
+                "{argv:?}: `{}` takes no argument `{a}` (subcommands: {:?})",
+                shown(&path),
+                h.subcommands
+            ));
+        }
+        i += 1;
+    }
+    if positionals < h.positionals {
+        return Err(format!(
+            "{argv:?}: `{}` wants {} positional argument(s), got {positionals}",
+            shown(&path),
+            h.positionals
+        ));
+    }
+    let out = Command::new(bin_dir().join(bin))
+        .args(&argv[1..])
+        .arg("--help")
+        .output()
+        .map_err(|e| format!("running {bin}: {e}"))?;
+    if !out.status.success() {
+        return Err(format!(
+            "{argv:?}: clap refuses it: {}",
+            String::from_utf8_lossy(&out.stderr)
+        ));
+    }
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------------
+// A small YAML subset (what docker-compose.yml is kept to): block maps, block lists of
+// scalars, flow lists of scalars, quoted and plain scalars, comments.
+
+#[derive(Debug, Clone, PartialEq)]
+enum Yaml {
+    Map(Vec<(String, Yaml)>),
+    List(Vec<Yaml>),
+    Str(String),
+}
+
+impl Yaml {
+    fn get(&self, key: &str) -> Option<&Yaml> {
+        match self {
+            Yaml::Map(m) => m.iter().find(|(k, _)| k == key).map(|(_, v)| v),
+            _ => None,
+        }
+    }
+    fn at(&self, keys: &[&str]) -> Option<&Yaml> {
+        keys.iter().try_fold(self, |y, k| y.get(k))
+    }
+    fn str(&self) -> Option<&str> {
+        match self {
+            Yaml::Str(s) => Some(s),
+            _ => None,
+        }
+    }
+    fn entries(&self) -> &[(String, Yaml)] {
+        match self {
+            Yaml::Map(m) => m,
+            _ => &[],
+        }
+    }
+    /// A list of scalars.
+    fn strings(&self) -> Option<Vec<String>> {
+        match self {
+            Yaml::List(l) => l.iter().map(|y| y.str().map(String::from)).collect(),
+            _ => None,
+        }
+    }
+}
+
+/// Strips a `#` comment that is outside quotes and starts the line or follows a blank.
+fn strip_comment(line: &str) -> &str {
+    let (mut sq, mut dq, mut prev_blank) = (false, false, true);
+    for (i, c) in line.char_indices() {
+        match c {
+            '\'' if !dq => sq = !sq,
+            '"' if !sq => dq = !dq,
+            '#' if !sq && !dq && prev_blank => return &line[..i],
+            _ => {}
+        }
+        prev_blank = c == ' ' || c == '\t';
+    }
+    line
+}
+
+fn scalar(s: &str, line: usize) -> Result<String, String> {
+    let s = s.trim();
+    if let Some(inner) = s.strip_prefix('"').and_then(|x| x.strip_suffix('"')) {
+        return Ok(inner.replace("\\\"", "\"").replace("\\\\", "\\"));
+    }
+    if let Some(inner) = s.strip_prefix('\'').and_then(|x| x.strip_suffix('\'')) {
+        return Ok(inner.replace("''", "'"));
+    }
+    if s.starts_with(['&', '*', '!', '|', '>', '{', '"', '\'']) {
+        return Err(format!(
+            "line {line}: `{s}` is outside the YAML subset tests/docker_files.rs reads"
+        ));
+    }
+    Ok(s.to_string())
+}
+
+/// Splits `a, "b, c", d` on commas outside quotes.
+fn split_flow(s: &str) -> Vec<&str> {
+    let (mut out, mut start, mut sq, mut dq) = (Vec::new(), 0, false, false);
+    for (i, c) in s.char_indices() {
+        match c {
+            '\'' if !dq => sq = !sq,
+            '"' if !sq => dq = !dq,
+            ',' if !sq && !dq => {
+                out.push(&s[start..i]);
+                start = i + 1;
+            }
+            _ => {}
+        }
+    }
+    out.push(&s[start..]);
+    out.into_iter().filter(|x| !x.trim().is_empty()).collect()
+}
+
+fn value(s: &str, line: usize) -> Result<Yaml, String> {
+    let s = s.trim();
+    if let Some(inner) = s.strip_prefix('[') {
+        let inner = inner
+            .strip_suffix(']')
+            .ok_or(format!("line {line}: a flow list must end on its line"))?;
+        return split_flow(inner)
+            .into_iter()
+            .map(|x| scalar(x, line).map(Yaml::Str))
+            .collect::<Result<_, _>>()
+            .map(Yaml::List);
+    }
+    scalar(s, line).map(Yaml::Str)
+}
+
+/// Where `key: value` splits: the first `:` outside quotes followed by a blank or the end.
+fn key_split(s: &str) -> Option<(&str, &str)> {
+    let (mut sq, mut dq) = (false, false);
+    let b = s.as_bytes();
+    for (i, c) in s.char_indices() {
+        match c {
+            '\'' if !dq => sq = !sq,
+            '"' if !sq => dq = !dq,
+            ':' if !sq && !dq && (i + 1 == b.len() || b[i + 1] == b' ') => {
+                return Some((&s[..i], &s[i + 1..]));
+            }
+            _ => {}
+        }
+    }
+    None
+}
+
+fn parse_yaml(text: &str) -> Result<Yaml, String> {
+    let lines: Vec<(usize, usize, &str)> = text
+        .lines()
+        .enumerate()
+        .filter_map(|(n, l)| {
+            let l = strip_comment(l).trim_end();
+            let t = l.trim_start();
+            (!t.is_empty()).then_some((n + 1, l.len() - t.len(), t))
+        })
+        .collect();
+    if let Some((n, _, _)) = lines.iter().find(|(_, _, t)| t.contains('\t')) {
+        return Err(format!("line {n}: tab"));
+    }
+    let mut i = 0;
+    let y = block(&lines, &mut i, 0)?;
+    match lines.get(i) {
+        Some((n, _, t)) => Err(format!("line {n}: unexpected `{t}`")),
+        None => Ok(y),
+    }
+}
+
+fn block(lines: &[(usize, usize, &str)], i: &mut usize, indent: usize) -> Result<Yaml, String> {
+    let is_item = |t: &str| t == "-" || t.starts_with("- ");
+    let first_is_list = lines.get(*i).is_some_and(|(_, _, t)| is_item(t));
+    let mut map = Vec::new();
+    let mut list = Vec::new();
+    while let Some(&(n, ind, t)) = lines.get(*i) {
+        if ind < indent {
+            break;
+        }
+        if ind > indent {
+            return Err(format!("line {n}: unexpected indentation"));
+        }
+        if is_item(t) != first_is_list {
+            return Err(format!("line {n}: list items and keys mixed"));
+        }
+        *i += 1;
+        if first_is_list {
+            let rest = t[1..].trim();
+            if rest.is_empty() || key_split(rest).is_some() {
+                return Err(format!(
+                    "line {n}: only scalar list items are in the subset tests/docker_files.rs reads"
+                ));
+            }
+            list.push(value(rest, n)?);
+        } else {
+            let (k, v) = key_split(t).ok_or(format!("line {n}: expected `key: value`"))?;
+            let k = scalar(k, n)?;
+            let v = if !v.trim().is_empty() {
+                value(v, n)?
+            } else {
+                match lines.get(*i) {
+                    Some(&(_, ind2, t2)) if ind2 > indent || (ind2 == indent && is_item(t2)) => {
+                        block(lines, i, ind2)?
+                    }
+                    _ => Yaml::Str(String::new()),
+                }
+            };
+            if map.iter().any(|(k2, _)| *k2 == k) {
+                return Err(format!("line {n}: duplicate key {k}"));
+            }
+            map.push((k, v));
+        }
+    }
+    Ok(if first_is_list {
+        Yaml::List(list)
+    } else {
+        Yaml::Map(map)
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// The Dockerfile
+
+#[derive(Debug, Default)]
+struct Stage {
+    from: String,
+    name: Option<String>,
+    workdir: String,
+    /// (sources, destination as written, workdir at that point) of COPYs from the context.
+    copies: Vec<(Vec<String>, String, String)>,
+    copies_from_stages: Vec<String>,
+    runs: Vec<String>,
+    expose: Vec<u16>,
+    user: Option<String>,
+    cmd: Option<Vec<String>>,
+    entrypoint: Option<Vec<String>>,
+    healthcheck: Option<Vec<String>>,
+}
+
+fn exec_form(rest: &str, what: &str) -> Vec<String> {
+    let rest = rest.trim();
+    assert!(
+        rest.starts_with('['),
+        "Dockerfile {what} must be in exec form (a JSON array) so it can be checked: {rest}"
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(rest).unwrap_or_else(|e| panic!("Dockerfile {what} {rest}: {e}"));
+    v.as_array()
+        .unwrap_or_else(|| panic!("Dockerfile {what}: not an array"))
+        .iter()
+        .map(|x| {
+            x.as_str()
+                .unwrap_or_else(|| panic!("Dockerfile {what}: not a string: {x}"))
+                .to_string()
+        })
+        .collect()
+}
+
+fn parse_dockerfile(text: &str) -> Vec<Stage> {
+    let mut logical = Vec::new();
+    let mut cur = String::new();
+    for line in text.lines() {
+        let t = line.trim();
+        if cur.is_empty() && (t.is_empty() || t.starts_with('#')) {
+            continue;
+        }
+        if !cur.is_empty() && t.starts_with('#') {
+            continue;
+        }
+        match t.strip_suffix('\\') {
+            Some(head) => {
+                cur.push_str(head);
+                cur.push(' ');
+            }
+            None => {
+                cur.push_str(t);
+                logical.push(std::mem::take(&mut cur));
+            }
+        }
+    }
+    assert!(cur.is_empty(), "Dockerfile ends inside a continued line");
+    let mut stages: Vec<Stage> = Vec::new();
+    for l in logical {
+        let (ins, rest) = l.split_once(' ').unwrap_or((&l, ""));
+        let ins = ins.to_ascii_uppercase();
+        if ins == "FROM" {
+            let toks: Vec<&str> = rest.split_whitespace().collect();
+            let name = match toks.as_slice() {
+                [_, as_, n] if as_.eq_ignore_ascii_case("as") => Some(n.to_string()),
+                [_] => None,
+                _ => panic!("Dockerfile: FROM {rest}: unexpected form"),
+            };
+            stages.push(Stage {
+                from: toks[0].to_string(),
+                name,
+                workdir: "/".into(),
+                ..Stage::default()
+            });
+            continue;
+        }
+        let s = stages
+            .last_mut()
+            .unwrap_or_else(|| panic!("Dockerfile: {ins} before FROM"));
+        match ins.as_str() {
+            "WORKDIR" => {
+                let w = rest.trim();
+                s.workdir = if w.starts_with('/') {
+                    w.to_string()
+                } else {
+                    format!("{}/{w}", s.workdir.trim_end_matches('/'))
+                };
+            }
+            "COPY" | "ADD" => {
+                assert_eq!(ins, "COPY", "Dockerfile: use COPY, not ADD");
+                let mut toks: Vec<String> = Vec::new();
+                let mut from = None;
+                for t in rest.split_whitespace() {
+                    if let Some(f) = t.strip_prefix("--from=") {
+                        from = Some(f.to_string());
+                    } else if t.starts_with("--") {
+                        // --chown, --chmod, --link: no effect on what is read.
+                    } else {
+                        toks.push(t.to_string());
+                    }
+                }
+                assert!(
+                    toks.len() >= 2 && !toks[0].starts_with('['),
+                    "Dockerfile: COPY {rest}: use `COPY SRC... DEST`"
+                );
+                let dest = toks.pop().expect("two tokens");
+                match from {
+                    Some(f) => s.copies_from_stages.push(f),
+                    None => s.copies.push((toks, dest, s.workdir.clone())),
+                }
+            }
+            "RUN" => s.runs.push(rest.to_string()),
+            "EXPOSE" => s.expose.extend(rest.split_whitespace().map(|p| {
+                p.trim_end_matches("/tcp")
+                    .parse::<u16>()
+                    .unwrap_or_else(|e| panic!("Dockerfile: EXPOSE {p}: {e}"))
+            })),
+            "USER" => s.user = Some(rest.trim().to_string()),
+            "CMD" => s.cmd = Some(exec_form(rest, "CMD")),
+            "ENTRYPOINT" => s.entrypoint = Some(exec_form(rest, "ENTRYPOINT")),
+            "HEALTHCHECK" => {
+                let at = rest
+                    .find(" CMD ")
+                    .map(|i| i + 1)
+                    .or_else(|| rest.starts_with("CMD ").then_some(0))
+                    .unwrap_or_else(|| panic!("Dockerfile: HEALTHCHECK {rest}: no CMD"));
+                s.healthcheck = Some(exec_form(&rest[at + 4..], "HEALTHCHECK CMD"));
+            }
+            _ => {}
+        }
+    }
+    assert!(stages.len() >= 2, "the Dockerfile must be multi-stage");
+    stages
+}
+
+fn dockerfile() -> Vec<Stage> {
+    parse_dockerfile(&read("Dockerfile"))
+}
+
+// ---------------------------------------------------------------------------------------------
+// .dockerignore (moby's rules: paths relative to the context, `*` `?` within a segment, `**`
+// any number of segments, `!` re-includes, the last matching pattern wins, and a pattern that
+// matches a folder excludes everything in it).
+
+struct Ignore(Vec<(bool, Vec<String>)>);
+
+fn glob_segment(p: &[u8], s: &[u8]) -> bool {
+    match (p.first(), s.first()) {
+        (None, None) => true,
+        (Some(b'*'), _) => glob_segment(&p[1..], s) || (!s.is_empty() && glob_segment(p, &s[1..])),
+        (Some(b'?'), Some(_)) => glob_segment(&p[1..], &s[1..]),
+        (Some(a), Some(b)) if a == b => glob_segment(&p[1..], &s[1..]),
+        _ => false,
+    }
+}
+
+fn glob_path(p: &[String], s: &[&str]) -> bool {
+    match p.first() {
+        None => s.is_empty(),
+        Some(x) if x == "**" => glob_path(&p[1..], s) || (!s.is_empty() && glob_path(p, &s[1..])),
+        Some(x) => {
+            !s.is_empty()
+                && glob_segment(x.as_bytes(), s[0].as_bytes())
+                && glob_path(&p[1..], &s[1..])
+        }
+    }
+}
+
+impl Ignore {
+    fn parse(text: &str) -> Ignore {
+        Ignore(
+            text.lines()
+                .map(str::trim)
+                .filter(|l| !l.is_empty() && !l.starts_with('#'))
+                .map(|l| {
+                    let (neg, p) = match l.strip_prefix('!') {
+                        Some(p) => (true, p.trim()),
+                        None => (false, l),
+                    };
+                    let segs = p
+                        .trim_start_matches('/')
+                        .split('/')
+                        .filter(|s| !s.is_empty() && *s != ".")
+                        .map(String::from)
+                        .collect();
+                    (neg, segs)
+                })
+                .collect(),
+        )
+    }
+    fn excluded(&self, rel: &str) -> bool {
+        let segs: Vec<&str> = rel
+            .split('/')
+            .filter(|s| !s.is_empty() && *s != ".")
+            .collect();
+        let mut out = false;
+        for (neg, pat) in &self.0 {
+            if (1..=segs.len()).any(|k| glob_path(pat, &segs[..k])) {
+                out = !neg;
+            }
+        }
+        out
+    }
+}
+
+/// Every file under `dir` (relative to the workspace), skipping any `target` folder.
+fn files_under(rel: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut stack = vec![rel.trim_end_matches('/').to_string()];
+    while let Some(d) = stack.pop() {
+        let p = workspace().join(&d);
+        if p.is_file() {
+            out.push(d);
+            continue;
+        }
+        for e in std::fs::read_dir(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())) {
+            let e = e.expect("dir entry");
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name == "target" {
+                continue;
+            }
+            stack.push(format!("{d}/{name}"));
+        }
+    }
+    out
+}
+
+/// The workspace members listed in the root Cargo.toml.
+fn workspace_members() -> Vec<String> {
+    let text = read("Cargo.toml");
+    let start = text.find("members").expect("Cargo.toml lists members");
+    let open = start + text[start..].find('[').expect("members = [");
+    let close = open + text[open..].find(']').expect("members = [...]");
+    text[open + 1..close]
+        .split(',')
+        .map(|m| m.trim().trim_matches('"').to_string())
+        .filter(|m| !m.is_empty())
+        .collect()
+}
+
+// ---------------------------------------------------------------------------------------------
+// The compose file, read into what the checks need
+
+struct Service {
+    name: String,
+    argv: Vec<String>,
+    health: Option<Vec<String>>,
+    health_disabled: bool,
+    ports: Vec<(u16, u16)>,
+    volumes: Vec<(String, String)>,
+    depends_healthy: Vec<String>,
+    build: Option<String>,
+    image: Option<String>,
+}
+
+fn compose() -> Vec<Service> {
+    let y = parse_yaml(&read("docker-compose.yml"))
+        .unwrap_or_else(|e| panic!("docker-compose.yml: {e}"));
+    let services = y.get("services").expect("docker-compose.yml has services");
+    services
+        .entries()
+        .iter()
+        .map(|(name, s)| {
+            let argv = match s.get("command") {
+                Some(Yaml::List(_)) => s.get("command").and_then(Yaml::strings).expect("strings"),
+                Some(other) => panic!(
+                    "service {name}: command must be an exec-form list so it can be checked, got {other:?}"
+                ),
+                None => panic!("service {name}: no command (the image's CMD is the planner's)"),
+            };
+            let health = s.at(&["healthcheck", "test"]).map(|t| {
+                let v = t
+                    .strings()
+                    .unwrap_or_else(|| panic!("service {name}: healthcheck.test must be a list"));
+                assert_eq!(
+                    v.first().map(String::as_str),
+                    Some("CMD"),
+                    "service {name}: healthcheck.test must be [\"CMD\", ...] so it can be checked"
+                );
+                v[1..].to_vec()
+            });
+            let health_disabled = s.at(&["healthcheck", "disable"]).and_then(Yaml::str) == Some("true");
+            let ports = s
+                .get("ports")
+                .map(|p| p.strings().unwrap_or_else(|| panic!("service {name}: ports list")))
+                .unwrap_or_default()
+                .iter()
+                .map(|p| {
+                    let (h, c) = p
+                        .split_once(':')
+                        .unwrap_or_else(|| panic!("service {name}: port {p} must be HOST:CONTAINER"));
+                    let num = |x: &str| {
+                        x.trim_end_matches("/tcp")
+                            .parse::<u16>()
+                            .unwrap_or_else(|e| panic!("service {name}: port {p}: {e}"))
+                    };
+                    (num(h), num(c))
+                })
+                .collect();
+            let volumes = s
+                .get("volumes")
+                .map(|v| v.strings().unwrap_or_else(|| panic!("service {name}: volumes list")))
+                .unwrap_or_default()
+                .iter()
+                .map(|v| {
+                    let mut parts = v.split(':');
+                    let host = parts.next().expect("host side").to_string();
+                    let container = parts
+                        .next()
+                        .unwrap_or_else(|| panic!("service {name}: volume {v} must be HOST:CONTAINER"))
+                        .to_string();
+                    (host, container)
+                })
+                .collect();
+            let depends_healthy = s
+                .get("depends_on")
+                .map(|d| match d {
+                    Yaml::Map(m) => m
+                        .iter()
+                        .filter(|(_, c)| c.get("condition").and_then(Yaml::str) == Some("service_healthy"))
+                        .map(|(k, _)| k.clone())
+                        .collect(),
+                    _ => panic!("service {name}: depends_on must be the long form with conditions"),
+                })
+                .unwrap_or_default();
+            Service {
+                name: name.clone(),
+                argv,
+                health,
+                health_disabled,
+                ports,
+                volumes,
+                depends_healthy,
+                build: s.get("build").and_then(Yaml::str).map(String::from),
+                image: s.get("image").and_then(Yaml::str).map(String::from),
+            }
+        })
+        .collect()
+}
+
+/// The value of `--flag VALUE` or `--flag=VALUE` in an argument list.
+fn flag<'a>(argv: &'a [String], name: &str) -> Option<&'a str> {
+    argv.iter().enumerate().find_map(|(i, a)| {
+        if a == name {
+            argv.get(i + 1).map(String::as_str)
+        } else {
+            a.strip_prefix(name).and_then(|r| r.strip_prefix('='))
+        }
+    })
+}
+
+/// `HOST:PORT` or `http://HOST:PORT` → (host, port).
+fn host_port(addr: &str) -> (String, u16) {
+    let a = addr
+        .strip_prefix("http://")
+        .or_else(|| addr.strip_prefix("https://"))
+        .unwrap_or(addr)
+        .trim_end_matches('/');
+    let (h, p) = a
+        .rsplit_once(':')
+        .unwrap_or_else(|| panic!("{addr}: no port"));
+    (
+        h.to_string(),
+        p.parse().unwrap_or_else(|e| panic!("{addr}: {e}")),
+    )
+}
+
+/// The port a server command listens on.
+fn listen_port(argv: &[String]) -> Option<u16> {
+    flag(argv, "--listen").map(|l| host_port(l).1)
+}
+
+// ---------------------------------------------------------------------------------------------
+// The checks
+
+#[test]
+fn every_command_and_flag_exists_in_the_binaries_help() {
+    let mut problems = Vec::new();
+    let mut checked = 0;
+    for s in compose() {
+        for argv in std::iter::once(&s.argv).chain(s.health.as_ref()) {
+            checked += 1;
+            if let Err(e) = check_argv(argv) {
+                problems.push(format!("docker-compose.yml service {}: {e}", s.name));
+            }
+        }
+    }
+    let stages = dockerfile();
+    let run = stages.last().expect("a stage");
+    let mut main = run.entrypoint.clone().unwrap_or_default();
+    main.extend(run.cmd.clone().unwrap_or_default());
+    assert!(
+        !main.is_empty(),
+        "the runtime stage has no CMD / ENTRYPOINT"
+    );
+    for (what, argv) in [
+        ("CMD/ENTRYPOINT", Some(main)),
+        ("HEALTHCHECK", run.healthcheck.clone()),
+    ] {
+        let argv = argv.unwrap_or_else(|| panic!("the runtime stage has no {what}"));
+        checked += 1;
+        if let Err(e) = check_argv(&argv) {
+            problems.push(format!("Dockerfile {what}: {e}"));
+        }
+    }
+    assert!(problems.is_empty(), "{}", problems.join("\n"));
+    assert!(checked >= 7, "only {checked} command lines found");
+}
+
+#[test]
+fn health_checks_use_the_probe_of_the_binary_they_watch() {
+    let stages = dockerfile();
+    let run = stages.last().expect("a stage");
+    let mut main = run.entrypoint.clone().unwrap_or_default();
+    main.extend(run.cmd.clone().unwrap_or_default());
+    let image_health = run.healthcheck.clone().expect("Dockerfile HEALTHCHECK");
+    let check = |who: &str, server: &[String], probe: &[String]| {
+        assert_eq!(
+            probe.first(),
+            server.first(),
+            "{who}: the health probe must be the served binary's own (each checks its own service name)"
+        );
+        assert_eq!(
+            probe.get(1).map(String::as_str),
+            Some("probe"),
+            "{who}: {probe:?} is not a probe"
+        );
+        let (host, port) = host_port(
+            flag(probe, "--addr").unwrap_or_else(|| panic!("{who}: probe without --addr")),
+        );
+        assert!(
+            host == "127.0.0.1" || host == "localhost",
+            "{who}: a healthcheck runs inside the container: probe 127.0.0.1, not {host}"
+        );
+        assert_eq!(
+            Some(port),
+            listen_port(server),
+            "{who}: the probe's port is not the one {server:?} listens on"
+        );
+    };
+    check("Dockerfile", &main, &image_health);
+    for s in compose() {
+        match (&s.health, s.health_disabled) {
+            (Some(h), _) => check(&format!("service {}", s.name), &s.argv, h),
+            (None, true) => {}
+            // Inherits the image's HEALTHCHECK: only right if it serves what that probes.
+            (None, false) => check(
+                &format!("service {} (image HEALTHCHECK)", s.name),
+                &s.argv,
+                &image_health,
+            ),
+        }
+    }
+}
+
+#[test]
+fn ports_and_service_names_agree() {
+    let services = compose();
+    let by_name: BTreeMap<&str, &Service> = services.iter().map(|s| (s.name.as_str(), s)).collect();
+    for name in ["planner", "sim", "demo"] {
+        assert!(
+            by_name.contains_key(name),
+            "docker-compose.yml has no service {name}"
+        );
+    }
+    let stages = dockerfile();
+    let run = stages.last().expect("a stage");
+
+    // The servers: listening beyond loopback, on a published port the image EXPOSEs.
+    for (name, bin, port) in [
+        ("planner", "taskspace-planner", 50051),
+        ("sim", "taskspace-sim", 50052),
+    ] {
+        let s = by_name[name];
+        assert_eq!(
+            s.argv.first().map(String::as_str),
+            Some(bin),
+            "service {name} runs {bin}"
+        );
+        let listen =
+            flag(&s.argv, "--listen").unwrap_or_else(|| panic!("service {name}: no --listen"));
+        let (host, p) = host_port(listen);
+        assert_eq!(
+            host, "0.0.0.0",
+            "service {name}: a container must listen on 0.0.0.0, not {host}"
+        );
+        assert_eq!(
+            p, port,
+            "service {name}: the README and scripts use port {port}"
+        );
+        assert!(
+            s.ports.contains(&(port, port)),
+            "service {name}: port {port} is not published as {port}:{port} (ports {:?})",
+            s.ports
+        );
+        assert!(
+            run.expose.contains(&port),
+            "Dockerfile EXPOSE {:?} lacks {port}",
+            run.expose
+        );
+    }
+    // The image's default command serves the planner on its exposed port.
+    let mut main = run.entrypoint.clone().unwrap_or_default();
+    main.extend(run.cmd.clone().unwrap_or_default());
+    let p = listen_port(&main).expect("the default CMD listens");
+    assert!(
+        run.expose.contains(&p),
+        "CMD listens on {p}, EXPOSE {:?}",
+        run.expose
+    );
+    assert_eq!(
+        host_port(flag(&main, "--listen").expect("--listen")).0,
+        "0.0.0.0"
+    );
+
+    // The demo: reaches each server by its service name and listen port, after both are healthy.
+    let demo = by_name["demo"];
+    assert_eq!(
+        demo.argv.get(..2),
+        Some(&["taskspace".to_string(), "run".to_string()][..])
+    );
+    for (url_flag, bin) in [
+        ("--planner", "taskspace-planner"),
+        ("--sim", "taskspace-sim"),
+    ] {
+        let url = flag(&demo.argv, url_flag).unwrap_or_else(|| panic!("demo: no {url_flag}"));
+        let (host, port) = host_port(url);
+        let target = by_name
+            .get(host.as_str())
+            .unwrap_or_else(|| panic!("demo {url_flag} {url}: `{host}` is not a compose service"));
+        assert_eq!(
+            target.argv.first().map(String::as_str),
+            Some(bin),
+            "demo {url_flag} {url}: {host} does not run {bin}"
+        );
+        assert_eq!(
+            Some(port),
+            listen_port(&target.argv),
+            "demo {url_flag} {url}: {host} listens elsewhere"
+        );
+        assert!(
+            demo.depends_healthy.contains(&host),
+            "demo must wait for {host} with condition: service_healthy (has {:?})",
+            demo.depends_healthy
+        );
+        assert!(
+            target.health.is_some() || !target.health_disabled,
+            "{host} has no healthcheck to wait for"
+        );
+    }
+    // Its report goes to a mounted ./out.
+    let report = flag(&demo.argv, "--report").expect("demo --report");
+    let mount = demo
+        .volumes
+        .iter()
+        .find(|(_, c)| c == report)
+        .unwrap_or_else(|| {
+            panic!(
+                "demo --report {report} is not a mounted volume ({:?})",
+                demo.volumes
+            )
+        });
+    assert_eq!(
+        mount.0.trim_end_matches('/'),
+        "./out",
+        "the report lands in ./out"
+    );
+    // The scenario it runs is in the image, relative to the runtime WORKDIR.
+    let scenario = demo.argv.get(2).expect("demo scenario");
+    assert!(
+        workspace().join(scenario).is_file(),
+        "{scenario} does not exist"
+    );
+    let in_image = format!("{}/{scenario}", run.workdir.trim_end_matches('/'));
+    let copied = run.copies.iter().any(|(srcs, dest, wd)| {
+        let dest = if dest.starts_with('/') {
+            dest.clone()
+        } else {
+            format!("{}/{dest}", wd.trim_end_matches('/'))
+        };
+        srcs.iter().any(|src| {
+            let rel = scenario.strip_prefix(&format!("{}/", src.trim_end_matches('/')));
+            rel.is_some_and(|r| in_image == format!("{}/{r}", dest.trim_end_matches('/')))
+        })
+    });
+    assert!(
+        copied,
+        "the runtime stage does not COPY {scenario} to {in_image}"
+    );
+
+    // One image for all, built rather than pulled.
+    for s in &services {
+        assert_eq!(
+            s.build.as_deref(),
+            Some("."),
+            "service {}: build: . (else compose tries to pull {:?})",
+            s.name,
+            s.image
+        );
+        assert_eq!(
+            s.image, services[0].image,
+            "service {}: one image for all services",
+            s.name
+        );
+    }
+}
+
+#[test]
+fn dockerfile_builds_in_rust_runs_slim_as_non_root() {
+    let stages = dockerfile();
+    let (build, run) = (&stages[0], stages.last().expect("a stage"));
+    // The build image is an official Rust image new enough for the workspace.
+    let (image, tag) = build.from.split_once(':').expect("a tagged build image");
+    assert_eq!(image, "rust", "build in the official rust image");
+    let want_minor: u32 = read("Cargo.toml")
+        .lines()
+        .find_map(|l| l.strip_prefix("rust-version = \"1."))
+        .and_then(|r| r.split(['.', '"']).next())
+        .and_then(|m| m.parse().ok())
+        .expect("workspace rust-version = \"1.N\"");
+    if let Some(minor) = tag.strip_prefix("1.") {
+        let minor: u32 = minor
+            .split(['.', '-'])
+            .next()
+            .and_then(|m| m.parse().ok())
+            .expect("rust:1.N");
+        assert!(
+            minor >= want_minor,
+            "rust:{tag} is older than the workspace's rust 1.{want_minor}"
+        );
+    } else {
+        assert!(
+            tag == "1" || tag.starts_with("1-") || tag == "latest" || tag.starts_with("bookworm"),
+            "rust:{tag}?"
+        );
+    }
+    // It builds every binary that the image's commands and the compose file run.
+    let cargo = build
+        .runs
+        .iter()
+        .find(|r| r.contains("cargo build"))
+        .expect("a cargo build RUN");
+    assert!(cargo.contains("--release"), "build in release: {cargo}");
+    for b in BINARIES {
+        assert!(
+            cargo.contains(&format!("--bin {b} ")) || cargo.ends_with(&format!("--bin {b}")),
+            "the build does not build {b}"
+        );
+    }
+    // The runtime is slim Debian, takes only the binaries from the build, runs as non-root.
+    assert!(
+        run.from.starts_with("debian:") && run.from.ends_with("-slim"),
+        "runtime image {}",
+        run.from
+    );
+    assert_eq!(
+        run.copies_from_stages,
+        vec![build.name.clone().expect("named build stage")]
+    );
+    for r in &run.runs {
+        for tool in [
+            "apt-get install",
+            "cargo",
+            "rustc",
+            "gcc",
+            "build-essential",
+        ] {
+            assert!(
+                !r.contains(tool),
+                "the runtime stage installs or runs build tools: {r}"
+            );
+        }
+    }
+    let user = run.user.as_deref().expect("USER in the runtime stage");
+    let who = user.split(':').next().unwrap_or(user);
+    assert!(who != "root" && who != "0", "the runtime runs as root");
+}
+
+#[test]
+fn build_context_has_what_the_dockerfile_copies() {
+    let ignore = Ignore::parse(&read(".dockerignore"));
+    let stages = dockerfile();
+    let mut covered: Vec<String> = Vec::new();
+    for s in &stages {
+        for (srcs, dest, _) in &s.copies {
+            for src in srcs {
+                assert!(
+                    !src.contains(['*', '?']),
+                    "COPY {src}: globs are not checked here"
+                );
+                let rel = src.trim_start_matches("./").trim_end_matches('/');
+                let p = workspace().join(rel);
+                assert!(
+                    p.exists(),
+                    "COPY {src} {dest}: {} does not exist",
+                    p.display()
+                );
+                assert!(
+                    !ignore.excluded(rel),
+                    "COPY {src}: .dockerignore excludes it"
+                );
+                let files = files_under(rel);
+                let kept = files.iter().filter(|f| !ignore.excluded(f)).count();
+                assert!(
+                    kept > 0,
+                    "COPY {src}: .dockerignore excludes everything in it"
+                );
+                covered.push(rel.to_string());
+            }
+        }
+    }
+    // cargo needs every member's manifest and sources, and the lock file for --locked.
+    let needed = |f: &str| {
+        f.ends_with(".rs")
+            || f.ends_with("Cargo.toml")
+            || f.ends_with(".proto")
+            || f == "Cargo.lock"
+    };
+    let mut wanted: Vec<String> = vec!["Cargo.toml".into(), "Cargo.lock".into()];
+    for m in workspace_members() {
+        wanted.extend(files_under(&m).into_iter().filter(|f| needed(f)));
+    }
+    for f in wanted {
+        let in_copy = covered
+            .iter()
+            .any(|c| f == *c || f.starts_with(&format!("{c}/")));
+        assert!(
+            in_copy,
+            "{f} is needed by cargo but no COPY brings it into the build stage"
+        );
+        assert!(
+            !ignore.excluded(&f),
+            "{f} is needed by cargo but .dockerignore excludes it"
+        );
+    }
+}
+
+#[test]
+fn dockerignore_keeps_build_output_and_vcs_out() {
+    let ignore = Ignore::parse(&read(".dockerignore"));
+    for p in [
+        "target",
+        "target/debug/taskspace",
+        "target/release/taskspace-planner",
+        "server/target/x",
+        "out/index.html",
+        ".git",
+        ".git/HEAD",
+    ] {
+        assert!(ignore.excluded(p), ".dockerignore does not exclude {p}");
+    }
+    for p in [
+        "Cargo.toml",
+        "Cargo.lock",
+        "scenarios/clean.json",
+        "proto/taskspace/v1",
+        "server/src/main.rs",
+    ] {
+        assert!(!ignore.excluded(p), ".dockerignore excludes {p}");
+    }
+}
+
+/// Shell words of `line` (quotes removed), `$VAR` / `${VAR}` expanded from `vars`.
+fn shell_words(line: &str, vars: &BTreeMap<String, String>) -> Vec<String> {
+    let mut words = Vec::new();
+    let mut cur = String::new();
+    let (mut sq, mut dq, mut any) = (false, false, false);
+    let mut chars = line.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '\'' if !dq => {
+                sq = !sq;
+                any = true;
+            }
+            '"' if !sq => {
+                dq = !dq;
+                any = true;
+            }
+            '$' if !sq => {
+                let braced = chars.peek() == Some(&'{');
+                if braced {
+                    chars.next();
+                }
+                let mut name = String::new();
+                while let Some(&n) = chars.peek() {
+                    if n.is_ascii_alphanumeric() || n == '_' {
+                        name.push(n);
+                        chars.next();
+                    } else {
+                        break;
+                    }
+                }
+                if braced {
+                    for n in chars.by_ref() {
+                        if n == '}' {
+                            break;
+                        }
+                    }
+                }
+                match vars.get(&name) {
+                    Some(v) => cur.push_str(v),
+                    None => {
+                        cur.push('$');
+                        cur.push_str(&name);
+                    }
+                }
+            }
+            c if c.is_whitespace() && !sq && !dq => {
+                if !cur.is_empty() || any {
+                    words.push(std::mem::take(&mut cur));
+                }
+                any = false;
+            }
+            c => cur.push(c),
+        }
+    }
+    if !cur.is_empty() || any {
+        words.push(cur);
+    }
+    words
+}
+
+#[test]
+fn compose_local_script_runs_what_compose_runs() {
+    let text = read("scripts/compose-local.sh");
+    // Defaults of VAR="${VAR:-default}".
+    let mut vars = BTreeMap::new();
+    for l in text.lines() {
+        if let Some((name, rest)) = l.split_once("=\"${") {
+            if let Some(default) = rest
+                .strip_prefix(&format!("{name}:-"))
+                .and_then(|r| r.strip_suffix("}\""))
+            {
+                vars.insert(name.to_string(), default.to_string());
+            }
+        }
+    }
+    vars.insert("BIN".into(), "@BIN".into());
+    // Invocations of the binaries: `"$BIN/NAME" ARGS...` up to a redirection or `&`.
+    let joined = text.replace("\\\n", " ");
+    let mut invocations: Vec<Vec<String>> = Vec::new();
+    for line in joined
+        .lines()
+        .map(str::trim)
+        .filter(|l| !l.starts_with('#') && !l.starts_with("echo"))
+    {
+        let words = shell_words(line, &vars);
+        if let Some(at) = words.iter().position(|w| w.starts_with("@BIN/")) {
+            let argv: Vec<String> = std::iter::once(words[at]["@BIN/".len()..].to_string())
+                .chain(
+                    words[at + 1..]
+                        .iter()
+                        .take_while(|w| {
+                            !w.starts_with(['>', '&', '|', ';', ')']) && !w.starts_with("2>")
+                        })
+                        .cloned(),
+                )
+                .collect();
+            invocations.push(argv);
+        }
+    }
+    // What compose runs, with the container network mapped onto loopback.
+    let services = compose();
+    let names: Vec<&str> = services.iter().map(|s| s.name.as_str()).collect();
+    let demo_out = services
+        .iter()
+        .flat_map(|s| s.volumes.iter())
+        .map(|(h, c)| (c.clone(), h.trim_start_matches("./").to_string()))
+        .collect::<Vec<_>>();
+    let local = |argv: &[String]| -> Vec<String> {
+        argv.iter()
+            .map(|a| {
+                let mut a = a.replace("0.0.0.0:", "127.0.0.1:");
+                for n in &names {
+                    a = a.replace(&format!("://{n}:"), "://127.0.0.1:");
+                }
+                for (c, h) in &demo_out {
+                    if a == *c {
+                        a = h.clone();
+                    }
+                }
+                a
+            })
+            .collect()
+    };
+    let mut missing = Vec::new();
+    for s in &services {
+        for argv in std::iter::once(&s.argv).chain(s.health.as_ref()) {
+            let want = local(argv);
+            if !invocations.contains(&want) {
+                missing.push(format!("service {}: {want:?}", s.name));
+            }
+        }
+    }
+    assert!(
+        missing.is_empty(),
+        "scripts/compose-local.sh does not run (with its default ports):\n{}\nit runs:\n{invocations:#?}",
+        missing.join("\n")
+    );
+    assert!(
+        text.contains("trap"),
+        "the script must stop the servers on exit (trap)"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// The checkers themselves can fail.
+
+#[test]
+fn check_argv_refuses_what_the_binaries_do_not_have() {
+    let v = |s: &str| s.split_whitespace().map(String::from).collect::<Vec<_>>();
+    assert!(check_argv(&v("taskspace-planner --listen 0.0.0.0:50051")).is_ok());
+    assert!(check_argv(&v("taskspace-sim serve --listen 0.0.0.0:50052")).is_ok());
+    assert!(
+        check_argv(&v(
+            "taskspace run scenarios/clean.json --planner http://p:1 --report /out"
+        ))
+        .is_ok()
+    );
+    for bad in [
+        "taskspace-planner --lsten 0.0.0.0:50051",
+        "taskspace-planner serve --listen 0.0.0.0:50051",
+        "taskspace-sim probe --listen 127.0.0.1:50052",
+        "taskspace-sim --listen",
+        "taskspace run",
+        "taskspace run a.json b.json",
+        "taskspace run a.json --server http://x:1",
+        "grpcurl -plaintext localhost:50051 list",
+    ] {
+        assert!(check_argv(&v(bad)).is_err(), "accepted: {bad}");
+    }
+}
+
+#[test]
+fn the_yaml_subset_reader_reads_and_refuses() {
+    let y = parse_yaml("a:\n  b: [\"x\", 'y, z']\n  c:\n    - \"1:2\" # c\n  d: e:f\n")
+        .expect("parses");
+    assert_eq!(
+        y.at(&["a", "b"]).and_then(Yaml::strings),
+        Some(vec!["x".into(), "y, z".into()])
+    );
+    assert_eq!(
+        y.at(&["a", "c"]).and_then(Yaml::strings),
+        Some(vec!["1:2".into()])
+    );
+    assert_eq!(y.at(&["a", "d"]).and_then(Yaml::str), Some("e:f"));
+    for bad in [
+        "a: &x 1\n",
+        "a:\n  - k: v\n",
+        "a: |\n  x\n",
+        "a: 1\na: 2\n",
+        "a:\n   b: 1\n  c: 2\n",
+    ] {
+        assert!(parse_yaml(bad).is_err(), "accepted: {bad:?}");
+    }
+}
+
+#[test]
+fn the_dockerignore_matcher_follows_the_rules() {
+    let i = Ignore::parse("target\n**/*.tmp\nout/*\n!out/keep\n/data\n");
+    assert!(i.excluded("target/x/y"));
+    assert!(
+        !i.excluded("sim/target"),
+        "`target` matches at the top only"
+    );
+    assert!(i.excluded("a/b/c.tmp") && i.excluded("c.tmp"));
+    assert!(i.excluded("out/x") && !i.excluded("out/keep"));
+    assert!(i.excluded("data/mit-push/README.md"));
+    assert!(!i.excluded("scenarios/clean.json"));
+}
