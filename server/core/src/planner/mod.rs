@@ -44,6 +44,9 @@ pub struct Options {
     /// Probability that a DIRECTGD round descends from a perturbation of the best minimum
     /// found so far (a multi-start, basin-hopping restart) rather than from a tree node.
     pub restart_probability: f64,
+    /// How much a longer plan must gain per extra push to replace a shorter one, as a
+    /// fraction of the shorter plan's gain over the start (0: any cheaper plan wins).
+    pub push_penalty: f64,
     /// Bounds of RRT-CONNECT's per-object route searches.
     pub route: RouteSettings,
     /// Whether plans are shortcut before they are reported.
@@ -66,6 +69,7 @@ impl Default for Options {
             gd_period: 50,
             descent: DescentSettings::default(),
             restart_probability: 0.7,
+            push_penalty: 0.001,
             route: RouteSettings::default(),
             shortcut: true,
             improve_interval: Duration::from_millis(5),

@@ -114,7 +114,17 @@ impl<'a> Search<'a> {
         self.dirty = false;
         self.extracted_at = self.tree.len();
         let plan = self.best_plan();
-        let better = plan.cost < self.kept.cost - 1e-12
+        // A longer plan must pay for its extra pushes: each costs `push_penalty` of the gain
+        // the plan makes over the start. A plan reaching the target is always taken.
+        let gain = (self.tree.node(0).cost - plan.cost).max(0.0);
+        let extra = plan.len().saturating_sub(self.kept.len()) as f64;
+        let toll = self.options.push_penalty * gain * extra;
+        let reaches_target = self
+            .termination
+            .target_cost()
+            .is_some_and(|t| plan.cost <= t);
+        let better = plan.cost < self.kept.cost - 1e-12 - toll
+            || (reaches_target && plan.cost < self.kept.cost - 1e-12)
             || (plan.cost <= self.kept.cost + 1e-12 && plan.len() < self.kept.len());
         if better {
             self.kept = plan;
