@@ -50,7 +50,7 @@ fn main() -> anyhow::Result<()> {
     let p = &job.problem;
     let c_init = p.objective.cost(&p.start.poses);
     let t = std::time::Instant::now();
-    let target = descend(p, &p.start.poses, &DescentSettings::default());
+    let target = descend(p, &p.start.poses, &DescentSettings::default(), &|| false);
     println!(
         "start cost {:.4} c_opt {:.4} gd cost {:.4} (gap {:.3}) in {:?}",
         c_init,

@@ -90,6 +90,17 @@ impl Termination {
         }
     }
 
+    /// True when a deadline has passed or the stop flag is set: long steps (a descent, a
+    /// shortcut) poll this to end early; node caps and targets are checked between steps.
+    pub fn out_of_time(&self) -> bool {
+        match self {
+            Termination::Deadline(at) => Instant::now() >= *at,
+            Termination::Flag(f) => f.is_stopped(),
+            Termination::Any(all) => all.iter().any(Termination::out_of_time),
+            Termination::MaxNodes(_) | Termination::TargetCost(_) => false,
+        }
+    }
+
     /// The target cost, if one of the conditions is a target.
     pub fn target_cost(&self) -> Option<f64> {
         match self {
@@ -120,6 +131,8 @@ mod tests {
         flag.stop();
         assert_eq!(t.check(10, -2.0), Some(StopReason::Cancelled));
         assert_eq!(t.target_cost(), Some(-1.0));
+        assert!(t.out_of_time(), "the flag is set");
+        assert!(!Termination::MaxNodes(0).out_of_time());
         assert_eq!(
             Termination::Deadline(Instant::now()).check(0, 0.0),
             Some(StopReason::Budget)

@@ -38,8 +38,14 @@ impl Default for DescentSettings {
 }
 
 /// Descends from `start` (a valid configuration) to a nearby constrained local minimum of the
-/// objective. Returns a valid configuration no costlier than `start`.
-pub fn descend(problem: &Problem, start: &[Pose], settings: &DescentSettings) -> Vec<Pose> {
+/// objective, or as far as it got when `stop()` turns true. Returns a valid configuration no
+/// costlier than `start`.
+pub fn descend(
+    problem: &Problem,
+    start: &[Pose],
+    settings: &DescentSettings,
+    stop: &dyn Fn() -> bool,
+) -> Vec<Pose> {
     let mut x = start.to_vec();
     let mut fx = problem.objective.cost(&x);
     let mut grad = vec![0.0; 3 * x.len()];
@@ -49,6 +55,7 @@ pub fn descend(problem: &Problem, start: &[Pose], settings: &DescentSettings) ->
     let mut budget = settings.max_iterations;
     let mut step = settings.initial_step;
     while budget > 0
+        && !stop()
         && line_search(
             problem, &mut x, &mut fx, &mut grad, &all, &mut step, settings,
         )
@@ -61,6 +68,7 @@ pub fn descend(problem: &Problem, start: &[Pose], settings: &DescentSettings) ->
         improved = false;
         for (i, step) in steps.iter_mut().enumerate() {
             while budget > 0
+                && !stop()
                 && line_search(problem, &mut x, &mut fx, &mut grad, &[i], step, settings)
             {
                 budget -= 1;

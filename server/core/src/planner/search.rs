@@ -169,7 +169,10 @@ impl<'a> Search<'a> {
             _ => None,
         };
         let seed = seed.unwrap_or_else(|| self.tree.config(leaf).to_vec());
-        let found = direct_gd::descend(self.problem, &seed, &self.options.descent);
+        let termination = self.termination;
+        let found = direct_gd::descend(self.problem, &seed, &self.options.descent, &|| {
+            termination.out_of_time()
+        });
         // The same minimum, in the orientations and object assignment nearest the start: the
         // RRT's samples and connects head for it, and a box turned half a turn from where it
         // started is the same footprint but many pushes away.
@@ -296,7 +299,7 @@ impl<'a> Search<'a> {
         let actions = self.tree.actions_to(self.best);
         let plan = Plan::replay(self.problem, &actions).expect("every tree edge was validated");
         if self.options.shortcut {
-            shortcut(self.problem, plan)
+            shortcut(self.problem, plan, &|| self.termination.out_of_time())
         } else {
             plan
         }

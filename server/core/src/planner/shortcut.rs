@@ -12,14 +12,18 @@ use crate::tree::Action;
 
 /// A shorter plan, every step valid, no costlier than `plan` but for re-routes that give back
 /// at most 1 % of its gain.
-pub fn shortcut(problem: &Problem, plan: Plan) -> Plan {
+/// Ends early, with what it has, once `stop()` turns true.
+pub fn shortcut(problem: &Problem, plan: Plan, stop: &dyn Fn() -> bool) -> Plan {
     let mut actions = plan.actions();
     let mut cost = plan.cost;
     for _ in 0..4 {
         let before = actions.len();
-        reroute_objects(problem, &mut actions, &mut cost);
-        drop_single(problem, &mut actions, &mut cost);
-        drop_opposite_pairs(problem, &mut actions, &mut cost);
+        reroute_objects(problem, &mut actions, &mut cost, stop);
+        if stop() {
+            break;
+        }
+        drop_single(problem, &mut actions, &mut cost, stop);
+        drop_opposite_pairs(problem, &mut actions, &mut cost, stop);
         if actions.len() == before {
             break;
         }
@@ -32,7 +36,12 @@ pub fn shortcut(problem: &Problem, plan: Plan) -> Plan {
 /// of) where the plan left it — at the end of the plan, the others at their final poses —
 /// then lets it take a few cost-lowering pushes; kept when valid, shorter, and giving back at
 /// most 1 % of the plan's gain.
-fn reroute_objects(problem: &Problem, actions: &mut Vec<Action>, cost: &mut f64) {
+fn reroute_objects(
+    problem: &Problem,
+    actions: &mut Vec<Action>,
+    cost: &mut f64,
+    stop: &dyn Fn() -> bool,
+) {
     let settings = RouteSettings {
         partial: false,
         position_tolerance: 0.35,
@@ -59,6 +68,9 @@ fn reroute_objects(problem: &Problem, actions: &mut Vec<Action>, cost: &mut f64)
         .collect();
     order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
     for (_, i) in order {
+        if stop() {
+            return;
+        }
         let end = states(problem, actions)
             .pop()
             .expect("states holds the start");
@@ -156,9 +168,17 @@ fn replay_cost(problem: &Problem, poses: &[Pose], actions: &[Action]) -> Option<
 
 /// One pass from the last step to the first, dropping each step whose removal keeps the plan
 /// valid and no costlier. Steps before the one tried are unchanged, so their states are reused.
-fn drop_single(problem: &Problem, actions: &mut Vec<Action>, cost: &mut f64) {
+fn drop_single(
+    problem: &Problem,
+    actions: &mut Vec<Action>,
+    cost: &mut f64,
+    stop: &dyn Fn() -> bool,
+) {
     let before = states(problem, actions);
     for k in (0..actions.len()).rev() {
+        if stop() {
+            return;
+        }
         if let Some(c) = replay_cost(problem, &before[k], &actions[k + 1..])
             && c <= *cost + 1e-12
         {
@@ -170,9 +190,14 @@ fn drop_single(problem: &Problem, actions: &mut Vec<Action>, cost: &mut f64) {
 
 /// Drops pairs of pushes on one object by opposite primitives (push+x then push−x, …), which
 /// nearly cancel, when the plan stays valid and no costlier without them.
-fn drop_opposite_pairs(problem: &Problem, actions: &mut Vec<Action>, cost: &mut f64) {
+fn drop_opposite_pairs(
+    problem: &Problem,
+    actions: &mut Vec<Action>,
+    cost: &mut f64,
+    stop: &dyn Fn() -> bool,
+) {
     let mut k = actions.len();
-    while k > 0 {
+    while k > 0 && !stop() {
         k -= 1;
         if k >= actions.len() {
             continue;
