@@ -175,19 +175,15 @@ fn table_svg(s: &Scenario, r: &RunRecord) -> String {
         );
         let mut last = *start;
         for step in &r.steps {
-            if let Some(p) = step.observed.get(&o.id) {
-                if (p.x - last.x).hypot(p.y - last.y) > 1e-4 || (p.theta - last.theta).abs() > 1e-3
-                {
-                    out += &outline(
-                        &f,
-                        o,
-                        p,
-                        &format!(
-                            "fill=\"none\" stroke=\"{color}\" stroke-width=\"0.8\" stroke-opacity=\"0.45\""
-                        ),
-                    );
-                    last = *p;
-                }
+            let Some(p) = step.observed.get(&o.id) else {
+                continue;
+            };
+            if (p.x - last.x).hypot(p.y - last.y) > 1e-4 || (p.theta - last.theta).abs() > 1e-3 {
+                let style = format!(
+                    "fill=\"none\" stroke=\"{color}\" stroke-width=\"0.8\" stroke-opacity=\"0.45\""
+                );
+                out += &outline(&f, o, p, &style);
+                last = *p;
             }
         }
         let end = r.final_observed_poses.get(&o.id).unwrap_or(start);
@@ -358,9 +354,9 @@ fn models_svg(s: &Scenario, r: &RunRecord) -> String {
             }
         }
     }
-    let _ = write!(
+    let _ = writeln!(
         out,
-        "</svg><p class=\"legend\"><span><i class=\"sw\" style=\"background:#1f77b4\"></i>dx (mm, max {:.0})</span><span><i class=\"sw\" style=\"background:#2ca02c\"></i>dy (mm, max {:.0})</span><span><i class=\"sw\" style=\"background:#ff7f0e\"></i>dθ (deg, max {:.1})</span></p>\n",
+        "</svg><p class=\"legend\"><span><i class=\"sw\" style=\"background:#1f77b4\"></i>dx (mm, max {:.0})</span><span><i class=\"sw\" style=\"background:#2ca02c\"></i>dy (mm, max {:.0})</span><span><i class=\"sw\" style=\"background:#ff7f0e\"></i>dθ (deg, max {:.1})</span></p>",
         maxes[0], maxes[1], maxes[2]
     );
     out

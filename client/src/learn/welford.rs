@@ -24,13 +24,13 @@ impl RunningGaussian {
         self.n += 1;
         let n = self.n as f64;
         let before: [f64; 3] = std::array::from_fn(|k| x[k] - self.mean[k]);
-        for k in 0..3 {
-            self.mean[k] += before[k] / n;
+        for (m, b) in self.mean.iter_mut().zip(&before) {
+            *m += b / n;
         }
         let after: [f64; 3] = std::array::from_fn(|k| x[k] - self.mean[k]);
-        for i in 0..3 {
-            for j in 0..3 {
-                self.m2[i][j] += before[i] * after[j];
+        for (row, b) in self.m2.iter_mut().zip(&before) {
+            for (cell, a) in row.iter_mut().zip(&after) {
+                *cell += b * a;
             }
         }
     }
@@ -85,8 +85,8 @@ mod tests {
         xs.iter().for_each(|x| g.push(*x));
         let n = xs.len() as f64;
         let mean: [f64; 3] = std::array::from_fn(|k| xs.iter().map(|x| x[k]).sum::<f64>() / n);
-        for k in 0..3 {
-            assert!((g.mean()[k] - mean[k]).abs() < 1e-15);
+        for (got, want) in g.mean().iter().zip(&mean) {
+            assert!((got - want).abs() < 1e-15);
         }
         let cov = g.covariance();
         for i in 0..3 {
