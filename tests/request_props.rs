@@ -30,9 +30,11 @@ fn check(request: &v1::PlanRequest) {
             ));
             let outcome =
                 taskspace_core::plan_parallel(&job.problem, &job.options, &t, job.seed, &Silent);
+            // The cap is per worker; a worker may finish the iteration it is in.
+            let cap = (200 + 16) * job.options.workers;
             assert!(
-                outcome.nodes <= 200 + 2 * 64,
-                "node cap kept: {}",
+                outcome.nodes <= cap,
+                "node cap kept: {} > {cap}",
                 outcome.nodes
             );
         }
