@@ -10,15 +10,13 @@
 # tests/docker_files.rs checks every command and flag here against the binaries' --help.
 # Kept to plain block YAML (no anchors, no multi-line strings) so that test can read it.
 
-name: taskspace
-
 services:
   planner:
     build: .
     image: taskspace:local
     command: ["taskspace-planner", "--listen", "0.0.0.0:50051"]
     ports:
-      - "50051:50051"
+      - "127.0.0.1:50051:50051"
     healthcheck:
       test: ["CMD", "taskspace-planner", "probe", "--addr", "http://127.0.0.1:50051"]
       interval: 5s
@@ -32,7 +30,7 @@ services:
     image: taskspace:local
     command: ["taskspace-sim", "serve", "--listen", "0.0.0.0:50052"]
     ports:
-      - "50052:50052"
+      - "127.0.0.1:50052:50052"
     healthcheck:
       test: ["CMD", "taskspace-sim", "probe", "--addr", "http://127.0.0.1:50052"]
       interval: 5s

@@ -698,9 +698,11 @@ fn compose() -> Vec<Service> {
                 .unwrap_or_default()
                 .iter()
                 .map(|p| {
+                    // [IP:]HOST:CONTAINER
                     let (h, c) = p
-                        .split_once(':')
-                        .unwrap_or_else(|| panic!("service {name}: port {p} must be HOST:CONTAINER"));
+                        .rsplit_once(':')
+                        .map(|(ip_h, c)| (ip_h.rsplit(':').next().unwrap_or(ip_h), c))
+                        .unwrap_or_else(|| panic!("service {name}: port {p} must be [IP:]HOST:CONTAINER"));
                     let num = |x: &str| {
                         x.trim_end_matches("/tcp")
                             .parse::<u16>()
@@ -1238,13 +1240,12 @@ fn compose_local_script_runs_what_compose_runs() {
     // Defaults of VAR="${VAR:-default}".
     let mut vars = BTreeMap::new();
     for l in text.lines() {
-        if let Some((name, rest)) = l.split_once("=\"${") {
-            if let Some(default) = rest
+        if let Some((name, rest)) = l.split_once("=\"${")
+            && let Some(default) = rest
                 .strip_prefix(&format!("{name}:-"))
                 .and_then(|r| r.strip_suffix("}\""))
-            {
-                vars.insert(name.to_string(), default.to_string());
-            }
+        {
+            vars.insert(name.to_string(), default.to_string());
         }
     }
     vars.insert("BIN".into(), "@BIN".into());
