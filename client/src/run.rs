@@ -177,6 +177,7 @@ pub async fn run_loop(
     let (mut steps, mut plans) = (Vec::new(), Vec::new());
     let (mut plan_seconds, mut execute_seconds) = (0.0, 0.0);
     let mut stalls = 0;
+    let mut recoveries = 0;
     let mut best = initial_cost;
     let stop = loop {
         if plans.len() >= settings.max_plans {
@@ -208,7 +209,45 @@ pub async fn run_loop(
             seconds: plan.seconds,
         });
         if plan.status == "INVALID_START" {
-            break "the observed state breaks the constraints".to_string();
+            // Execution error left objects touching or over an edge; a push predicted to end
+            // in a valid state gets the loop going again.
+            let push = if recoveries < MAX_RECOVERIES {
+                recovery_push(services, scenario, models, &observed).await?
+            } else {
+                None
+            };
+            let Some((object, primitive, predicted)) = push else {
+                break "the observed state breaks the constraints".to_string();
+            };
+            recoveries += 1;
+            let outcome = services
+                .bridge
+                .apply_primitive(v1::ApplyPrimitiveRequest {
+                    world_id: world.clone(),
+                    object_id: object.clone(),
+                    primitive: taskspace_proto::models::primitive_to(primitive) as i32,
+                    distance: None,
+                })
+                .await?
+                .into_inner();
+            observed = poses_of(&outcome.observation.unwrap_or_default());
+            let observed_cost = evaluate(&mut services.planner, scenario, &observed)
+                .await?
+                .cost;
+            let drift = observed.get(&object).map_or(f64::INFINITY, |o| {
+                (o.x - predicted.x).hypot(o.y - predicted.y)
+            });
+            steps.push(StepRecord {
+                plan: index,
+                object,
+                primitive: primitive.name().to_string(),
+                predicted,
+                observed: observed.clone(),
+                observed_cost,
+                drift,
+                replan: true,
+            });
+            continue;
         }
         if plan.steps.is_empty() {
             break "no push lowers the cost".to_string();
@@ -310,6 +349,63 @@ pub async fn run_loop(
         plans,
         models: models.clone(),
     })
+}
+
+/// Most recovery pushes in one run.
+const MAX_RECOVERIES: usize = 5;
+
+/// A push of one of the objects in a broken constraint whose predicted outcome is a valid
+/// state, the cheapest such: `(object, primitive, predicted pose)`.
+async fn recovery_push(
+    services: &mut Services,
+    scenario: &Scenario,
+    models: &ModelsFile,
+    observed: &BTreeMap<String, PoseSpec>,
+) -> anyhow::Result<Option<(String, taskspace_core::Primitive, PoseSpec)>> {
+    let now = evaluate(&mut services.planner, scenario, observed).await?;
+    let mut culprits: Vec<String> = Vec::new();
+    for v in &now.violations {
+        for id in [&v.object_id, &v.other_id] {
+            if scenario.objects.iter().any(|o| &o.id == id && o.movable) && !culprits.contains(id) {
+                culprits.push(id.clone());
+            }
+        }
+    }
+    let mut best: Option<(f64, String, taskspace_core::Primitive, PoseSpec)> = None;
+    for id in culprits {
+        let class = scenario
+            .objects
+            .iter()
+            .find(|o| o.id == id)
+            .map_or("", |o| o.class.as_str());
+        let Some(here) = observed.get(&id) else {
+            continue;
+        };
+        for p in taskspace_core::Primitive::ALL {
+            let Some(mean) = models.mean_of(&id, class, p.name()) else {
+                continue;
+            };
+            let next = taskspace_core::Pose::new(here.x, here.y, here.theta).compose(
+                &taskspace_core::Displacement {
+                    dx: mean[0],
+                    dy: mean[1],
+                    dtheta: mean[2],
+                },
+            );
+            let predicted = PoseSpec {
+                x: next.x,
+                y: next.y,
+                theta: next.theta,
+            };
+            let mut trial = observed.clone();
+            trial.insert(id.clone(), predicted);
+            let e = evaluate(&mut services.planner, scenario, &trial).await?;
+            if e.valid && best.as_ref().is_none_or(|b| e.cost < b.0) {
+                best = Some((e.cost, id.clone(), p, predicted));
+            }
+        }
+    }
+    Ok(best.map(|(_, id, p, pose)| (id, p, pose)))
 }
 
 /// True when the next push, predicted from where its object is observed now (not where the
