@@ -1,6 +1,8 @@
 //! Helpers for the end-to-end tests: real servers on port 0, scenarios from the repo.
 
+use std::future::Future;
 use std::path::PathBuf;
+use std::pin::Pin;
 use taskspace_client::scenario::Scenario;
 use taskspace_proto::v1;
 use tokio::net::TcpListener;
@@ -18,28 +20,6 @@ pub fn scenario(name: &str) -> Scenario {
     Scenario::load(&scenarios_dir().join(format!("{name}.json"))).expect("shipped scenario loads")
 }
 
-/// A planner server on a free port until dropped.
-pub struct Server {
-    /// `http://127.0.0.1:PORT`.
-    pub url: String,
-    _stop: oneshot::Sender<()>,
-}
-
-/// Starts a planner server on 127.0.0.1:0.
-pub async fn start_planner(limits: taskspace_server::Limits) -> Server {
-    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind port 0");
-    let url = format!("http://{}", listener.local_addr().expect("local addr"));
-    let (tx, rx) = oneshot::channel::<()>();
-    tokio::spawn(async move {
-        taskspace_server::serve(listener, limits, async {
-            let _ = rx.await;
-        })
-        .await
-        .expect("planner serves");
-    });
-    Server { url, _stop: tx }
-}
-
 /// The plan request of a shipped scenario with its reference models.
 pub fn plan_request(name: &str, options: v1::PlannerOptions) -> v1::PlanRequest {
     let s = scenario(name);
@@ -51,19 +31,46 @@ pub fn plan_request(name: &str, options: v1::PlannerOptions) -> v1::PlanRequest 
     }
 }
 
+/// A server on a free port until dropped.
+pub struct Server {
+    /// `http://127.0.0.1:PORT` (or `https://` with TLS).
+    pub url: String,
+    _stop: oneshot::Sender<()>,
+}
+
+/// Binds 127.0.0.1:0 and runs `serve(listener, shutdown)` on it in the background; the
+/// server stops when the returned `Server` is dropped.
+async fn spawn_server<S, F, E>(tls: bool, serve: S) -> Server
+where
+    S: FnOnce(TcpListener, Pin<Box<dyn Future<Output = ()> + Send>>) -> F,
+    F: Future<Output = Result<(), E>> + Send + 'static,
+    E: std::fmt::Debug,
+{
+    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind port 0");
+    let scheme = if tls { "https" } else { "http" };
+    let url = format!("{scheme}://{}", listener.local_addr().expect("local addr"));
+    let (tx, rx) = oneshot::channel::<()>();
+    let running = serve(
+        listener,
+        Box::pin(async {
+            let _ = rx.await;
+        }),
+    );
+    tokio::spawn(async move { running.await.expect("server serves") });
+    Server { url, _stop: tx }
+}
+
+/// Starts a planner server on 127.0.0.1:0.
+pub async fn start_planner(limits: taskspace_server::Limits) -> Server {
+    spawn_server(false, |l, stop| taskspace_server::serve(l, limits, stop)).await
+}
+
 /// Starts a sim bridge on 127.0.0.1:0.
 pub async fn start_sim() -> Server {
-    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind port 0");
-    let url = format!("http://{}", listener.local_addr().expect("local addr"));
-    let (tx, rx) = oneshot::channel::<()>();
-    tokio::spawn(async move {
-        taskspace_sim::serve(listener, taskspace_sim::DEFAULT_MAX_WORLDS, async {
-            let _ = rx.await;
-        })
-        .await
-        .expect("sim serves");
-    });
-    Server { url, _stop: tx }
+    spawn_server(false, |l, stop| {
+        taskspace_sim::serve(l, taskspace_sim::DEFAULT_MAX_WORLDS, stop)
+    })
+    .await
 }
 
 /// Starts a planner serving `service` (keep a clone to read its gauges) with `security`.
@@ -71,22 +78,11 @@ pub async fn start_planner_with(
     service: taskspace_server::PlannerService,
     security: taskspace_server::Security,
 ) -> Server {
-    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind port 0");
-    let scheme = if security.tls.is_some() {
-        "https"
-    } else {
-        "http"
-    };
-    let url = format!("{scheme}://{}", listener.local_addr().expect("local addr"));
-    let (tx, rx) = oneshot::channel::<()>();
-    tokio::spawn(async move {
-        taskspace_server::serve_with(listener, service, security, async {
-            let _ = rx.await;
-        })
-        .await
-        .expect("planner serves");
-    });
-    Server { url, _stop: tx }
+    let tls = security.tls.is_some();
+    spawn_server(tls, |l, stop| {
+        taskspace_server::serve_with(l, service, security, stop)
+    })
+    .await
 }
 
 /// Starts a sim bridge under `limits` with `security` on 127.0.0.1:0.
@@ -94,20 +90,9 @@ pub async fn start_sim_with(
     limits: taskspace_sim::SimLimits,
     security: taskspace_sim::Security,
 ) -> Server {
-    let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind port 0");
-    let scheme = if security.tls.is_some() {
-        "https"
-    } else {
-        "http"
-    };
-    let url = format!("{scheme}://{}", listener.local_addr().expect("local addr"));
-    let (tx, rx) = oneshot::channel::<()>();
-    tokio::spawn(async move {
-        taskspace_sim::serve_with(listener, limits, security, async {
-            let _ = rx.await;
-        })
-        .await
-        .expect("sim serves");
-    });
-    Server { url, _stop: tx }
+    let tls = security.tls.is_some();
+    spawn_server(tls, |l, stop| {
+        taskspace_sim::serve_with(l, limits, security, stop)
+    })
+    .await
 }
