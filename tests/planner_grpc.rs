@@ -288,3 +288,36 @@ async fn health_reports_serving() {
         tonic_health::pb::health_check_response::ServingStatus::Serving as i32
     );
 }
+
+#[tokio::test]
+async fn a_comma_separated_url_spreads_plans_over_replicas() {
+    let (a, b) = (
+        taskspace_server::PlannerService::new(Default::default()),
+        taskspace_server::PlannerService::new(Default::default()),
+    );
+    let none = taskspace_server::Security::default();
+    let sa = taskspace_tests::start_planner_with(a.clone(), none.clone()).await;
+    let sb = taskspace_tests::start_planner_with(b.clone(), none).await;
+    let mut client = connect(&format!("{},{}", sa.url, sb.url)).await.unwrap();
+    for seed in 0..30 {
+        let r = plan_request(
+            "tset3",
+            v1::PlannerOptions {
+                budget_ms: 10,
+                seed,
+                ..Default::default()
+            },
+        );
+        let (_, finished) = collect(client.plan(r).await.unwrap().into_inner()).await;
+        assert_ne!(finished.status, v1::PlannerStatus::Unspecified as i32);
+    }
+    // A balancer choosing between equally idle replicas at random leaves one of them empty
+    // with probability 2^-29.
+    assert_eq!(a.plan_requests() + b.plan_requests(), 30);
+    assert!(
+        a.plan_requests() > 0 && b.plan_requests() > 0,
+        "{} / {}",
+        a.plan_requests(),
+        b.plan_requests()
+    );
+}

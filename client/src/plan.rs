@@ -71,7 +71,35 @@ impl tonic::service::Interceptor for BearerToken {
 /// A channel to `url` (`http://` or `https://`, the latter verified against `--tls-ca`),
 /// connected now so a wrong address or certificate fails here. It reconnects by itself after
 /// the server restarts; calls in between fail with `UNAVAILABLE` (see [`retryable`]).
+///
+/// `url` may list several servers separated by commas (`http://a:50051,http://b:50051`, e.g.
+/// planner replicas): calls are then spread over them by a power-of-two-choices balancer, and
+/// the channel connects lazily, each endpoint when it is first needed.
 pub async fn channel(url: &str, security: &ClientSecurity) -> anyhow::Result<Conn> {
+    let token = BearerToken::new(security.token.as_deref())?;
+    let urls: Vec<&str> = url
+        .split(',')
+        .map(str::trim)
+        .filter(|u| !u.is_empty())
+        .collect();
+    if urls.len() > 1 {
+        let endpoints = urls
+            .iter()
+            .map(|u| endpoint(u, security))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        return Ok(InterceptedService::new(
+            Channel::balance_list(endpoints.into_iter()),
+            token,
+        ));
+    }
+    Ok(InterceptedService::new(
+        endpoint(url, security)?.connect().await?,
+        token,
+    ))
+}
+
+/// The endpoint of one server URL, with TLS for `https://`.
+fn endpoint(url: &str, security: &ClientSecurity) -> anyhow::Result<Endpoint> {
     let mut endpoint = Endpoint::from_shared(url.to_string())?
         .connect_timeout(Duration::from_secs(5))
         .tcp_nodelay(true);
@@ -82,10 +110,7 @@ pub async fn channel(url: &str, security: &ClientSecurity) -> anyhow::Result<Con
         endpoint = endpoint
             .tls_config(ClientTlsConfig::new().ca_certificate(Certificate::from_pem(ca)))?;
     }
-    Ok(InterceptedService::new(
-        endpoint.connect().await?,
-        BearerToken::new(security.token.as_deref())?,
-    ))
+    Ok(endpoint)
 }
 
 /// Whether a failed call may succeed if retried after a pause: the server is down or

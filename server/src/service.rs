@@ -67,6 +67,11 @@ impl PlannerService {
         self.active.load(Ordering::SeqCst)
     }
 
+    /// Plan requests this service has received (a counter; each also names its tracing span).
+    pub fn plan_requests(&self) -> u64 {
+        self.next_id.load(Ordering::Relaxed) - 1
+    }
+
     fn check_size(&self, scene: Option<&v1::Scene>) -> Result<(), ApiError> {
         let n = scene.map_or(0, |s| s.objects.len());
         if n > self.limits.max_objects {
