@@ -53,25 +53,37 @@ impl ActionModel {
     }
 }
 
+/// Models for the core's unit tests.
 #[cfg(test)]
-mod tests {
+pub(crate) mod fixtures {
     use super::*;
-    use std::f64::consts::FRAC_PI_2;
 
-    fn model() -> ActionModel {
+    /// A mirror-symmetric model: ±`push` along x, ±`side` along y, and turns of ±`turn` that
+    /// shift the object ±`shift` along y.
+    pub(crate) fn model(push: f64, side: f64, shift: f64, turn: f64) -> ActionModel {
         let m = |dx, dy, dtheta| PrimitiveModel {
             mean: Displacement { dx, dy, dtheta },
             covariance: [[0.0; 3]; 3],
             samples: 0,
         };
         ActionModel::new([
-            m(0.04, 0.0, 0.0),
-            m(-0.04, 0.0, 0.0),
-            m(0.0, 0.03, 0.0),
-            m(0.0, -0.03, 0.0),
-            m(0.0, 0.02, 0.14),
-            m(0.0, -0.02, -0.14),
+            m(push, 0.0, 0.0),
+            m(-push, 0.0, 0.0),
+            m(0.0, side, 0.0),
+            m(0.0, -side, 0.0),
+            m(0.0, shift, turn),
+            m(0.0, -shift, -turn),
         ])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::FRAC_PI_2;
+
+    fn model() -> ActionModel {
+        fixtures::model(0.04, 0.03, 0.02, 0.14)
     }
 
     #[test]

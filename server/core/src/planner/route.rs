@@ -233,27 +233,14 @@ fn unwind(nodes: &[Node], mut at: usize, object: usize) -> Vec<(Action, Pose)> {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::action_model::{ActionModel, PrimitiveModel};
+    use crate::action_model::ActionModel;
     use crate::objective::{Objective, Selector, TermKind, TermSpec};
-    use crate::pose::Displacement;
     use crate::scene::{Configuration, Object, Obstacle, Scene};
     use crate::shape::Shape;
     use crate::table::Table;
 
     fn model() -> ActionModel {
-        let m = |dx, dy, dtheta| PrimitiveModel {
-            mean: Displacement { dx, dy, dtheta },
-            covariance: [[0.0; 3]; 3],
-            samples: 0,
-        };
-        ActionModel::new([
-            m(0.04, 0.0, 0.0),
-            m(-0.04, 0.0, 0.0),
-            m(0.0, 0.036, 0.0),
-            m(0.0, -0.036, 0.0),
-            m(0.0, 0.02, 0.12),
-            m(0.0, -0.02, -0.12),
-        ])
+        crate::action_model::fixtures::model(0.04, 0.036, 0.02, 0.12)
     }
 
     /// Two disks (r = 5 cm) on a 1 × 0.6 table, with a wall across the middle when `wall`.
