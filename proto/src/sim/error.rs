@@ -1,5 +1,6 @@
 //! The Bridge service's errors and their one mapping into gRPC statuses.
 
+use crate::error::FieldError;
 use taskspace_physics::PhysicsError;
 
 /// Everything a Bridge request can fail with.
@@ -32,6 +33,12 @@ pub enum SimRequestError {
     /// The physics worker failed (a bug): `INTERNAL`.
     #[error("internal: {0}")]
     Internal(String),
+}
+
+impl From<FieldError> for SimRequestError {
+    fn from(FieldError { field, reason }: FieldError) -> Self {
+        Self::Invalid { field, reason }
+    }
 }
 
 impl From<PhysicsError> for SimRequestError {

@@ -6,6 +6,7 @@
 
 use taskspace_physics as phys;
 
+use crate::error::{finite, non_negative, positive, required};
 use crate::v1;
 
 mod error;
@@ -18,37 +19,6 @@ fn invalid(field: impl Into<String>, reason: impl Into<String>) -> SimRequestErr
         field: field.into(),
         reason: reason.into(),
     }
-}
-
-fn finite(field: &str, v: f64) -> Result<f64> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(invalid(field, format!("must be finite, got {v}")))
-    }
-}
-
-fn positive(field: &str, v: f64) -> Result<f64> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(invalid(field, format!("must be positive, got {v}")))
-    }
-}
-
-fn non_negative(field: &str, v: f64) -> Result<f64> {
-    if v.is_finite() && v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(invalid(
-            field,
-            format!("must be finite and non-negative, got {v}"),
-        ))
-    }
-}
-
-fn required<'a, T>(field: &str, v: Option<&'a T>) -> Result<&'a T> {
-    v.ok_or_else(|| invalid(field, "is required"))
 }
 
 /// A world id from a request: must not be empty.
@@ -74,9 +44,9 @@ fn rooted(e: phys::PhysicsError, prefix: &str) -> SimRequestError {
 pub fn pose_from(path: &str, msg: &v1::Pose2) -> Result<phys::Pose2> {
     let v1::Pose2 { x, y, theta } = msg;
     Ok(phys::Pose2::new(
-        finite(&format!("{path}.x"), *x)?,
-        finite(&format!("{path}.y"), *y)?,
-        finite(&format!("{path}.theta"), *theta)?,
+        finite(format!("{path}.x"), *x)?,
+        finite(format!("{path}.y"), *y)?,
+        finite(format!("{path}.theta"), *theta)?,
     ))
 }
 
@@ -93,19 +63,19 @@ fn shape_from(path: &str, msg: &v1::Shape) -> Result<phys::Shape> {
     let v1::Shape { kind } = msg;
     match required(path, kind.as_ref())? {
         v1::shape::Kind::Disk(v1::Disk { radius }) => Ok(phys::Shape::Disk {
-            radius: positive(&format!("{path}.disk.radius"), *radius)?,
+            radius: positive(format!("{path}.disk.radius"), *radius)?,
         }),
         v1::shape::Kind::Box(v1::Box { length, width }) => Ok(phys::Shape::Box {
-            length: positive(&format!("{path}.box.length"), *length)?,
-            width: positive(&format!("{path}.box.width"), *width)?,
+            length: positive(format!("{path}.box.length"), *length)?,
+            width: positive(format!("{path}.box.width"), *width)?,
         }),
         v1::shape::Kind::Polygon(v1::Polygon { points }) => {
             let mut out = Vec::with_capacity(points.len());
             for (k, p) in points.iter().enumerate() {
                 let v1::Point2 { x, y } = p;
                 out.push([
-                    finite(&format!("{path}.polygon.points[{k}].x"), *x)?,
-                    finite(&format!("{path}.polygon.points[{k}].y"), *y)?,
+                    finite(format!("{path}.polygon.points[{k}].x"), *x)?,
+                    finite(format!("{path}.polygon.points[{k}].y"), *y)?,
                 ]);
             }
             phys::geometry::Outline::new(&out)
@@ -144,20 +114,20 @@ pub fn scene_from(msg: &v1::Scene) -> Result<phys::SceneSpec> {
         } = o;
         let shape = shape_from(
             &format!("{path}.shape"),
-            required(&format!("{path}.shape"), shape.as_ref())?,
+            required(format!("{path}.shape"), shape.as_ref())?,
         )?;
         let pose = pose_from(
             &format!("{path}.pose"),
-            required(&format!("{path}.pose"), pose.as_ref())?,
+            required(format!("{path}.pose"), pose.as_ref())?,
         )?;
         let (mass, friction) = match physics {
             Some(v1::Physics { mass, friction }) => (
                 if *movable {
-                    positive(&format!("{path}.physics.mass"), *mass)?
+                    positive(format!("{path}.physics.mass"), *mass)?
                 } else {
-                    finite(&format!("{path}.physics.mass"), *mass)?
+                    finite(format!("{path}.physics.mass"), *mass)?
                 },
-                non_negative(&format!("{path}.physics.friction"), *friction)?,
+                non_negative(format!("{path}.physics.friction"), *friction)?,
             ),
             None => (phys::scene::DEFAULT_MASS, phys::scene::DEFAULT_FRICTION),
         };
