@@ -12,6 +12,7 @@
 
 pub mod action_model;
 pub mod constraints;
+pub mod kept_target;
 pub mod metric;
 pub mod nearest;
 pub mod objective;
@@ -20,6 +21,7 @@ pub mod planner;
 pub mod pose;
 pub mod primitive;
 pub mod problem;
+pub mod reliability;
 pub mod scene;
 pub mod shape;
 pub mod status;
@@ -29,15 +31,17 @@ pub mod tree;
 
 pub use action_model::{ActionModel, PrimitiveModel};
 pub use constraints::{Constraints, Other, Violation};
+pub use kept_target::KeptTarget;
 pub use objective::{Objective, Selector, TermKind, TermSpec};
 pub use plan::{Plan, Step};
 pub use planner::{Observer, Options, Outcome, Silent, Stats, plan, plan_parallel};
 pub use pose::{Displacement, Pose};
 pub use primitive::Primitive;
 pub use problem::{Problem, ProblemError};
+pub use reliability::Reliability;
 pub use scene::{Configuration, Object, Obstacle, Scene};
 pub use shape::Shape;
 pub use status::PlannerStatus;
 pub use table::Table;
-pub use termination::{StopFlag, StopReason, Termination};
+pub use termination::{Stall, StopFlag, StopReason, Termination};
 pub use tree::{Action, Tree};

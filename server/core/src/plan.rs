@@ -11,6 +11,9 @@ pub struct Step {
     pub action: Action,
     /// The pushed object's predicted pose after the push.
     pub predicted: Pose,
+    /// The objective at the predicted state after the push: a plan whose step costs climb
+    /// passes through disorder, which execution error makes risky.
+    pub cost: f64,
 }
 
 /// A sequence of pushes from the start, validated step by step against the constraints.
@@ -39,25 +42,33 @@ impl Plan {
     /// Replays `actions` from the start with the models; `None` if any push breaks the
     /// constraints along its motion.
     pub fn replay(problem: &Problem, actions: &[Action]) -> Option<Plan> {
+        let plan = Plan::replay_prefix(problem, actions);
+        (plan.len() == actions.len()).then_some(plan)
+    }
+
+    /// The longest valid prefix of `actions` replayed from the start: the warm start of a
+    /// repair, whose later pushes may have been invalidated by execution error.
+    pub fn replay_prefix(problem: &Problem, actions: &[Action]) -> Plan {
         let mut poses = problem.start.poses.clone();
         let mut steps = Vec::with_capacity(actions.len());
         for &action in actions {
             let to = problem.predict(&poses, action);
             if !problem.push_valid(&poses, action, &to) {
-                return None;
+                break;
             }
             poses[action.object] = to;
             steps.push(Step {
                 action,
                 predicted: to,
+                cost: problem.objective.cost(&poses),
             });
         }
         let cost = problem.objective.cost(&poses);
-        Some(Plan {
+        Plan {
             steps,
             end: poses,
             cost,
-        })
+        }
     }
 
     /// The actions of the plan.

@@ -3,6 +3,7 @@
 
 use crate::action_model::ActionModel;
 use crate::constraints::Constraints;
+use crate::kept_target::KeptTarget;
 use crate::objective::Objective;
 use crate::pose::Pose;
 use crate::scene::{Configuration, Scene};
@@ -15,6 +16,14 @@ pub enum ProblemError {
     /// The start has a different number of poses than the scene has movable objects.
     #[error("the start has {got} poses for {want} movable objects")]
     StartSize {
+        /// Poses given.
+        got: usize,
+        /// Objects in the scene.
+        want: usize,
+    },
+    /// The kept target has a different number of poses than the scene has movable objects.
+    #[error("the kept target has {got} poses for {want} movable objects")]
+    TargetSize {
         /// Poses given.
         got: usize,
         /// Objects in the scene.
@@ -45,6 +54,8 @@ pub struct Problem {
     pub models: Vec<ActionModel>,
     /// Eq. 4, with the pusher disk.
     pub constraints: Constraints,
+    /// The arrangement to repair toward, when this is a replan of an earlier plan.
+    pub kept_target: Option<KeptTarget>,
 }
 
 impl Problem {
@@ -79,7 +90,21 @@ impl Problem {
             objective,
             models,
             constraints,
+            kept_target: None,
         })
+    }
+
+    /// Makes this a repair toward `target` (see [`KeptTarget`]).
+    pub fn set_kept_target(&mut self, target: KeptTarget) -> Result<(), ProblemError> {
+        let want = self.objects();
+        if target.poses.len() != want {
+            return Err(ProblemError::TargetSize {
+                got: target.poses.len(),
+                want,
+            });
+        }
+        self.kept_target = Some(target);
+        Ok(())
     }
 
     /// Keeps every push at least `clearance` from the table's edge and from everything else

@@ -1,9 +1,9 @@
 //! When the planner stops: one composable condition, in the spirit of OMPL's
 //! `PlannerTerminationCondition`.
 
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 /// Why a planner stopped.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -16,6 +16,8 @@ pub enum StopReason {
     TargetCost,
     /// The stop flag was set: the caller went away or asked to stop.
     Cancelled,
+    /// The best cost stopped improving for the stall window (see [`Stall`]).
+    Stalled,
     /// The planner never ran (the start was invalid).
     NotStarted,
 }
@@ -52,6 +54,8 @@ pub enum Termination {
     TargetCost(f64),
     /// Stop when the flag is set.
     Flag(StopFlag),
+    /// Stop when the best cost has not improved enough for a while.
+    Stall(Stall),
     /// Stop when any of these says so.
     Any(Vec<Termination>),
 }
@@ -76,6 +80,7 @@ impl Termination {
             Termination::MaxNodes(n) => (nodes >= *n).then_some(StopReason::MaxNodes),
             Termination::TargetCost(c) => (best_cost <= *c).then_some(StopReason::TargetCost),
             Termination::Flag(f) => f.is_stopped().then_some(StopReason::Cancelled),
+            Termination::Stall(s) => s.check(best_cost).then_some(StopReason::Stalled),
             Termination::Any(all) => {
                 let reasons: Vec<_> = all
                     .iter()
@@ -97,7 +102,7 @@ impl Termination {
             Termination::Deadline(at) => Instant::now() >= *at,
             Termination::Flag(f) => f.is_stopped(),
             Termination::Any(all) => all.iter().any(Termination::out_of_time),
-            Termination::MaxNodes(_) | Termination::TargetCost(_) => false,
+            Termination::MaxNodes(_) | Termination::TargetCost(_) | Termination::Stall(_) => false,
         }
     }
 
@@ -108,6 +113,51 @@ impl Termination {
             Termination::Any(all) => all.iter().find_map(|t| t.target_cost()),
             _ => None,
         }
+    }
+}
+
+/// A stall detector: the search has stalled once its best cost has not improved by a
+/// meaningful amount for `window`. An improvement is meaningful when it lowers the best cost by
+/// at least `min_fraction` of the gain made so far over the first cost seen (the start), and by
+/// more than 1e-9. Shared by clones, so parallel workers stall together on the global best.
+#[derive(Clone, Debug)]
+pub struct Stall {
+    window: Duration,
+    min_fraction: f64,
+    state: Arc<Mutex<StallState>>,
+}
+
+#[derive(Debug)]
+struct StallState {
+    initial: Option<f64>,
+    best: f64,
+    since: Instant,
+}
+
+impl Stall {
+    /// A detector whose clock starts now.
+    pub fn new(window: Duration, min_fraction: f64) -> Self {
+        Stall {
+            window,
+            min_fraction,
+            state: Arc::new(Mutex::new(StallState {
+                initial: None,
+                best: f64::INFINITY,
+                since: Instant::now(),
+            })),
+        }
+    }
+
+    /// Records `best_cost`; true once no meaningful improvement came for the window.
+    pub fn check(&self, best_cost: f64) -> bool {
+        let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
+        let initial = *s.initial.get_or_insert(best_cost);
+        let needed = (self.min_fraction * (initial - s.best.min(initial))).max(1e-9);
+        if best_cost < s.best - needed || s.best == f64::INFINITY {
+            s.best = best_cost;
+            s.since = Instant::now();
+        }
+        s.since.elapsed() >= self.window
     }
 }
 
@@ -137,5 +187,28 @@ mod tests {
             Termination::Deadline(Instant::now()).check(0, 0.0),
             Some(StopReason::Budget)
         );
+    }
+
+    #[test]
+    fn a_stall_needs_a_quiet_window_and_resets_on_real_gains() {
+        let t = Termination::Stall(Stall::new(Duration::ZERO, 0.01));
+        assert_eq!(t.check(1, 1.0), Some(StopReason::Stalled), "a zero window");
+        let s = Stall::new(Duration::from_secs(3600), 0.01);
+        assert!(!s.check(1.0));
+        assert!(!s.check(0.5), "a gain resets the clock");
+        assert!(
+            !Termination::Stall(s).out_of_time(),
+            "checked between steps only"
+        );
+    }
+
+    #[test]
+    fn tiny_gains_do_not_hold_off_a_stall() {
+        let s = Stall::new(Duration::from_millis(1), 0.1);
+        assert!(!s.check(1.0));
+        assert!(!s.check(0.0), "gain 1.0 so far");
+        std::thread::sleep(Duration::from_millis(3));
+        // 0.05 < 10 % of the gain of 1.0 made so far: not meaningful.
+        assert!(s.check(-0.05));
     }
 }

@@ -8,6 +8,7 @@
 mod connect;
 mod descend;
 pub mod direct_gd;
+pub mod repair;
 pub mod restart;
 pub mod route;
 mod search;

@@ -57,6 +57,10 @@ impl<'a> Search<'a> {
             options.orientation_weight,
         );
         let now = Instant::now();
+        let gd_target = problem.kept_target.as_ref().map(|k| k.poses.clone());
+        let gd_target_cost = gd_target
+            .as_deref()
+            .map_or(f64::INFINITY, |t| problem.objective.cost(t));
         Search {
             problem,
             tree: Tree::new(start, cost, metric),
@@ -67,8 +71,8 @@ impl<'a> Search<'a> {
             started: now,
             best: 0,
             stop: None,
-            gd_target: None,
-            gd_target_cost: f64::INFINITY,
+            gd_target,
+            gd_target_cost,
             iterations: 0,
             last_emit: None,
             emitted_cost: cost,
@@ -107,7 +111,7 @@ impl<'a> Search<'a> {
     /// plan extracted so far (shortcutting may give back a hair of cost for many pushes, so a
     /// later node is not always a better plan). Called at points fixed by the search, never by
     /// the clock, so a node-capped run is reproducible.
-    fn refresh_kept(&mut self) {
+    pub(crate) fn refresh_kept(&mut self) {
         if !self.dirty {
             return;
         }
@@ -153,6 +157,8 @@ impl<'a> Search<'a> {
     /// finish with cost-lowering pushes.
     fn gd_round(&mut self) {
         if self.iterations == 0 {
+            // A replan first repairs toward the target it was given.
+            self.repair();
             // First, the pushes that lower the cost most, greedily from the start: cheap, and
             // for objectives that gather objects it packs them as gravity would, a bar the
             // descent's minimum must then beat.
@@ -178,7 +184,7 @@ impl<'a> Search<'a> {
         // started is the same footprint but many pushes away.
         let found = restart::assign(self.problem, &self.problem.start.poses, &found);
         let found_cost = self.problem.objective.cost(&found);
-        let new_target = found_cost < self.gd_target_cost - 1e-9;
+        let new_target = found_cost < self.gd_target_cost - self.switch_margin();
         if new_target {
             self.gd_target = Some(found);
             self.gd_target_cost = found_cost;
@@ -200,6 +206,18 @@ impl<'a> Search<'a> {
         let reached = self.connect(from, &target);
         self.descend_with_pushes(reached);
         self.refresh_kept();
+    }
+
+    /// How much cheaper a new DIRECTGD minimum must be to replace the current target: a
+    /// kept target is left only for a clearly cheaper one.
+    fn switch_margin(&self) -> f64 {
+        match &self.problem.kept_target {
+            Some(_) => {
+                let gain = self.tree.node(0).cost - self.gd_target_cost;
+                (crate::planner::repair::SWITCH_MARGIN * gain.abs()).max(1e-9)
+            }
+            None => 1e-9,
+        }
     }
 
     /// The tree node a descent starts from when it does not restart: the root first, then the
