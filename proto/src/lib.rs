@@ -19,6 +19,7 @@ pub const FILE_DESCRIPTOR_SET: &[u8] =
 pub mod sim;
 
 pub mod error;
+pub mod kept_target;
 pub mod models;
 pub mod objective;
 pub mod plan;

@@ -3,7 +3,8 @@
 use crate::models::primitive_to;
 use crate::v1;
 use taskspace_core::{
-    Objective, Other, Plan, PlannerStatus, Pose, Scene, StopReason, TermKind, Violation,
+    Objective, Other, Plan, PlannerStatus, Pose, Reliability, Scene, StopReason, TermKind,
+    Violation,
 };
 
 /// The wire pose of a core pose.
@@ -39,8 +40,23 @@ pub fn term_costs(objective: &Objective, poses: &[Pose]) -> Vec<v1::TermCost> {
         .collect()
 }
 
-/// A plan with object ids, predicted poses and its cost breakdown.
-pub fn plan_to(scene: &Scene, objective: &Objective, plan: &Plan) -> v1::Plan {
+/// The wire reliability.
+pub fn reliability_to(r: &Reliability) -> v1::Reliability {
+    v1::Reliability {
+        probability: r.probability,
+        tolerance: r.tolerance,
+        samples: r.samples as u32,
+    }
+}
+
+/// A plan with object ids, predicted poses, step costs, its cost breakdown and, when
+/// estimated, its reliability.
+pub fn plan_to(
+    scene: &Scene,
+    objective: &Objective,
+    plan: &Plan,
+    reliability: Option<&Reliability>,
+) -> v1::Plan {
     v1::Plan {
         steps: plan
             .steps
@@ -49,6 +65,7 @@ pub fn plan_to(scene: &Scene, objective: &Objective, plan: &Plan) -> v1::Plan {
                 object_id: scene.objects[s.action.object].id.clone(),
                 primitive: primitive_to(s.action.primitive) as i32,
                 predicted: Some(pose_to(&s.predicted)),
+                predicted_cost: s.cost,
             })
             .collect(),
         cost: plan.cost,
@@ -62,6 +79,7 @@ pub fn plan_to(scene: &Scene, objective: &Objective, plan: &Plan) -> v1::Plan {
                 pose: Some(pose_to(p)),
             })
             .collect(),
+        reliability: reliability.map(reliability_to),
     }
 }
 
@@ -84,6 +102,7 @@ pub fn reason_to(r: StopReason) -> v1::StopReason {
         StopReason::TargetCost => v1::StopReason::TargetCost,
         StopReason::Cancelled => v1::StopReason::CancelledByClient,
         StopReason::NotStarted => v1::StopReason::NotStarted,
+        StopReason::Stalled => v1::StopReason::Stalled,
     }
 }
 

@@ -1,6 +1,7 @@
 //! Whole requests → what the core runs: a problem, planner options and limits.
 
-use crate::error::{FieldError, finite, non_negative, required};
+use crate::error::{FieldError, finite, non_negative, positive, required};
+use crate::kept_target::kept_target_from;
 use crate::models::models_from;
 use crate::objective::terms_from;
 use crate::scene::SceneParts;
@@ -26,7 +27,18 @@ pub struct PlanJob {
     pub max_nodes: Option<usize>,
     /// Stop when a plan reaches this cost.
     pub target_cost: Option<f64>,
+    /// Stop when the best cost has not improved for this long.
+    pub stall: Option<Duration>,
+    /// Monte Carlo samples behind each plan's reliability (0: none).
+    pub reliability_samples: usize,
+    /// The cost tolerance of the reliability; `None`: the default for each plan.
+    pub reliability_tolerance: Option<f64>,
 }
+
+/// Default Monte Carlo samples behind a plan's reliability.
+pub const DEFAULT_RELIABILITY_SAMPLES: usize = 64;
+/// Most Monte Carlo samples a request may ask for.
+pub const MAX_RELIABILITY_SAMPLES: u32 = 4096;
 
 impl TryFrom<&v1::PlanRequest> for PlanJob {
     type Error = FieldError;
@@ -37,6 +49,8 @@ impl TryFrom<&v1::PlanRequest> for PlanJob {
             objective,
             models,
             options,
+            target_poses,
+            warm_start,
         } = msg;
         let SceneParts { scene, start } = SceneParts::try_from(required("scene", scene.as_ref())?)?;
         let objective = objective_for(&scene, required("objective", objective.as_ref())?)?;
@@ -47,6 +61,11 @@ impl TryFrom<&v1::PlanRequest> for PlanJob {
         let mut problem = Problem::new(scene, start, objective, models, pusher_radius)
             .map_err(|e| FieldError::new("scene", e.to_string()))?;
         problem.set_clearance(limits.clearance);
+        if let Some(kept) = kept_target_from(&problem.scene, target_poses, warm_start)? {
+            problem
+                .set_kept_target(kept)
+                .map_err(|e| FieldError::new("target_poses", e.to_string()))?;
+        }
         Ok(PlanJob {
             problem,
             options,
@@ -54,6 +73,9 @@ impl TryFrom<&v1::PlanRequest> for PlanJob {
             budget: limits.budget,
             max_nodes: limits.max_nodes,
             target_cost: limits.target_cost,
+            stall: limits.stall,
+            reliability_samples: limits.reliability_samples,
+            reliability_tolerance: limits.reliability_tolerance,
         })
     }
 }
@@ -99,6 +121,9 @@ struct Limits {
     budget: Option<Duration>,
     max_nodes: Option<usize>,
     target_cost: Option<f64>,
+    stall: Option<Duration>,
+    reliability_samples: usize,
+    reliability_tolerance: Option<f64>,
 }
 
 fn options_from(o: &v1::PlannerOptions) -> Result<(Options, f64, Limits), FieldError> {
@@ -117,6 +142,9 @@ fn options_from(o: &v1::PlannerOptions) -> Result<(Options, f64, Limits), FieldE
         disable_shortcut,
         progress_interval_ms,
         clearance,
+        stall_ms,
+        reliability_samples,
+        reliability_tolerance,
     } = *o;
     let mut options = Options::default();
     if let Some(e) = epsilon {
@@ -184,7 +212,25 @@ fn options_from(o: &v1::PlannerOptions) -> Result<(Options, f64, Limits), FieldE
     let target_cost = target_cost
         .map(|c| finite("options.target_cost", c))
         .transpose()?;
+    let reliability_samples = match reliability_samples {
+        Some(n) if n > MAX_RELIABILITY_SAMPLES => {
+            return Err(FieldError::new(
+                "options.reliability_samples",
+                format!("must be at most {MAX_RELIABILITY_SAMPLES}, got {n}"),
+            ));
+        }
+        Some(n) => n as usize,
+        None => DEFAULT_RELIABILITY_SAMPLES,
+    };
+    let reliability_tolerance = reliability_tolerance
+        .map(|t| positive("options.reliability_tolerance", t))
+        .transpose()?;
     let limits = Limits {
+        stall: stall_ms
+            .filter(|&ms| ms > 0)
+            .map(|ms| Duration::from_millis(ms as u64)),
+        reliability_samples,
+        reliability_tolerance,
         clearance,
         seed,
         budget: (budget_ms > 0).then(|| Duration::from_millis(budget_ms)),

@@ -1,7 +1,10 @@
 //! The bridge from the planner's threads to the response stream: anytime results become
 //! `PlanUpdate` messages.
 
-use taskspace_core::{Objective, Observer, Plan, Scene, Stats, StopFlag};
+use rand::SeedableRng;
+use taskspace_core::reliability::{self, Reliability};
+use taskspace_core::{Observer, Plan, Problem, Stats, StopFlag};
+use taskspace_proto::PlanJob;
 use taskspace_proto::plan::plan_to;
 use taskspace_proto::v1;
 use tokio::sync::mpsc;
@@ -11,18 +14,43 @@ use tokio::sync::mpsc;
 pub struct StreamObserver<'a> {
     /// Where updates go.
     pub tx: mpsc::Sender<Result<v1::PlanUpdate, tonic::Status>>,
-    /// The scene, for ids.
-    pub scene: &'a Scene,
-    /// The objective, for the per-term breakdown.
-    pub objective: &'a Objective,
+    /// The job: its problem gives ids, the per-term breakdown and the reliability estimate.
+    pub job: &'a PlanJob,
     /// Set when the receiver is gone.
     pub stop: StopFlag,
+}
+
+/// The Monte Carlo reliability of `plan` as the job asks for it (`None` for no samples or an
+/// empty plan), drawn from a generator seeded by the job's seed and the plan's length, so the
+/// same plan gets the same estimate.
+pub fn reliability_of(job: &PlanJob, plan: &Plan) -> Option<Reliability> {
+    if job.reliability_samples == 0 || plan.is_empty() {
+        return None;
+    }
+    let problem: &Problem = &job.problem;
+    let initial = problem.objective.cost(&problem.start.poses);
+    let tolerance = job
+        .reliability_tolerance
+        .unwrap_or_else(|| reliability::default_tolerance(initial, plan));
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(job.seed ^ plan.len() as u64);
+    Some(reliability::estimate(
+        problem,
+        plan,
+        job.reliability_samples,
+        tolerance,
+        &mut rng,
+    ))
 }
 
 impl Observer for StreamObserver<'_> {
     fn improved(&self, plan: &Plan, stats: &Stats) {
         let update = v1::plan_update::Update::Improved(v1::PlanImproved {
-            plan: Some(plan_to(self.scene, self.objective, plan)),
+            plan: Some(plan_to(
+                &self.job.problem.scene,
+                &self.job.problem.objective,
+                plan,
+                reliability_of(self.job, plan).as_ref(),
+            )),
             nodes: stats.nodes as u64,
             elapsed_s: stats.elapsed.as_secs_f64(),
         });

@@ -3,13 +3,13 @@
 
 use crate::deadline::request_timeout;
 use crate::limits::Limits;
-use crate::observer::{StopOnDrop, StreamObserver};
+use crate::observer::{StopOnDrop, StreamObserver, reliability_of};
 use std::pin::Pin;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 use taskspace_core::{
-    Constraints, Outcome, StopFlag, Termination, constraints::DEFAULT_PUSHER_RADIUS,
+    Constraints, Outcome, Stall, StopFlag, Termination, constraints::DEFAULT_PUSHER_RADIUS,
 };
 use taskspace_proto::plan::{plan_to, reason_to, status_to, term_costs, violation_to};
 use taskspace_proto::v1::planner_server::Planner;
@@ -18,6 +18,10 @@ use tokio::sync::{Semaphore, mpsc};
 use tokio_stream::Stream;
 use tokio_stream::wrappers::ReceiverStream;
 use tracing::{Instrument, info, info_span, warn};
+
+/// An improvement counts against a stall when it lowers the best cost by this share of the
+/// gain made so far (`options.stall_ms`).
+pub const STALL_FRACTION: f64 = 0.005;
 
 /// The planner service. Stateless between requests.
 #[derive(Clone)]
@@ -120,6 +124,9 @@ impl PlannerService {
         if let Some(c) = job.target_cost {
             t = t.or(Termination::TargetCost(c));
         }
+        if let Some(window) = job.stall {
+            t = t.or(Termination::Stall(Stall::new(window, STALL_FRACTION)));
+        }
         Ok(t)
     }
 }
@@ -197,8 +204,7 @@ impl Planner for PlannerService {
             let started = Instant::now();
             let observer = StreamObserver {
                 tx: tx.clone(),
-                scene: &job.problem.scene,
-                objective: &job.problem.objective,
+                job: &job,
                 stop: flag,
             };
             let outcome = taskspace_core::plan_parallel(
@@ -259,7 +265,12 @@ fn finished(job: &PlanJob, outcome: &Outcome) -> v1::PlanUpdate {
         update: Some(v1::plan_update::Update::Finished(v1::PlanFinished {
             status: status_to(outcome.status) as i32,
             reason: reason_to(outcome.reason) as i32,
-            plan: Some(plan_to(scene, &job.problem.objective, &outcome.plan)),
+            plan: Some(plan_to(
+                scene,
+                &job.problem.objective,
+                &outcome.plan,
+                reliability_of(job, &outcome.plan).as_ref(),
+            )),
             nodes: outcome.nodes as u64,
             elapsed_s: outcome.elapsed.as_secs_f64(),
             initial_cost: outcome.initial_cost,
