@@ -62,8 +62,11 @@ async fn learn_plan_execute_replan_on_tset3() {
         plan: PlanSettings {
             budget_ms: 20_000,
             max_nodes: 1500,
+            stall_ms: None,
             ..RunSettings::default().plan
         },
+        repair_budget_ms: 20_000,
+        repair_stall_ms: None,
         push_budget: 150,
         sim: noise,
         ..Default::default()
@@ -80,6 +83,23 @@ async fn learn_plan_execute_replan_on_tset3() {
     .unwrap();
     let m = &record.summary;
     assert!(m.pushes > 0 && !record.plans.is_empty());
+    assert!(
+        m.final_cost < m.initial_cost,
+        "the loop never ends worse than it started: {} -> {}",
+        m.initial_cost,
+        m.final_cost
+    );
+    assert_eq!(record.plans[0].why, "first");
+    assert_eq!(
+        record.plans[1].why, "straighten",
+        "the kept target's straight routes"
+    );
+    assert!(
+        !m.stop.starts_with("push budget") && !m.stop.starts_with("plan limit"),
+        "an honest stop, not a budget: {}",
+        m.stop
+    );
+    assert!(m.pushes < 150);
     assert!(
         m.final_cost < m.initial_cost - 0.3,
         "the loop lowers the observed cost: {} -> {}",

@@ -222,6 +222,49 @@ async fn bad_requests_get_invalid_argument_naming_the_field() {
             r.options.as_mut().unwrap().epsilon = Some(1.5)
         }),
         ("scene", |r| r.scene = None),
+        ("target_poses[0].id", |r| {
+            r.target_poses = vec![v1::ObjectPose {
+                id: "bowl".into(),
+                pose: Some(v1::Pose2::default()),
+            }]
+        }),
+        ("target_poses", |r| {
+            // A pose for one object of three.
+            let id = r.scene.as_ref().unwrap().objects[0].id.clone();
+            r.target_poses = vec![v1::ObjectPose {
+                id,
+                pose: Some(v1::Pose2::default()),
+            }]
+        }),
+        ("target_poses[0].pose.theta", |r| {
+            let id = r.scene.as_ref().unwrap().objects[0].id.clone();
+            r.target_poses = vec![v1::ObjectPose {
+                id,
+                pose: Some(v1::Pose2 {
+                    theta: f64::INFINITY,
+                    ..Default::default()
+                }),
+            }]
+        }),
+        ("warm_start[0].primitive", |r| {
+            let scene = r.scene.as_ref().unwrap();
+            r.target_poses = scene
+                .objects
+                .iter()
+                .map(|o| v1::ObjectPose {
+                    id: o.id.clone(),
+                    pose: o.pose,
+                })
+                .collect();
+            r.warm_start = vec![v1::Step {
+                object_id: scene.objects[0].id.clone(),
+                primitive: 0,
+                ..Default::default()
+            }]
+        }),
+        ("options.reliability_tolerance", |r| {
+            r.options.as_mut().unwrap().reliability_tolerance = Some(0.0)
+        }),
     ];
     for (field, break_it) in cases {
         let mut r = good.clone();
@@ -319,5 +362,66 @@ async fn a_comma_separated_url_spreads_plans_over_replicas() {
         "{} / {}",
         a.plan_requests(),
         b.plan_requests()
+    );
+}
+
+#[tokio::test]
+async fn a_repair_keeps_the_target_and_returns_once_it_reaches_it() {
+    let server = start_planner(Default::default()).await;
+    let mut client = connect(&server.url).await.unwrap();
+    let capped = v1::PlannerOptions {
+        budget_ms: 60_000,
+        max_nodes: 3000,
+        seed: 4,
+        ..Default::default()
+    };
+    let first = plan_request("clean", capped);
+    let (_, done) = collect(client.plan(first.clone()).await.unwrap().into_inner()).await;
+    let plan = done.plan.unwrap();
+    assert!(plan.steps.len() > 4);
+    let r = plan.reliability.expect("a plan carries its reliability");
+    assert_eq!(r.samples, 64);
+    assert!((0.0..=1.0).contains(&r.probability) && r.tolerance > 0.0);
+    let last = plan.steps.last().unwrap().predicted_cost;
+    assert!(
+        (last - plan.cost).abs() < 1e-9,
+        "the last step's cost is the plan's"
+    );
+    // Two pushes executed as predicted; repair toward the kept target.
+    let mut at: Vec<v1::ObjectPose> = first
+        .scene
+        .as_ref()
+        .unwrap()
+        .objects
+        .iter()
+        .map(|o| v1::ObjectPose {
+            id: o.id.clone(),
+            pose: o.pose,
+        })
+        .collect();
+    for s in &plan.steps[..2] {
+        at.iter_mut().find(|o| o.id == s.object_id).unwrap().pose = s.predicted;
+    }
+    let tolerance = 0.01 * (done.initial_cost - plan.cost);
+    let mut repair = first.clone();
+    repair.scene = Some(scene_at(&first, &at));
+    repair.target_poses = plan.final_poses.clone();
+    repair.warm_start = plan.steps[2..].to_vec();
+    repair.options.as_mut().unwrap().target_cost = Some(plan.cost + tolerance);
+    repair.options.as_mut().unwrap().max_nodes = 100_000;
+    let (_, fixed) = collect(client.plan(repair).await.unwrap().into_inner()).await;
+    assert_eq!(fixed.status, v1::PlannerStatus::ExactSolution as i32);
+    assert_eq!(fixed.reason, v1::StopReason::TargetCost as i32);
+    assert!(
+        fixed.nodes < 500,
+        "a repair, not a search: {} nodes",
+        fixed.nodes
+    );
+    let fixed = fixed.plan.unwrap();
+    assert!(fixed.cost <= plan.cost + tolerance);
+    assert_eq!(
+        fixed.steps.len(),
+        plan.steps.len() - 2,
+        "the rest of the plan, unchanged"
     );
 }

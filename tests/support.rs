@@ -28,6 +28,8 @@ pub fn plan_request(name: &str, options: v1::PlannerOptions) -> v1::PlanRequest 
         objective: Some(s.objective()),
         models: s.reference_models().expect("reference models"),
         options: Some(options),
+        target_poses: Vec::new(),
+        warm_start: Vec::new(),
     }
 }
 

@@ -128,6 +128,8 @@ pub fn request_of(s: &Scenario) -> anyhow::Result<v1::PlanRequest> {
         objective: Some(s.objective()),
         models: s.reference_models()?,
         options: None,
+        target_poses: Vec::new(),
+        warm_start: Vec::new(),
     })
 }
 

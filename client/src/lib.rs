@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod embedded;
 pub mod learn;
+pub mod loop_bench;
 pub mod plan;
 pub mod report;
 pub mod run;

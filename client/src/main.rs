@@ -122,6 +122,11 @@ enum Command {
         /// Print rows as JSON lines too.
         #[arg(long)]
         json: bool,
+        /// Bench the whole closed loop (learn, plan, execute, repair on the embedded planner
+        /// and sim) on seeded jittered starts instead of the planner alone; default scenarios
+        /// tset3, clean, obst, tset6.
+        #[arg(long = "loop")]
+        closed_loop: bool,
     },
 }
 
@@ -274,8 +279,7 @@ async fn main() -> anyhow::Result<()> {
                 plan: plan::PlanSettings {
                     budget_ms,
                     seed,
-                    clearance: Some(run::EXECUTION_CLEARANCE),
-                    ..Default::default()
+                    ..run::RunSettings::default().plan
                 },
                 push_budget,
                 drift_position: drift,
@@ -306,8 +310,12 @@ async fn main() -> anyhow::Result<()> {
             reference,
             gd_only,
             json,
+            closed_loop,
         } => {
             let refs = scenario::load_references(&reference)?;
+            if closed_loop {
+                return bench_closed_loop(scenarios, seeds, &refs, json).await;
+            }
             let files = if scenarios.is_empty() {
                 default_scenarios()?
             } else {
@@ -405,6 +413,55 @@ async fn connect_bridge(
     plan::connect_bridge(url, security)
         .await
         .with_context(|| format!("connecting to the bridge at {url}"))
+}
+
+/// `taskspace bench --loop`: the closed loop on `seeds` jittered starts per scenario.
+async fn bench_closed_loop(
+    scenarios: Vec<PathBuf>,
+    seeds: u64,
+    refs: &std::collections::BTreeMap<String, scenario::Reference>,
+    json: bool,
+) -> anyhow::Result<()> {
+    let files = if scenarios.is_empty() {
+        ["tset3", "clean", "obst", "tset6"]
+            .iter()
+            .map(|n| PathBuf::from(format!("scenarios/{n}.json")))
+            .collect()
+    } else {
+        scenarios
+    };
+    let planner = embedded::start_planner(taskspace_server::Limits::default()).await?;
+    let sim = embedded::start_sim().await?;
+    let security = plan::ClientSecurity::default();
+    let mut services = run::Services {
+        planner: plan::connect_with(&planner.url, &security).await?,
+        bridge: connect_bridge(&sim.url, &security).await?,
+    };
+    let bar = plan::spinner("bench --loop");
+    let mut lines = vec![taskspace_client::loop_bench::HEADER.to_string()];
+    for file in files {
+        let s = scenario::Scenario::load(&file)?;
+        let r = refs
+            .get(&s.name)
+            .with_context(|| format!("{} has no reference optimum", s.name))?;
+        let row = taskspace_client::loop_bench::bench_loop(
+            &mut services,
+            &s,
+            r,
+            seeds,
+            &run::RunSettings::default(),
+            Some(&bar),
+        )
+        .await?;
+        if json {
+            bar.suspend(|| println!("{}", serde_json::to_string(&row).unwrap_or_default()));
+        }
+        lines.push(row.format());
+        bar.suspend(|| eprintln!("{}", row.format()));
+    }
+    bar.finish_and_clear();
+    println!("{}", lines.join("\n"));
+    Ok(())
 }
 
 /// The sample log beside a models file.

@@ -177,6 +177,8 @@ pub struct PlanSettings {
     pub target_cost: Option<f64>,
     /// Room pushes keep from edges and other objects (m); `None`: the planner's default.
     pub clearance: Option<f64>,
+    /// Stop when the best cost has not improved for this long, ms (`None`: never).
+    pub stall_ms: Option<u32>,
 }
 
 /// PLAN.json.
@@ -230,8 +232,11 @@ pub fn request(
             seed: settings.seed,
             workers: settings.workers,
             clearance: settings.clearance,
+            stall_ms: settings.stall_ms,
             ..Default::default()
         }),
+        target_poses: Vec::new(),
+        warm_start: Vec::new(),
     }
 }
 
@@ -244,9 +249,20 @@ pub async fn stream_plan(
     request: v1::PlanRequest,
     bar: Option<&ProgressBar>,
 ) -> anyhow::Result<PlanFile> {
+    let (finished, improvements) = stream_finished(client, request, bar).await?;
+    Ok(plan_file(name, finished, improvements))
+}
+
+/// Streams one plan as [`stream_plan`] does, returning the planner's final message and the
+/// anytime curve (when each improved plan arrived, s, and its cost).
+pub async fn stream_finished(
+    client: &mut PlannerClient<Conn>,
+    request: v1::PlanRequest,
+    bar: Option<&ProgressBar>,
+) -> anyhow::Result<(v1::PlanFinished, Vec<(f64, f64)>)> {
     let mut backoff = Backoff::default();
     loop {
-        match stream_plan_once(client, name, request.clone(), bar).await {
+        match stream_plan_once(client, request.clone(), bar).await {
             Err(status) if retryable(&status) && backoff.wait().await => {
                 tracing::warn!(%status, "planner call failed; retrying");
                 if let Some(b) = bar {
@@ -255,17 +271,16 @@ pub async fn stream_plan(
             }
             Err(status) => return Err(status.into()),
             Ok(None) => anyhow::bail!("the planner's stream ended without a final message"),
-            Ok(Some(file)) => return Ok(file),
+            Ok(Some(done)) => return Ok(done),
         }
     }
 }
 
 async fn stream_plan_once(
     client: &mut PlannerClient<Conn>,
-    name: &str,
     request: v1::PlanRequest,
     bar: Option<&ProgressBar>,
-) -> Result<Option<PlanFile>, tonic::Status> {
+) -> Result<Option<(v1::PlanFinished, Vec<(f64, f64)>)>, tonic::Status> {
     let mut stream = client.plan(request).await?.into_inner();
     let mut improvements = Vec::new();
     while let Some(update) = stream.message().await? {
@@ -293,7 +308,7 @@ async fn stream_plan_once(
                 }
             }
             Some(v1::plan_update::Update::Finished(f)) => {
-                return Ok(Some(plan_file(name, f, improvements)));
+                return Ok(Some((f, improvements)));
             }
             None => {}
         }

@@ -1,0 +1,177 @@
+//! `taskspace bench --loop`: the whole closed loop — learn, plan, execute, repair — on seeded
+//! jittered starts of each scenario, judged on the final *observed* state. A benchmark that
+//! prints figures, not a timed test.
+
+use crate::learn::{self, LearnSettings};
+use crate::run::{RunSettings, Services, run_loop};
+use crate::scenario::{Reference, Scenario};
+use rand::{Rng, SeedableRng};
+use serde::Serialize;
+use std::time::Instant;
+use taskspace_proto::{PlanJob, v1};
+
+/// How far each movable object's start is jittered: up to this in x and y (m)…
+pub const JITTER_POSITION: f64 = 0.03;
+/// …and up to this in orientation (rad).
+pub const JITTER_ANGLE: f64 = 0.3;
+
+/// A run succeeds when its final observed state is valid and it closed this share of the gap
+/// from its own start's cost to the best known optimum.
+pub const SUCCESS_GAP: f64 = 0.9;
+
+/// One closed-loop run of the benchmark.
+#[derive(Clone, Debug, Serialize)]
+pub struct LoopRun {
+    pub seed: u64,
+    pub start_cost: f64,
+    pub final_cost: f64,
+    pub gap: f64,
+    pub valid: bool,
+    pub pushes: usize,
+    pub replans: usize,
+    pub plan_seconds: f64,
+    pub total_seconds: f64,
+    pub stop: String,
+}
+
+/// The figures of one scenario.
+#[derive(Clone, Debug, Serialize)]
+pub struct LoopRow {
+    pub scenario: String,
+    pub runs: Vec<LoopRun>,
+}
+
+impl LoopRow {
+    fn median(&self, f: impl Fn(&LoopRun) -> f64) -> f64 {
+        let mut v: Vec<f64> = self.runs.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        match v.len() {
+            0 => f64::NAN,
+            n if n % 2 == 1 => v[n / 2],
+            n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+        }
+    }
+
+    /// Share of runs that succeeded.
+    pub fn success_rate(&self) -> f64 {
+        let ok = self
+            .runs
+            .iter()
+            .filter(|r| r.valid && r.gap >= SUCCESS_GAP)
+            .count();
+        ok as f64 / self.runs.len().max(1) as f64
+    }
+
+    /// The row as printed.
+    pub fn format(&self) -> String {
+        let worse = self.runs.iter().filter(|r| r.gap < 0.0).count();
+        let invalid = self.runs.iter().filter(|r| !r.valid).count();
+        let plan = self.median(|r| r.plan_seconds);
+        let total = self.median(|r| r.total_seconds);
+        format!(
+            "{:<8} {:>5} {:>7.0} % {:>8.2} {:>7.0} {:>7.0} {:>9.2} {:>8.2} {:>6.0} % {:>6} {:>7}",
+            self.scenario,
+            self.runs.len(),
+            100.0 * self.success_rate(),
+            self.median(|r| r.gap),
+            self.median(|r| r.pushes as f64),
+            self.median(|r| r.replans as f64),
+            plan,
+            total,
+            100.0 * plan / total,
+            worse,
+            invalid
+        )
+    }
+}
+
+/// The table's header.
+pub const HEADER: &str =
+    "scenario  runs success  med.gap  pushes replans   plan(s) total(s)  plan%  worse invalid";
+
+/// `scenario` with every movable object's start jittered, drawn from `rng` until the start is
+/// valid (at most 200 draws; then the scenario's own start).
+pub fn jittered(s: &Scenario, rng: &mut impl Rng) -> anyhow::Result<Scenario> {
+    for _ in 0..200 {
+        let mut t = s.clone();
+        for o in t.objects.iter_mut().filter(|o| o.movable) {
+            o.pose.x += rng.random_range(-JITTER_POSITION..=JITTER_POSITION);
+            o.pose.y += rng.random_range(-JITTER_POSITION..=JITTER_POSITION);
+            o.pose.theta += rng.random_range(-JITTER_ANGLE..=JITTER_ANGLE);
+        }
+        let job = PlanJob::try_from(&crate::bench::request_of(&t)?)?;
+        if job.problem.constraints.is_valid(&job.problem.start.poses) {
+            return Ok(t);
+        }
+    }
+    Ok(s.clone())
+}
+
+/// Runs the loop on `seeds` jittered starts of `s`: learning fresh models each time (with the
+/// default stopping rule), then `run` with the seed.
+pub async fn bench_loop(
+    services: &mut Services,
+    s: &Scenario,
+    reference: &Reference,
+    seeds: u64,
+    run: &RunSettings,
+    bar: Option<&indicatif::ProgressBar>,
+) -> anyhow::Result<LoopRow> {
+    let mut runs = Vec::new();
+    let dir = std::env::temp_dir().join(format!("taskspace-bench-loop-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    for seed in 1..=seeds {
+        if let Some(b) = bar {
+            b.set_message(format!("{} seed {seed}/{seeds}", s.name));
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let start = jittered(s, &mut rng)?;
+        let t = Instant::now();
+        let noise = v1::SimSettings {
+            position_noise: 0.001,
+            angle_noise: 0.005,
+            ..Default::default()
+        };
+        let log = dir.join(format!("{}-{seed}.samples.jsonl", s.name));
+        let _ = std::fs::remove_file(&log);
+        let learned = learn::learn(
+            &mut services.bridge,
+            &start,
+            &LearnSettings {
+                sim: v1::SimSettings {
+                    seed: seed.wrapping_mul(7919).wrapping_add(1),
+                    ..noise
+                },
+                ..Default::default()
+            },
+            &log,
+            None,
+        )
+        .await?;
+        let mut settings = run.clone();
+        settings.plan.seed = seed;
+        settings.sim = v1::SimSettings {
+            seed: seed.wrapping_mul(7919).wrapping_add(2),
+            ..noise
+        };
+        let record = run_loop(services, &start, &learned.models, &settings, (0, 0.0), None).await?;
+        let m = &record.summary;
+        runs.push(LoopRun {
+            seed,
+            start_cost: m.initial_cost,
+            final_cost: m.final_cost,
+            gap: (m.initial_cost - m.final_cost) / (m.initial_cost - reference.c_opt),
+            valid: m.final_valid,
+            pushes: m.pushes,
+            replans: m.replans,
+            plan_seconds: m.plan_seconds,
+            total_seconds: t.elapsed().as_secs_f64(),
+            stop: m.stop.clone(),
+        });
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(LoopRow {
+        scenario: s.name.clone(),
+        runs,
+    })
+}

@@ -1,0 +1,474 @@
+//! One run of the loop: the world, the kept target, the remaining plan, and the record.
+
+use super::judge::Judge;
+use super::plan::{Plan, PlannedStep, target_to};
+use super::record::{PlanRecord, RunRecord, StepRecord, Summary};
+use super::stop::{Stop, Why};
+use super::{RunSettings, Services};
+use crate::plan::stream_finished;
+use crate::scenario::{ModelsFile, PoseSpec, Scenario};
+use std::collections::{BTreeMap, VecDeque};
+use std::time::Instant;
+use taskspace_core::pose::wrap_angle;
+use taskspace_proto::v1;
+
+/// Most recovery pushes in one run.
+const MAX_RECOVERIES: usize = 5;
+
+/// A target that moved this far (m) from the kept one is a different arrangement.
+const SWITCH_DISTANCE: f64 = 0.03;
+
+/// What to do next.
+enum Next {
+    Push(PlannedStep),
+    Replan(Why),
+    Done,
+}
+
+/// The loop's state.
+pub(super) struct Episode<'a> {
+    services: &'a mut Services,
+    scenario: &'a Scenario,
+    models: &'a ModelsFile,
+    settings: &'a RunSettings,
+    bar: Option<&'a indicatif::ProgressBar>,
+    wire_models: Vec<v1::ActionModel>,
+    judge: Judge,
+    world: String,
+    observed: BTreeMap<String, PoseSpec>,
+    initial: BTreeMap<String, PoseSpec>,
+    initial_cost: f64,
+    /// The kept target arrangement and its predicted cost.
+    target: BTreeMap<String, PoseSpec>,
+    target_cost: f64,
+    remaining: VecDeque<PlannedStep>,
+    steps: Vec<StepRecord>,
+    plans: Vec<PlanRecord>,
+    recoveries: usize,
+    /// The best observed cost and the push count when it was reached.
+    best: (f64, usize),
+    /// The push count when the remaining plan ran out and polishing began.
+    polish_from: Option<usize>,
+    plan_seconds: f64,
+    execute_seconds: f64,
+}
+
+impl<'a> Episode<'a> {
+    /// Creates the run's world on the bridge and observes its start.
+    pub(super) async fn start(
+        services: &'a mut Services,
+        scenario: &'a Scenario,
+        models: &'a ModelsFile,
+        settings: &'a RunSettings,
+        bar: Option<&'a indicatif::ProgressBar>,
+    ) -> anyhow::Result<Episode<'a>> {
+        let wire_models = models.to_wire("models")?;
+        let judge = Judge::new(&crate::plan::request(
+            scenario,
+            wire_models.clone(),
+            None,
+            &settings.plan,
+        ))?;
+        let created = services
+            .bridge
+            .create_world(v1::CreateWorldRequest {
+                scene: Some(scenario.scene(None)),
+                settings: Some(settings.sim),
+            })
+            .await?
+            .into_inner();
+        let observed = poses_of(&created.observation.unwrap_or_default());
+        let initial_cost = judge.cost(&observed);
+        Ok(Episode {
+            services,
+            scenario,
+            models,
+            settings,
+            bar,
+            wire_models,
+            judge,
+            world: created.world_id,
+            initial: observed.clone(),
+            target: observed.clone(),
+            observed,
+            initial_cost,
+            target_cost: initial_cost,
+            remaining: VecDeque::new(),
+            steps: Vec::new(),
+            plans: Vec::new(),
+            recoveries: 0,
+            best: (initial_cost, 0),
+            polish_from: None,
+            plan_seconds: 0.0,
+            execute_seconds: 0.0,
+        })
+    }
+
+    /// Runs until a stop.
+    pub(super) async fn run(&mut self) -> anyhow::Result<Stop> {
+        let mut why = if self.judge.valid(&self.observed) {
+            Why::First
+        } else {
+            Why::InvalidState
+        };
+        if let Some(stop) = self.replan(why).await? {
+            return Ok(stop);
+        }
+        loop {
+            if self.steps.len() >= self.settings.push_budget {
+                return Ok(Stop::PushBudget);
+            }
+            if self.remaining.is_empty() {
+                let from = *self.polish_from.get_or_insert(self.steps.len());
+                if self.steps.len() >= from.max(self.best.1) + self.settings.stall_pushes {
+                    return Ok(Stop::Stalled);
+                }
+            }
+            match self.next() {
+                Next::Done => return Ok(Stop::Converged),
+                Next::Push(step) => {
+                    let (stop, surprise) = self.execute_step(&step).await?;
+                    if let Some(stop) = stop {
+                        return Ok(stop);
+                    }
+                    if surprise {
+                        why = Why::Drift;
+                        if let Some(stop) = self.replan(why).await? {
+                            return Ok(stop);
+                        }
+                    }
+                }
+                Next::Replan(w) => {
+                    why = w;
+                    if let Some(stop) = self.replan(why).await? {
+                        return Ok(stop);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The tolerance on the target's cost.
+    fn tolerance(&self) -> f64 {
+        (self.settings.tolerance * (self.initial_cost - self.target_cost).abs()).max(1e-3)
+    }
+
+    /// The remaining plan's next step, its push chosen by feedback: of the pushes valid from
+    /// the object's *observed* pose, the one whose prediction lands nearest the step's
+    /// waypoint (the world pose the plan predicted), so execution error does not compound
+    /// along the plan. A repair when no push is valid or the object is too far off its path;
+    /// done when the plan is used up and the observed cost is within tolerance of the target.
+    fn next(&self) -> Next {
+        if !self.judge.valid(&self.observed) {
+            return Next::Replan(Why::InvalidState);
+        }
+        let Some(step) = self.remaining.front() else {
+            return self.polish();
+        };
+        match self
+            .judge
+            .track(&self.observed, &step.object, &step.predicted)
+        {
+            None => Next::Replan(Why::Blocked),
+            Some((_, _, off)) if off > self.settings.max_off_path => Next::Replan(Why::Drift),
+            Some((primitive, _, _)) => Next::Push(PlannedStep {
+                primitive,
+                ..step.clone()
+            }),
+        }
+    }
+
+    /// After the plan: done within tolerance of the target; else a push of closed-loop descent
+    /// on the observed state while one is predicted to gain enough; else a repair.
+    fn polish(&self) -> Next {
+        let now = self.judge.cost(&self.observed);
+        if now <= self.target_cost + self.tolerance() {
+            return Next::Done;
+        }
+        match self.judge.descent(&self.observed) {
+            Some((object, primitive, gain)) if gain >= self.min_gain() => {
+                let predicted = self
+                    .judge
+                    .predict(&self.observed, &object, primitive)
+                    .unwrap_or(PoseSpec {
+                        x: f64::NAN,
+                        y: f64::NAN,
+                        theta: f64::NAN,
+                    });
+                Next::Push(PlannedStep {
+                    object,
+                    primitive,
+                    predicted,
+                    cost: now - gain,
+                })
+            }
+            _ => Next::Replan(Why::PlanEnded),
+        }
+    }
+
+    /// The least predicted gain worth a push or a plan.
+    fn min_gain(&self) -> f64 {
+        self.settings.min_gain * self.tolerance()
+    }
+
+    /// Asks for a plan from the observed state — a repair toward the kept target after the
+    /// first — and makes it the remaining plan; `Some` when the loop must stop instead.
+    async fn replan(&mut self, why: Why) -> anyhow::Result<Option<Stop>> {
+        if self.plans.len() >= self.settings.max_plans {
+            return Ok(Some(Stop::PlanLimit));
+        }
+        if let Some(s) = self.steps.last_mut() {
+            s.replan = true;
+        }
+        let request = self.request();
+        if let Some(b) = self.bar {
+            b.set_message(format!("planning ({why}, plan {})", self.plans.len() + 1));
+        }
+        let t = Instant::now();
+        let (finished, _) = stream_finished(&mut self.services.planner, request, None).await?;
+        let plan = Plan::try_from(finished)?;
+        self.plan_seconds += t.elapsed().as_secs_f64();
+        let switched = why != Why::First
+            && !plan.steps.is_empty()
+            && self.judge.distance(&plan.target, &self.target) > SWITCH_DISTANCE;
+        self.plans.push(PlanRecord {
+            after_pushes: self.steps.len(),
+            why: why.to_string(),
+            status: plan.status.as_str_name().to_string(),
+            reason: plan.reason.as_str_name().to_string(),
+            pushes: plan.steps.len(),
+            predicted_cost: plan.cost,
+            switched_target: switched,
+            reliability: plan.reliability.map(|r| r.probability),
+            reliability_tolerance: plan.reliability.map(|r| r.tolerance),
+            seconds: t.elapsed().as_secs_f64(),
+        });
+        if plan.status == v1::PlannerStatus::InvalidStart {
+            return Ok(self.recover());
+        }
+        let stop = self.adopt(why, plan);
+        if why == Why::First && stop.is_none() && self.settings.straighten {
+            // The first plan chose the target; a repair from the same start routes every
+            // object straight to it.
+            self.remaining.clear();
+            return Box::pin(self.replan(Why::Straighten)).await;
+        }
+        Ok(stop)
+    }
+
+    /// The request for a plan from the observed state; after the first, a repair toward the
+    /// kept target with the remaining pushes as its warm start.
+    fn request(&self) -> v1::PlanRequest {
+        let s = self.settings;
+        let mut settings = s.plan.clone();
+        settings.seed = s.plan.seed.wrapping_add(self.plans.len() as u64);
+        let repair = !self.plans.is_empty();
+        if repair {
+            settings.budget_ms = s.repair_budget_ms;
+            settings.stall_ms = s.repair_stall_ms;
+            settings.target_cost = Some(self.target_cost + 0.5 * self.tolerance());
+        }
+        let mut request = crate::plan::request(
+            self.scenario,
+            self.wire_models.clone(),
+            Some(&self.observed),
+            &settings,
+        );
+        if repair {
+            request.target_poses = target_to(&self.target);
+            if self.settings.warm_start {
+                request.warm_start = self.remaining.iter().map(PlannedStep::to_wire).collect();
+            }
+        }
+        request
+    }
+
+    /// Makes `plan` the remaining plan, keeping the target unless the plan is cheaper or the
+    /// kept target proved out of reach; `Some` when no plan is worth executing.
+    fn adopt(&mut self, why: Why, plan: Plan) -> Option<Stop> {
+        let now = self.judge.cost(&self.observed);
+        let gain = now - plan.cost;
+        // Once a plan has run out, a repair that detours through disorder loses more to
+        // execution error on the way than it promises (mid-plan repairs may still go round).
+        let peak = plan.steps.iter().map(|s| s.cost).fold(now, f64::max);
+        let detour = why == Why::PlanEnded && peak > now + self.settings.detour * self.tolerance();
+        if plan.steps.is_empty() || gain < self.min_gain() || detour {
+            return Some(if now <= self.target_cost + self.tolerance() {
+                Stop::Converged
+            } else {
+                Stop::NoGain
+            });
+        }
+        let reached = plan.cost <= self.target_cost + self.tolerance();
+        if why == Why::First || plan.cost < self.target_cost || !reached {
+            self.target = plan.target.clone();
+            self.target_cost = plan.cost;
+        }
+        self.remaining = plan.steps.into();
+        self.polish_from = None;
+        None
+    }
+
+    /// After an invalid start: the cheapest push predicted to mend the observed state.
+    fn recover(&mut self) -> Option<Stop> {
+        if self.recoveries >= MAX_RECOVERIES {
+            return Some(Stop::Stuck);
+        }
+        let Some((object, primitive)) = self.judge.recovery_push(self.scenario, &self.observed)
+        else {
+            return Some(Stop::Stuck);
+        };
+        self.recoveries += 1;
+        let predicted = self.judge.predict(&self.observed, &object, primitive)?;
+        let cost = self.judge.cost(&self.observed);
+        self.remaining = VecDeque::from([PlannedStep {
+            object,
+            primitive,
+            predicted,
+            cost,
+        }]);
+        None
+    }
+
+    /// Applies one push on the bridge, observes, and records it: apply → observe → evaluate →
+    /// record. Returns a stop if an object was lost, and whether the push landed so far from
+    /// its one-push prediction that the loop should replan.
+    async fn execute_step(&mut self, step: &PlannedStep) -> anyhow::Result<(Option<Stop>, bool)> {
+        self.remaining.pop_front();
+        let t = Instant::now();
+        let predicted = self
+            .judge
+            .predict(&self.observed, &step.object, step.primitive)
+            .unwrap_or(step.predicted);
+        let applied = self
+            .services
+            .bridge
+            .apply_primitive(v1::ApplyPrimitiveRequest {
+                world_id: self.world.clone(),
+                object_id: step.object.clone(),
+                primitive: taskspace_proto::models::primitive_to(step.primitive) as i32,
+                distance: None,
+            })
+            .await;
+        self.execute_seconds += t.elapsed().as_secs_f64();
+        let outcome = match applied {
+            Ok(o) => o.into_inner(),
+            Err(status) if status.code() == tonic::Code::FailedPrecondition => {
+                return Ok((Some(Stop::ObjectLost(status.message().to_string())), false));
+            }
+            Err(status) => return Err(status.into()),
+        };
+        let observation = outcome.observation.unwrap_or_default();
+        self.observed = poses_of(&observation);
+        let (drift, turn_error) =
+            self.observed
+                .get(&step.object)
+                .map_or((f64::INFINITY, f64::INFINITY), |o| {
+                    (
+                        (o.x - predicted.x).hypot(o.y - predicted.y),
+                        wrap_angle(o.theta - predicted.theta).abs(),
+                    )
+                });
+        let observed_cost = self.judge.cost(&self.observed);
+        if observed_cost < self.best.0 - self.min_gain() {
+            self.best = (observed_cost, self.steps.len() + 1);
+        }
+        self.steps.push(StepRecord {
+            plan: self.plans.len().saturating_sub(1),
+            object: step.object.clone(),
+            primitive: step.primitive.name().to_string(),
+            predicted,
+            planned_cost: step.cost,
+            observed: self.observed.clone(),
+            observed_cost,
+            drift,
+            turn_error,
+            replan: false,
+        });
+        self.show(observed_cost, drift);
+        if let Some(lost) = observation.objects.iter().find(|o| !o.on_table) {
+            return Ok((
+                Some(Stop::ObjectLost(format!("{} left the table", lost.id))),
+                false,
+            ));
+        }
+        let surprise =
+            drift > self.settings.drift_position || turn_error > self.settings.drift_angle;
+        Ok((None, surprise))
+    }
+
+    fn show(&self, cost: f64, drift: f64) {
+        if let Some(b) = self.bar {
+            b.set_message(format!(
+                "push {} of plan {}: cost {cost:.4} (target {:.4}), drift {:.1} mm",
+                self.steps.len(),
+                self.plans.len(),
+                self.target_cost,
+                drift * 1e3
+            ));
+        }
+    }
+
+    /// Closes the world and assembles the record; the final state is judged by the planner's
+    /// `Evaluate`, independently of the loop's own judge.
+    pub(super) async fn finish(self, stop: Stop, learn: (usize, f64)) -> anyhow::Result<RunRecord> {
+        let end = self
+            .services
+            .planner
+            .evaluate(v1::EvaluateRequest {
+                scene: Some(self.scenario.scene(Some(&self.observed))),
+                objective: Some(self.scenario.objective()),
+            })
+            .await?
+            .into_inner();
+        let _ = self
+            .services
+            .bridge
+            .close_world(v1::CloseWorldRequest {
+                world_id: self.world.clone(),
+            })
+            .await;
+        let summary = Summary {
+            scenario: self.scenario.name.clone(),
+            pushes: self.steps.len(),
+            replans: self.plans.len().saturating_sub(1),
+            initial_cost: self.initial_cost,
+            final_cost: end.cost,
+            target_cost: self.target_cost,
+            final_valid: end.valid,
+            learn_pushes: learn.0,
+            learn_seconds: learn.1,
+            plan_seconds: self.plan_seconds,
+            execute_seconds: self.execute_seconds,
+            stop: stop.to_string(),
+        };
+        Ok(RunRecord {
+            summary,
+            initial_observed_poses: self.initial,
+            final_observed_poses: self.observed,
+            target_poses: self.target,
+            steps: self.steps,
+            plans: self.plans,
+            models: self.models.clone(),
+        })
+    }
+}
+
+/// Every observed object's pose.
+fn poses_of(o: &v1::Observation) -> BTreeMap<String, PoseSpec> {
+    o.objects
+        .iter()
+        .filter_map(|x| {
+            x.pose.map(|p| {
+                (
+                    x.id.clone(),
+                    PoseSpec {
+                        x: p.x,
+                        y: p.y,
+                        theta: p.theta,
+                    },
+                )
+            })
+        })
+        .collect()
+}

@@ -1,0 +1,121 @@
+//! `taskspace run`: the paper's whole experiment in a closed loop — learn the models, plan
+//! toward the objective, execute on the bridge push by push, and repair the plan from the
+//! observed state when it no longer reaches its target.
+//!
+//! The loop keeps the goal: the first plan commits to a target arrangement (its predicted end)
+//! and every replan sends that target back, so the planner repairs toward it — warm-started
+//! from the pushes not yet executed — instead of starting over. Feedback comes from
+//! re-predicting the remaining plan from each *observed* state (one-push predictions are good
+//! to a few mm; compounded chains are not): the loop replans only when that re-prediction
+//! breaks the constraints or no longer reaches the target within tolerance, and it stops when
+//! the observed cost is within tolerance of the target or no plan is predicted to gain more.
+
+mod episode;
+mod judge;
+pub mod plan;
+pub mod record;
+pub mod stop;
+
+use crate::plan::Conn as Channel;
+use crate::plan::PlanSettings;
+use crate::scenario::{ModelsFile, Scenario};
+use taskspace_proto::v1;
+use taskspace_proto::v1::bridge_client::BridgeClient;
+use taskspace_proto::v1::planner_client::PlannerClient;
+
+pub use record::{PlanRecord, RunRecord, StepRecord, Summary, format_summary};
+pub use stop::{Stop, Why};
+
+/// Room the loop's plans keep from edges and other objects, for the pushes that land off
+/// their prediction (m).
+pub const EXECUTION_CLEARANCE: f64 = 0.015;
+
+/// How the loop runs.
+#[derive(Clone, Debug)]
+pub struct RunSettings {
+    /// Planning settings of the first plan (its budget, stall window, seed, clearance).
+    pub plan: PlanSettings,
+    /// Budget of each repair, ms: a repair that reaches the kept target returns at once.
+    pub repair_budget_ms: u64,
+    /// Stall window of each repair, ms (`None`: none, e.g. for node-capped runs).
+    pub repair_stall_ms: Option<u32>,
+    /// Most pushes executed in all.
+    pub push_budget: usize,
+    /// Replan when one push lands this far from its one-push prediction (m): something
+    /// unmodelled happened (a collision, a slip).
+    pub drift_position: f64,
+    /// …or turns this far from it (rad).
+    pub drift_angle: f64,
+    /// Repair when the best push toward the next waypoint still lands this far from it, in
+    /// pushes (see the feedback in `next`).
+    pub max_off_path: f64,
+    /// Tolerance on the target's cost, as a share of the gain from the start's cost to the
+    /// target's: the loop converges within it and repairs when the remaining plan would miss it.
+    pub tolerance: f64,
+    /// Least predicted gain, as a share of the tolerance, for a replan to be executed; below it
+    /// the loop stops (no plan is predicted to lower the cost further).
+    pub min_gain: f64,
+    /// Whether repairs send the remaining pushes as a warm start.
+    pub warm_start: bool,
+    /// Whether the first plan is followed by a repair from the same start toward its target.
+    pub straighten: bool,
+    /// Stop when this many pushes in a row have not lowered the best observed cost by the
+    /// least gain: the cost is random-walking on execution noise.
+    pub stall_pushes: usize,
+    /// A repair is refused when one of its steps is predicted to raise the cost this many
+    /// tolerances above the observed cost (a detour through disorder).
+    pub detour: f64,
+    /// Most plans (the first and the replans).
+    pub max_plans: usize,
+    /// The bridge's settings for the run's world (noise, seed).
+    pub sim: v1::SimSettings,
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        RunSettings {
+            plan: PlanSettings {
+                budget_ms: 2000,
+                stall_ms: Some(150),
+                clearance: Some(EXECUTION_CLEARANCE),
+                ..Default::default()
+            },
+            repair_budget_ms: 300,
+            repair_stall_ms: Some(40),
+            push_budget: 400,
+            drift_position: 0.02,
+            drift_angle: 0.25,
+            max_off_path: 1.0,
+            tolerance: 0.025,
+            min_gain: 0.25,
+            max_plans: 25,
+            warm_start: true,
+            straighten: true,
+            stall_pushes: 12,
+            detour: 2.0,
+            sim: v1::SimSettings::default(),
+        }
+    }
+}
+
+/// The services the loop talks to.
+pub struct Services {
+    pub planner: PlannerClient<Channel>,
+    pub bridge: BridgeClient<Channel>,
+}
+
+/// Plans, executes and repairs on `scenario` with `models` until the observed cost reaches the
+/// target, no plan gains, a budget runs out or an object is lost; the record is complete in
+/// every case. `learn_pushes`/`learn_seconds` go into the summary.
+pub async fn run_loop(
+    services: &mut Services,
+    scenario: &Scenario,
+    models: &ModelsFile,
+    settings: &RunSettings,
+    learn: (usize, f64),
+    bar: Option<&indicatif::ProgressBar>,
+) -> anyhow::Result<RunRecord> {
+    let mut episode = episode::Episode::start(services, scenario, models, settings, bar).await?;
+    let stop = episode.run().await?;
+    episode.finish(stop, learn).await
+}

@@ -1,0 +1,115 @@
+//! The plans the loop executes, typed: the planner's final message with primitives as
+//! [`Primitive`]s and the status as the wire enum, not strings.
+
+use crate::scenario::PoseSpec;
+use std::collections::BTreeMap;
+use taskspace_core::Primitive;
+use taskspace_proto::models::primitive_from;
+use taskspace_proto::v1;
+
+/// One push of a plan.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlannedStep {
+    pub object: String,
+    pub primitive: Primitive,
+    /// The pushed object's pose the plan predicts after this push.
+    pub predicted: PoseSpec,
+    /// The objective the plan predicts after this push.
+    pub cost: f64,
+}
+
+impl PlannedStep {
+    /// The step as a request's warm start carries it.
+    pub fn to_wire(&self) -> v1::Step {
+        v1::Step {
+            object_id: self.object.clone(),
+            primitive: taskspace_proto::models::primitive_to(self.primitive) as i32,
+            predicted: Some(pose_to(&self.predicted)),
+            predicted_cost: self.cost,
+        }
+    }
+}
+
+/// A plan as the loop uses it.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub status: v1::PlannerStatus,
+    pub reason: v1::StopReason,
+    pub steps: Vec<PlannedStep>,
+    /// The predicted cost at the end: the target arrangement's.
+    pub cost: f64,
+    /// The target arrangement: every movable object's predicted pose at the end.
+    pub target: BTreeMap<String, PoseSpec>,
+    pub reliability: Option<v1::Reliability>,
+    /// The planner's own time, seconds.
+    pub seconds: f64,
+}
+
+impl TryFrom<v1::PlanFinished> for Plan {
+    type Error = anyhow::Error;
+
+    fn try_from(f: v1::PlanFinished) -> anyhow::Result<Plan> {
+        let plan = f.plan.unwrap_or_default();
+        let steps = plan
+            .steps
+            .iter()
+            .enumerate()
+            .map(|(k, s)| {
+                Ok(PlannedStep {
+                    object: s.object_id.clone(),
+                    primitive: primitive_from(&format!("plan.steps[{k}].primitive"), s.primitive)?,
+                    predicted: pose_of(s.predicted),
+                    cost: s.predicted_cost,
+                })
+            })
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        Ok(Plan {
+            status: v1::PlannerStatus::try_from(f.status).unwrap_or_default(),
+            reason: v1::StopReason::try_from(f.reason).unwrap_or_default(),
+            steps,
+            cost: plan.cost,
+            target: plan
+                .final_poses
+                .iter()
+                .map(|o| (o.id.clone(), pose_of(o.pose)))
+                .collect(),
+            reliability: plan.reliability,
+            seconds: f.elapsed_s,
+        })
+    }
+}
+
+fn pose_of(p: Option<v1::Pose2>) -> PoseSpec {
+    p.map_or(
+        PoseSpec {
+            x: f64::NAN,
+            y: f64::NAN,
+            theta: f64::NAN,
+        },
+        |p| PoseSpec {
+            x: p.x,
+            y: p.y,
+            theta: p.theta,
+        },
+    )
+}
+
+/// The wire pose.
+pub fn pose_to(p: &PoseSpec) -> v1::Pose2 {
+    v1::Pose2 {
+        x: p.x,
+        y: p.y,
+        theta: p.theta,
+    }
+}
+
+/// The wire form of a target arrangement.
+pub fn target_to(target: &BTreeMap<String, PoseSpec>) -> Vec<v1::ObjectPose> {
+    target
+        .iter()
+        .map(|(id, p)| v1::ObjectPose {
+            id: id.clone(),
+            pose: Some(pose_to(p)),
+        })
+        .collect()
+}

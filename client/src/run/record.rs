@@ -1,0 +1,105 @@
+//! What `run.json` holds: every executed push, every plan asked for, the summary. These are
+//! the file's types; the loop itself works on typed plans ([`super::plan::Plan`]).
+
+use crate::scenario::{ModelsFile, PoseSpec};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// One executed push.
+#[derive(Clone, Debug, Serialize)]
+pub struct StepRecord {
+    /// Which plan it came from (0: the first).
+    pub plan: usize,
+    pub object: String,
+    pub primitive: String,
+    /// The pushed object's pose predicted one push ahead, from where it was observed before
+    /// the push (Eq. 7 with the learned mean).
+    pub predicted: PoseSpec,
+    /// The objective the plan predicted after this push (compounded from the plan's start).
+    pub planned_cost: f64,
+    /// Every object's observed pose after the push.
+    pub observed: BTreeMap<String, PoseSpec>,
+    /// The objective at the observed state.
+    pub observed_cost: f64,
+    /// How far the pushed object landed from the one-push prediction (m).
+    pub drift: f64,
+    /// …and how far it turned from it (rad).
+    pub turn_error: f64,
+    /// True if a replan followed this push.
+    pub replan: bool,
+}
+
+/// One plan the planner returned.
+#[derive(Clone, Debug, Serialize)]
+pub struct PlanRecord {
+    /// Pushes executed before it was asked for.
+    pub after_pushes: usize,
+    /// Why it was asked for.
+    pub why: String,
+    pub status: String,
+    /// Why the planner stopped.
+    pub reason: String,
+    pub pushes: usize,
+    pub predicted_cost: f64,
+    /// True when the plan heads for a different target arrangement than the one kept.
+    pub switched_target: bool,
+    /// The planner's Monte Carlo estimate that the plan, run open loop, stays valid and ends
+    /// within `reliability_tolerance` of its predicted cost.
+    pub reliability: Option<f64>,
+    pub reliability_tolerance: Option<f64>,
+    /// Wall time of the request, seconds.
+    pub seconds: f64,
+}
+
+/// The one-screen summary and `run.json`'s headline figures.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub pushes: usize,
+    pub replans: usize,
+    pub initial_cost: f64,
+    pub final_cost: f64,
+    /// The predicted cost of the target arrangement kept at the end.
+    pub target_cost: f64,
+    /// Of the observed state at the end.
+    pub final_valid: bool,
+    pub learn_pushes: usize,
+    pub learn_seconds: f64,
+    pub plan_seconds: f64,
+    pub execute_seconds: f64,
+    /// Why the loop stopped.
+    pub stop: String,
+}
+
+/// `run.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct RunRecord {
+    #[serde(flatten)]
+    pub summary: Summary,
+    pub initial_observed_poses: BTreeMap<String, PoseSpec>,
+    pub final_observed_poses: BTreeMap<String, PoseSpec>,
+    /// The target arrangement kept at the end.
+    pub target_poses: BTreeMap<String, PoseSpec>,
+    pub steps: Vec<StepRecord>,
+    pub plans: Vec<PlanRecord>,
+    pub models: ModelsFile,
+}
+
+/// The one-screen summary.
+pub fn format_summary(s: &Summary) -> String {
+    format!(
+        "{}: {} pushes, {} replans, cost {:.4} -> {:.4} (observed, {}; target {:.4}), stopped: {}\n  learning {:.1} s ({} pushes), planning {:.2} s, executing {:.2} s\n",
+        s.scenario,
+        s.pushes,
+        s.replans,
+        s.initial_cost,
+        s.final_cost,
+        if s.final_valid { "valid" } else { "INVALID" },
+        s.target_cost,
+        s.stop,
+        s.learn_seconds,
+        s.learn_pushes,
+        s.plan_seconds,
+        s.execute_seconds
+    )
+}

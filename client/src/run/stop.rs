@@ -1,0 +1,77 @@
+//! Why the closed loop stopped, and why it asked for a plan: typed, and printed for people.
+
+use std::fmt;
+
+/// Why the loop stopped.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Stop {
+    /// The observed cost is within the tolerance of the kept target's predicted cost.
+    Converged,
+    /// No plan is predicted to lower the observed cost by more than the loop's threshold.
+    NoGain,
+    /// The observed cost stopped improving: the last pushes only random-walked it.
+    Stalled,
+    /// The push budget ran out.
+    PushBudget,
+    /// The plan budget ran out.
+    PlanLimit,
+    /// The observed state breaks the constraints and no recovery push is predicted to mend it.
+    Stuck,
+    /// An object left the table (the message says which).
+    ObjectLost(String),
+}
+
+impl fmt::Display for Stop {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Stop::Converged => write!(
+                f,
+                "converged: the observed cost is within tolerance of the target"
+            ),
+            Stop::NoGain => write!(f, "no plan is predicted to lower the observed cost further"),
+            Stop::Stalled => write!(
+                f,
+                "stalled: the last pushes did not lower the observed cost"
+            ),
+            Stop::PushBudget => write!(f, "push budget"),
+            Stop::PlanLimit => write!(f, "plan limit"),
+            Stop::Stuck => write!(
+                f,
+                "the observed state breaks the constraints and no push mends it"
+            ),
+            Stop::ObjectLost(what) => write!(f, "object lost: {what}"),
+        }
+    }
+}
+
+/// Why the loop asked the planner for a plan.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Why {
+    /// The first plan, from the observed start.
+    First,
+    /// The next push of the remaining plan, re-predicted from the observed state, breaks the
+    /// constraints.
+    Blocked,
+    /// The remaining plan, re-predicted from the observed state, no longer reaches the target
+    /// within tolerance — or one push landed far from its prediction.
+    Drift,
+    /// The plan ran out before the observed cost reached the target.
+    PlanEnded,
+    /// The observed state breaks the constraints.
+    InvalidState,
+    /// Straight routes to the first plan's target, from the same start.
+    Straighten,
+}
+
+impl fmt::Display for Why {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Why::First => "first",
+            Why::Blocked => "blocked",
+            Why::Drift => "drift",
+            Why::PlanEnded => "plan ended",
+            Why::InvalidState => "invalid state",
+            Why::Straighten => "straighten",
+        })
+    }
+}
