@@ -65,10 +65,11 @@ td,th{{padding:.15rem .5rem;border-bottom:1px solid #eee;text-align:right}} th:f
         te = m.execute_seconds,
         stop = esc(&m.stop),
     );
-    out += "<h2>The table: start (dashed), every state visited (thin), end (filled)</h2>\n";
+    out += "<h2>The table: start (dashed), every state visited (thin), kept target (dotted), end (filled)</h2>\n";
     out += &legend(s);
     out += &table_svg(s, r);
-    out += "<h2>Cost over pushes (observed), replans marked</h2>\n";
+    out +=
+        "<h2>Cost over pushes: observed (solid), planned (dashed), replans marked with why</h2>\n";
     out += &cost_svg(r);
     out += "<h2>Learned models: mean displacement per push, bars ±1.96σ (95 % of pushes)</h2>\n";
     out += &models_svg(s, r);
@@ -186,6 +187,16 @@ fn table_svg(s: &Scenario, r: &RunRecord) -> String {
                 last = *p;
             }
         }
+        if let Some(target) = r.target_poses.get(&o.id) {
+            out += &outline(
+                &f,
+                o,
+                target,
+                &format!(
+                    "fill=\"none\" stroke=\"{color}\" stroke-width=\"1.5\" stroke-dasharray=\"1 3\""
+                ),
+            );
+        }
         let end = r.final_observed_poses.get(&o.id).unwrap_or(start);
         out += &outline(
             &f,
@@ -209,8 +220,10 @@ fn cost_svg(r: &RunRecord) -> String {
     let (w, h, pad) = (900.0, 260.0, 45.0);
     let mut costs = vec![r.summary.initial_cost];
     costs.extend(r.steps.iter().map(|s| s.observed_cost));
+    let planned: Vec<f64> = r.steps.iter().map(|s| s.planned_cost).collect();
     let (lo, hi) = costs
         .iter()
+        .chain(planned.iter().filter(|c| c.is_finite()))
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), c| {
             (a.min(*c), b.max(*c))
         });
@@ -232,12 +245,24 @@ fn cost_svg(r: &RunRecord) -> String {
         let px = x(p.after_pushes as f64);
         let _ = write!(
             out,
-            "<line x1=\"{px:.1}\" y1=\"{pad}\" x2=\"{px:.1}\" y2=\"{}\" stroke=\"#d62728\" stroke-dasharray=\"4 3\"/><text x=\"{:.1}\" y=\"{}\" font-size=\"11\" fill=\"#d62728\">replan {k}</text>",
+            "<line x1=\"{px:.1}\" y1=\"{pad}\" x2=\"{px:.1}\" y2=\"{}\" stroke=\"#d62728\" stroke-dasharray=\"4 3\"/><text x=\"{:.1}\" y=\"{}\" font-size=\"11\" fill=\"#d62728\">{k}: {}</text>",
             h - pad,
             px + 3.0,
-            pad + 12.0
+            pad + 12.0 * (1 + k % 3) as f64,
+            esc(&p.why)
         );
     }
+    let planned_pts: Vec<String> = planned
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.is_finite())
+        .map(|(i, c)| format!("{:.1},{:.1}", x((i + 1) as f64), y(*c)))
+        .collect();
+    let _ = write!(
+        out,
+        "<polyline points=\"{}\" fill=\"none\" stroke=\"#ff7f0e\" stroke-width=\"1.2\" stroke-dasharray=\"3 2\"><title>planned cost</title></polyline>",
+        planned_pts.join(" ")
+    );
     let pts: Vec<String> = costs
         .iter()
         .enumerate()
@@ -364,17 +389,22 @@ fn models_svg(s: &Scenario, r: &RunRecord) -> String {
 
 fn plans_table(r: &RunRecord) -> String {
     let mut out = String::from(
-        "<h2>Plans</h2><table><tr><th>plan</th><th>after pushes</th><th>status</th><th>pushes</th><th>predicted cost</th><th>planning s</th></tr>",
+        "<h2>Plans</h2><table><tr><th>plan</th><th>after pushes</th><th>why</th><th>status</th><th>stop</th><th>pushes</th><th>predicted cost</th><th>reliability</th><th>switched target</th><th>planning s</th></tr>",
     );
     for (i, p) in r.plans.iter().enumerate() {
         let _ = write!(
             out,
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.4}</td><td>{:.3}</td></tr>",
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{:.4}</td><td>{}</td><td>{}</td><td>{:.3}</td></tr>",
             i + 1,
             p.after_pushes,
+            esc(&p.why),
             esc(&p.status),
+            esc(&p.reason),
             p.pushes,
             p.predicted_cost,
+            p.reliability
+                .map_or("–".to_string(), |r| format!("{:.0} %", 100.0 * r)),
+            if p.switched_target { "yes" } else { "no" },
             p.seconds
         );
     }
