@@ -20,6 +20,21 @@ async fn collect(
     panic!("stream ended without a final message");
 }
 
+/// Every object's pose in the request's scene, by id.
+fn poses_in(request: &v1::PlanRequest) -> Vec<v1::ObjectPose> {
+    request
+        .scene
+        .as_ref()
+        .unwrap()
+        .objects
+        .iter()
+        .map(|o| v1::ObjectPose {
+            id: o.id.clone(),
+            pose: o.pose,
+        })
+        .collect()
+}
+
 fn scene_at(request: &v1::PlanRequest, poses: &[v1::ObjectPose]) -> v1::Scene {
     let mut scene = request.scene.clone().unwrap();
     for o in &mut scene.objects {
@@ -247,17 +262,9 @@ async fn bad_requests_get_invalid_argument_naming_the_field() {
             }]
         }),
         ("warm_start[0].primitive", |r| {
-            let scene = r.scene.as_ref().unwrap();
-            r.target_poses = scene
-                .objects
-                .iter()
-                .map(|o| v1::ObjectPose {
-                    id: o.id.clone(),
-                    pose: o.pose,
-                })
-                .collect();
+            r.target_poses = poses_in(r);
             r.warm_start = vec![v1::Step {
-                object_id: scene.objects[0].id.clone(),
+                object_id: r.scene.as_ref().unwrap().objects[0].id.clone(),
                 primitive: 0,
                 ..Default::default()
             }]
@@ -388,17 +395,7 @@ async fn a_repair_keeps_the_target_and_returns_once_it_reaches_it() {
         "the last step's cost is the plan's"
     );
     // Two pushes executed as predicted; repair toward the kept target.
-    let mut at: Vec<v1::ObjectPose> = first
-        .scene
-        .as_ref()
-        .unwrap()
-        .objects
-        .iter()
-        .map(|o| v1::ObjectPose {
-            id: o.id.clone(),
-            pose: o.pose,
-        })
-        .collect();
+    let mut at = poses_in(&first);
     for s in &plan.steps[..2] {
         at.iter_mut().find(|o| o.id == s.object_id).unwrap().pose = s.predicted;
     }

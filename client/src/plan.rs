@@ -318,20 +318,7 @@ async fn stream_plan_once(
 
 fn plan_file(name: &str, f: v1::PlanFinished, improvements: Vec<(f64, f64)>) -> PlanFile {
     let plan = f.plan.unwrap_or_default();
-    let pose = |p: Option<v1::Pose2>| {
-        p.map_or(
-            PoseSpec {
-                x: f64::NAN,
-                y: f64::NAN,
-                theta: f64::NAN,
-            },
-            |p| PoseSpec {
-                x: p.x,
-                y: p.y,
-                theta: p.theta,
-            },
-        )
-    };
+    let pose = pose_of;
     PlanFile {
         scenario: name.to_string(),
         status: v1::PlannerStatus::try_from(f.status)
@@ -358,6 +345,22 @@ fn plan_file(name: &str, f: v1::PlanFinished, improvements: Vec<(f64, f64)>) -> 
         seconds: f.elapsed_s,
         improvements,
     }
+}
+
+/// A wire pose as the scenario format writes it (NaN where the message left it unset).
+pub fn pose_of(p: Option<v1::Pose2>) -> PoseSpec {
+    p.map_or(
+        PoseSpec {
+            x: f64::NAN,
+            y: f64::NAN,
+            theta: f64::NAN,
+        },
+        |p| PoseSpec {
+            x: p.x,
+            y: p.y,
+            theta: p.theta,
+        },
+    )
 }
 
 /// The scenario-format name of a wire primitive.

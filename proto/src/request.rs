@@ -212,19 +212,8 @@ fn options_from(o: &v1::PlannerOptions) -> Result<(Options, f64, Limits), FieldE
     let target_cost = target_cost
         .map(|c| finite("options.target_cost", c))
         .transpose()?;
-    let reliability_samples = match reliability_samples {
-        Some(n) if n > MAX_RELIABILITY_SAMPLES => {
-            return Err(FieldError::new(
-                "options.reliability_samples",
-                format!("must be at most {MAX_RELIABILITY_SAMPLES}, got {n}"),
-            ));
-        }
-        Some(n) => n as usize,
-        None => DEFAULT_RELIABILITY_SAMPLES,
-    };
-    let reliability_tolerance = reliability_tolerance
-        .map(|t| positive("options.reliability_tolerance", t))
-        .transpose()?;
+    let (reliability_samples, reliability_tolerance) =
+        reliability_from(reliability_samples, reliability_tolerance)?;
     let limits = Limits {
         stall: stall_ms
             .filter(|&ms| ms > 0)
@@ -238,4 +227,25 @@ fn options_from(o: &v1::PlannerOptions) -> Result<(Options, f64, Limits), FieldE
         target_cost,
     };
     Ok((options, pusher_radius, limits))
+}
+
+/// `options.reliability_samples` and `options.reliability_tolerance`, resolved.
+fn reliability_from(
+    reliability_samples: Option<u32>,
+    reliability_tolerance: Option<f64>,
+) -> Result<(usize, Option<f64>), FieldError> {
+    let reliability_samples = match reliability_samples {
+        Some(n) if n > MAX_RELIABILITY_SAMPLES => {
+            return Err(FieldError::new(
+                "options.reliability_samples",
+                format!("must be at most {MAX_RELIABILITY_SAMPLES}, got {n}"),
+            ));
+        }
+        Some(n) => n as usize,
+        None => DEFAULT_RELIABILITY_SAMPLES,
+    };
+    let reliability_tolerance = reliability_tolerance
+        .map(|t| positive("options.reliability_tolerance", t))
+        .transpose()?;
+    Ok((reliability_samples, reliability_tolerance))
 }

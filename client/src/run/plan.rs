@@ -1,6 +1,7 @@
 //! The plans the loop executes, typed: the planner's final message with primitives as
 //! [`Primitive`]s and the status as the wire enum, not strings.
 
+use crate::plan::pose_of;
 use crate::scenario::PoseSpec;
 use std::collections::BTreeMap;
 use taskspace_core::Primitive;
@@ -77,21 +78,6 @@ impl TryFrom<v1::PlanFinished> for Plan {
             seconds: f.elapsed_s,
         })
     }
-}
-
-fn pose_of(p: Option<v1::Pose2>) -> PoseSpec {
-    p.map_or(
-        PoseSpec {
-            x: f64::NAN,
-            y: f64::NAN,
-            theta: f64::NAN,
-        },
-        |p| PoseSpec {
-            x: p.x,
-            y: p.y,
-            theta: p.theta,
-        },
-    )
 }
 
 /// The wire pose.

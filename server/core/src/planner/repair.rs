@@ -35,6 +35,18 @@ impl Search<'_> {
         self.descend_with_pushes(reached);
         self.refresh_kept();
     }
+
+    /// How much cheaper a new DIRECTGD minimum must be to replace the current target: a
+    /// kept target is left only for a clearly cheaper one.
+    pub(crate) fn switch_margin(&self) -> f64 {
+        match &self.problem.kept_target {
+            Some(_) => {
+                let gain = self.tree.node(0).cost - self.gd_target_cost;
+                (SWITCH_MARGIN * gain.abs()).max(1e-9)
+            }
+            None => 1e-9,
+        }
+    }
 }
 
 #[cfg(test)]

@@ -30,7 +30,7 @@ pub(crate) struct Search<'a> {
     best: usize,
     stop: Option<StopReason>,
     gd_target: Option<Vec<Pose>>,
-    gd_target_cost: f64,
+    pub(crate) gd_target_cost: f64,
     iterations: usize,
     last_emit: Option<Instant>,
     emitted_cost: f64,
@@ -206,18 +206,6 @@ impl<'a> Search<'a> {
         let reached = self.connect(from, &target);
         self.descend_with_pushes(reached);
         self.refresh_kept();
-    }
-
-    /// How much cheaper a new DIRECTGD minimum must be to replace the current target: a
-    /// kept target is left only for a clearly cheaper one.
-    fn switch_margin(&self) -> f64 {
-        match &self.problem.kept_target {
-            Some(_) => {
-                let gain = self.tree.node(0).cost - self.gd_target_cost;
-                (crate::planner::repair::SWITCH_MARGIN * gain.abs()).max(1e-9)
-            }
-            None => 1e-9,
-        }
     }
 
     /// The tree node a descent starts from when it does not restart: the root first, then the
