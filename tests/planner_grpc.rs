@@ -272,6 +272,21 @@ async fn bad_requests_get_invalid_argument_naming_the_field() {
         ("options.reliability_tolerance", |r| {
             r.options.as_mut().unwrap().reliability_tolerance = Some(0.0)
         }),
+        ("warm_start[0].fraction", |r| {
+            r.target_poses = poses_in(r);
+            r.warm_start = vec![v1::Step {
+                object_id: r.scene.as_ref().unwrap().objects[0].id.clone(),
+                primitive: v1::Primitive::PushPosX as i32,
+                fraction: 1.5,
+                ..Default::default()
+            }]
+        }),
+        ("options.min_fraction", |r| {
+            r.options.as_mut().unwrap().min_fraction = Some(0.0)
+        }),
+        ("options.min_fraction", |r| {
+            r.options.as_mut().unwrap().min_fraction = Some(f64::NAN)
+        }),
     ];
     for (field, break_it) in cases {
         let mut r = good.clone();
@@ -421,4 +436,70 @@ async fn a_repair_keeps_the_target_and_returns_once_it_reaches_it() {
         plan.steps.len() - 2,
         "the rest of the plan, unchanged"
     );
+}
+
+/// The mean of `primitive` for `object` among the request's models (an object's own model
+/// before its class's), as a client written from the proto would look it up.
+fn mean_of(request: &v1::PlanRequest, object: &v1::Object, primitive: i32) -> v1::Displacement {
+    use v1::action_model::Key;
+    let model = |key: Key| {
+        request
+            .models
+            .iter()
+            .find(|m| m.key.as_ref() == Some(&key))
+            .and_then(|m| m.primitives.iter().find(|p| p.primitive == primitive))
+            .and_then(|p| p.mean)
+    };
+    model(Key::ObjectId(object.id.clone()))
+        .or_else(|| model(Key::ClassName(object.class_name.clone())))
+        .expect("every object has a model of every primitive")
+}
+
+#[tokio::test]
+async fn fractional_steps_replay_by_the_proto_contract() {
+    let server = start_planner(Default::default()).await;
+    let mut client = connect(&server.url).await.unwrap();
+    let capped = v1::PlannerOptions {
+        budget_ms: 60_000,
+        max_nodes: 3000,
+        seed: 4,
+        ..Default::default()
+    };
+    let request = plan_request("clean", capped);
+    let (_, done) = collect(client.plan(request.clone()).await.unwrap().into_inner()).await;
+    let plan = done.plan.unwrap();
+    let scene = request.scene.as_ref().unwrap();
+    let mut poses = poses_in(&request);
+    let mut partial = 0;
+    for s in &plan.steps {
+        assert!((0.0..1.0).contains(&s.fraction), "fraction {}", s.fraction);
+        let f = if s.fraction == 0.0 { 1.0 } else { s.fraction };
+        partial += usize::from(s.fraction > 0.0);
+        let object = scene.objects.iter().find(|o| o.id == s.object_id).unwrap();
+        let m = mean_of(&request, object, s.primitive);
+        let at = poses.iter_mut().find(|o| o.id == s.object_id).unwrap();
+        let p = at.pose.unwrap();
+        let (sin, cos) = p.theta.sin_cos();
+        let (dx, dy, dt) = (m.dx * f, m.dy * f, m.dtheta * f);
+        let to = v1::Pose2 {
+            x: p.x + cos * dx - sin * dy,
+            y: p.y + sin * dx + cos * dy,
+            theta: p.theta + dt,
+        };
+        let want = s.predicted.unwrap();
+        assert!(
+            (to.x - want.x).abs() < 1e-9
+                && (to.y - want.y).abs() < 1e-9
+                && (to.theta - want.theta).abs() < 1e-9,
+            "pose ∘ (mean × fraction) is the step's prediction: {to:?} vs {want:?}"
+        );
+        at.pose = Some(to);
+    }
+    assert!(partial > 0, "the plan lands with shorter pushes");
+
+    let mut whole = request.clone();
+    whole.options.as_mut().unwrap().min_fraction = Some(1.0);
+    let (_, done) = collect(client.plan(whole).await.unwrap().into_inner()).await;
+    let steps = done.plan.unwrap().steps;
+    assert!(!steps.is_empty() && steps.iter().all(|s| s.fraction == 0.0));
 }

@@ -70,13 +70,29 @@ fn warm_start_from(scene: &Scene, steps: &[v1::Step]) -> Result<Vec<Action>, Fie
                 primitive,
                 predicted: _,
                 predicted_cost: _,
+                fraction,
             } = s;
-            Ok(Action {
-                object: movable_index(scene, object_id, &format!("warm_start[{k}].object_id"))?,
-                primitive: primitive_from(&format!("warm_start[{k}].primitive"), *primitive)?,
-            })
+            Ok(Action::partial(
+                movable_index(scene, object_id, &format!("warm_start[{k}].object_id"))?,
+                primitive_from(&format!("warm_start[{k}].primitive"), *primitive)?,
+                fraction_from(&format!("warm_start[{k}].fraction"), *fraction)?,
+            ))
         })
         .collect()
+}
+
+/// A step's `fraction`: 0 (unset) is a whole push; otherwise it must lie in (0, 1].
+pub fn fraction_from(path: &str, fraction: f64) -> Result<f64, FieldError> {
+    if fraction == 0.0 {
+        return Ok(1.0);
+    }
+    if !(fraction.is_finite() && fraction > 0.0 && fraction <= 1.0) {
+        return Err(FieldError::new(
+            path,
+            format!("must lie in (0, 1] (0 for a whole push), got {fraction}"),
+        ));
+    }
+    Ok(fraction)
 }
 
 fn movable_index(scene: &Scene, id: &str, path: &str) -> Result<usize, FieldError> {

@@ -66,6 +66,11 @@ pub fn plan_to(
                 primitive: primitive_to(s.action.primitive) as i32,
                 predicted: Some(pose_to(&s.predicted)),
                 predicted_cost: s.cost,
+                fraction: if s.action.is_partial() {
+                    s.action.fraction
+                } else {
+                    0.0
+                },
             })
             .collect(),
         cost: plan.cost,

@@ -145,8 +145,12 @@ fn options_from(o: &v1::PlannerOptions) -> Result<(Options, f64, Limits), FieldE
         stall_ms,
         reliability_samples,
         reliability_tolerance,
+        min_fraction,
     } = *o;
     let mut options = Options::default();
+    if let Some(f) = min_fraction {
+        options.min_fraction = min_fraction_from(f)?;
+    }
     if let Some(e) = epsilon {
         let e = finite("options.epsilon", e)?;
         if !(0.0..=1.0).contains(&e) {
@@ -227,6 +231,18 @@ fn options_from(o: &v1::PlannerOptions) -> Result<(Options, f64, Limits), FieldE
         target_cost,
     };
     Ok((options, pusher_radius, limits))
+}
+
+/// `options.min_fraction`: finite, in (0, 1].
+fn min_fraction_from(f: f64) -> Result<f64, FieldError> {
+    let f = finite("options.min_fraction", f)?;
+    if !(f > 0.0 && f <= 1.0) {
+        return Err(FieldError::new(
+            "options.min_fraction",
+            format!("must lie in (0, 1] (1: whole pushes only), got {f}"),
+        ));
+    }
+    Ok(f)
 }
 
 /// `options.reliability_samples` and `options.reliability_tolerance`, resolved.

@@ -14,6 +14,29 @@ pub struct PrimitiveModel {
     pub samples: u64,
 }
 
+impl PrimitiveModel {
+    /// The Gaussian of a push of `fraction` of the full length: mean × fraction, covariance ×
+    /// fraction. The contract a client replays a fractional step by: displacement grows with
+    /// the tip's travel, and its spread like a sum of independent pieces.
+    pub fn scaled(&self, fraction: f64) -> PrimitiveModel {
+        let mut covariance = self.covariance;
+        for row in &mut covariance {
+            for v in row {
+                *v *= fraction;
+            }
+        }
+        PrimitiveModel {
+            mean: Displacement {
+                dx: self.mean.dx * fraction,
+                dy: self.mean.dy * fraction,
+                dtheta: self.mean.dtheta * fraction,
+            },
+            covariance,
+            samples: self.samples,
+        }
+    }
+}
+
 /// How one object responds to each of the six primitives: the planner's forward simulator.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ActionModel {
@@ -34,6 +57,17 @@ impl ActionModel {
     /// The predicted pose after applying `p` at `pose`: `pose ∘ μ(p)` (Eq. 7).
     pub fn predict(&self, pose: &Pose, p: Primitive) -> Pose {
         pose.compose(&self.primitives[p.index()].mean)
+    }
+
+    /// The predicted pose after a push of `fraction` of `p`'s full length at `pose`:
+    /// `pose ∘ (fraction · μ(p))` (Eq. 7 for a shorter push).
+    pub fn predict_fraction(&self, pose: &Pose, p: Primitive, fraction: f64) -> Pose {
+        let m = &self.primitives[p.index()].mean;
+        pose.compose(&Displacement {
+            dx: m.dx * fraction,
+            dy: m.dy * fraction,
+            dtheta: m.dtheta * fraction,
+        })
     }
 
     /// The largest translation one push causes, over the primitives (m).
@@ -92,6 +126,17 @@ mod tests {
         assert!((p.x - 0.5).abs() < 1e-12 && (p.y - 0.54).abs() < 1e-12);
         let r = model().predict(&Pose::new(0.5, 0.5, 0.0), Primitive::RotNeg);
         assert!((r.y - 0.48).abs() < 1e-12 && (r.theta + 0.14).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_fractional_push_scales_mean_and_covariance() {
+        let mut m = model().primitive(Primitive::RotPos).clone();
+        m.covariance[0][0] = 4e-6;
+        let half = m.scaled(0.5);
+        assert!((half.mean.dy - 0.01).abs() < 1e-12 && (half.mean.dtheta - 0.07).abs() < 1e-12);
+        assert!((half.covariance[0][0] - 2e-6).abs() < 1e-18);
+        let p = model().predict_fraction(&Pose::new(0.0, 0.0, 0.0), Primitive::PushPosX, 0.25);
+        assert!((p.x - 0.01).abs() < 1e-12 && p.y.abs() < 1e-12);
     }
 
     #[test]

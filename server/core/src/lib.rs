@@ -12,6 +12,7 @@
 
 pub mod action_model;
 pub mod constraints;
+pub mod fraction;
 pub mod kept_target;
 pub mod metric;
 pub mod nearest;

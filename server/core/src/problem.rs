@@ -120,7 +120,11 @@ impl Problem {
 
     /// The pose `action` is predicted to move its object to from `poses` (Eq. 7).
     pub fn predict(&self, poses: &[Pose], action: Action) -> Pose {
-        self.models[action.object].predict(&poses[action.object], action.primitive)
+        self.models[action.object].predict_fraction(
+            &poses[action.object],
+            action.primitive,
+            action.fraction,
+        )
     }
 
     /// True when `action` from `poses`, ending at `to`, satisfies the constraints all along.

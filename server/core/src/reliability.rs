@@ -4,6 +4,7 @@
 //! every state valid (Eq. 4) and ends within a stated tolerance of its predicted cost. (Not in
 //! the paper: it tells a closed loop which of two near-equal plans to trust.)
 
+use crate::action_model::PrimitiveModel;
 use crate::plan::Plan;
 use crate::pose::Displacement;
 use crate::problem::Problem;
@@ -35,16 +36,18 @@ pub fn estimate(
     tolerance: f64,
     rng: &mut dyn RngCore,
 ) -> Reliability {
-    let factors: Vec<[[f64; 3]; 3]> = plan
+    let models: Vec<PrimitiveModel> = plan
         .steps
         .iter()
         .map(|s| {
-            let model = problem.models[s.action.object].primitive(s.action.primitive);
-            cholesky(&model.covariance)
+            problem.models[s.action.object]
+                .primitive(s.action.primitive)
+                .scaled(s.action.fraction)
         })
         .collect();
+    let factors: Vec<[[f64; 3]; 3]> = models.iter().map(|m| cholesky(&m.covariance)).collect();
     let ok = (0..samples)
-        .filter(|_| sample_succeeds(problem, plan, &factors, tolerance, rng))
+        .filter(|_| sample_succeeds(problem, plan, &models, &factors, tolerance, rng))
         .count();
     Reliability {
         probability: if samples == 0 {
@@ -60,14 +63,15 @@ pub fn estimate(
 fn sample_succeeds(
     problem: &Problem,
     plan: &Plan,
+    models: &[PrimitiveModel],
     factors: &[[[f64; 3]; 3]],
     tolerance: f64,
     rng: &mut dyn RngCore,
 ) -> bool {
     let mut poses = problem.start.poses.clone();
-    for (step, l) in plan.steps.iter().zip(factors) {
+    for ((step, model), l) in plan.steps.iter().zip(models).zip(factors) {
         let i = step.action.object;
-        let mean = problem.models[i].primitive(step.action.primitive).mean;
+        let mean = model.mean;
         let z = [normal(rng), normal(rng), normal(rng)];
         let d = Displacement {
             dx: mean.dx + l[0][0] * z[0],
@@ -155,10 +159,7 @@ mod tests {
     }
 
     fn pushes_toward_the_other(p: &Problem, n: usize) -> Plan {
-        let a = Action {
-            object: 0,
-            primitive: Primitive::PushPosX,
-        };
+        let a = Action::whole(0, Primitive::PushPosX);
         Plan::replay(p, &vec![a; n]).expect("the way is free")
     }
 

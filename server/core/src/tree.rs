@@ -5,13 +5,43 @@ use crate::nearest::NearestIndex;
 use crate::pose::Pose;
 use crate::primitive::Primitive;
 
-/// One push: a primitive applied to a movable object.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+/// One push: a primitive applied to a movable object, for the whole of its length or a
+/// fraction of it.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Action {
     /// Index of the pushed object in the scene.
     pub object: usize,
     /// The primitive.
     pub primitive: Primitive,
+    /// The share of the primitive's full push length, in (0, 1]: the predicted displacement is
+    /// the model's mean × fraction, its covariance × fraction (see
+    /// [`crate::action_model::PrimitiveModel::scaled`]). 1 for a whole push.
+    pub fraction: f64,
+}
+
+impl Action {
+    /// A whole push of `primitive` on object `object`.
+    pub const fn whole(object: usize, primitive: Primitive) -> Action {
+        Action {
+            object,
+            primitive,
+            fraction: 1.0,
+        }
+    }
+
+    /// A push of `fraction` of the primitive's full length.
+    pub const fn partial(object: usize, primitive: Primitive, fraction: f64) -> Action {
+        Action {
+            object,
+            primitive,
+            fraction,
+        }
+    }
+
+    /// True for a push of less than the primitive's full length.
+    pub fn is_partial(&self) -> bool {
+        self.fraction < 1.0
+    }
 }
 
 /// A node of the tree: a configuration reached from its parent by one action.

@@ -90,10 +90,7 @@ impl Search<'_> {
                     continue;
                 }
                 for &primitive in &Primitive::ALL {
-                    let action = Action {
-                        object: i,
-                        primitive,
-                    };
+                    let action = Action::whole(i, primitive);
                     let to = self.problem.predict(config, action);
                     let gain = now - metric.object(i, &to, &target[i]);
                     if gain > 1e-9 {

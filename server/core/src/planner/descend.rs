@@ -9,7 +9,8 @@ use crate::tree::Action;
 
 impl Search<'_> {
     /// From node `from`, takes the valid push that lowers the cost most, until none does or the
-    /// search must stop; returns the last node reached.
+    /// search must stop, then lands with fractional pushes (LAND); returns the last node
+    /// reached.
     pub(crate) fn descend_with_pushes(&mut self, from: usize) -> usize {
         let mut at = from;
         let mut candidates: Vec<(f64, Action, Pose)> = Vec::new();
@@ -24,10 +25,7 @@ impl Search<'_> {
             for i in 0..scratch.len() {
                 let keep = scratch[i];
                 for &primitive in &Primitive::ALL {
-                    let action = Action {
-                        object: i,
-                        primitive,
-                    };
+                    let action = Action::whole(i, primitive);
                     let to = self.problem.models[i].predict(&keep, primitive);
                     scratch[i] = to;
                     let gain = cost - self.problem.objective.cost(&scratch);
@@ -39,7 +37,7 @@ impl Search<'_> {
             }
             candidates.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
             let Some(next) = self.first_valid(at, &candidates) else {
-                return at;
+                return self.land(at);
             };
             at = next;
         }

@@ -8,6 +8,7 @@
 mod connect;
 mod descend;
 pub mod direct_gd;
+mod land;
 pub mod repair;
 pub mod restart;
 pub mod route;
@@ -26,6 +27,9 @@ use route::RouteSettings;
 use search::Search;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
+
+/// The default least fraction of a push a plan's step may carry ([`Options::min_fraction`]).
+pub const DEFAULT_MIN_FRACTION: f64 = 0.1;
 
 /// Planner settings (the request's options, resolved to values).
 #[derive(Clone, Debug)]
@@ -50,6 +54,10 @@ pub struct Options {
     pub push_penalty: f64,
     /// Bounds of RRT-CONNECT's per-object route searches.
     pub route: RouteSettings,
+    /// The least fraction of a primitive's full length a planned push may carry, in (0, 1]:
+    /// LAND ends plans with such pushes to put objects exactly at the minimum. 1: whole pushes
+    /// only, as in the paper.
+    pub min_fraction: f64,
     /// Whether plans are shortcut before they are reported.
     pub shortcut: bool,
     /// Least time between two reported improvements.
@@ -72,6 +80,7 @@ impl Default for Options {
             restart_probability: 0.7,
             push_penalty: 0.001,
             route: RouteSettings::default(),
+            min_fraction: DEFAULT_MIN_FRACTION,
             shortcut: true,
             improve_interval: Duration::from_millis(5),
             progress_interval: Duration::from_millis(100),

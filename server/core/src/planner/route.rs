@@ -223,7 +223,7 @@ const CELL_TURN: f64 = 0.08;
 fn unwind(nodes: &[Node], mut at: usize, object: usize) -> Vec<(Action, Pose)> {
     let mut out = Vec::new();
     while let Some(primitive) = nodes[at].primitive {
-        out.push((Action { object, primitive }, nodes[at].pose));
+        out.push((Action::whole(object, primitive), nodes[at].pose));
         at = nodes[at].parent;
     }
     out.reverse();

@@ -235,10 +235,7 @@ impl<'a> Search<'a> {
         for i in 0..config.len() {
             let now = metric.object(i, &config[i], &sample[i]);
             for &primitive in &Primitive::ALL {
-                let action = Action {
-                    object: i,
-                    primitive,
-                };
+                let action = Action::whole(i, primitive);
                 let to = self.problem.predict(config, action);
                 let gain = now - metric.object(i, &to, &sample[i]);
                 if gain > 1e-12 {

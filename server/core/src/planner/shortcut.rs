@@ -106,10 +106,7 @@ fn polish(problem: &Problem, actions: &mut Vec<Action>, poses: &mut [Pose], i: u
         let keep = poses[i];
         let mut best: Option<(f64, Action, Pose)> = None;
         for primitive in Primitive::ALL {
-            let action = Action {
-                object: i,
-                primitive,
-            };
+            let action = Action::whole(i, primitive);
             let to = problem.predict(poses, action);
             poses[i] = to;
             let c = problem.objective.cost(poses);
