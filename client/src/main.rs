@@ -220,8 +220,22 @@ async fn main() -> anyhow::Result<()> {
                 }
             };
             let mut bridge = connect_bridge(&url, &security).await?;
-            learn_and_save(&mut bridge, &s, &learning.settings(1), &out).await?;
+            let settings = learning.settings(1);
+            let (models, _, _) = learn_and_save(&mut bridge, &s, &settings, &out).await?;
             println!("wrote {}", out.display());
+            let push_distance = settings
+                .sim
+                .push_distance
+                .unwrap_or(run::DEFAULT_PUSH_DISTANCE);
+            let check = learn::fraction_check::check_fractions(
+                &mut bridge,
+                &s,
+                &models,
+                &settings,
+                push_distance,
+            )
+            .await?;
+            println!("{}", check.summary());
         }
         Command::Run {
             scenario,

@@ -179,6 +179,9 @@ pub struct PlanSettings {
     pub clearance: Option<f64>,
     /// Stop when the best cost has not improved for this long, ms (`None`: never).
     pub stall_ms: Option<u32>,
+    /// The least fraction of a push a step may carry (`None`: the planner's default; 1: whole
+    /// pushes only).
+    pub min_fraction: Option<f64>,
 }
 
 /// PLAN.json.
@@ -203,6 +206,9 @@ pub struct StepEntry {
     pub object: String,
     pub primitive: String,
     pub predicted: PoseSpec,
+    /// The share of the primitive's full push, in (0, 1); omitted for a whole push.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fraction: Option<f64>,
 }
 
 /// The models to plan with: a model file if given, else the scenario's reference models.
@@ -233,6 +239,7 @@ pub fn request(
             workers: settings.workers,
             clearance: settings.clearance,
             stall_ms: settings.stall_ms,
+            min_fraction: settings.min_fraction,
             ..Default::default()
         }),
         target_poses: Vec::new(),
@@ -332,6 +339,7 @@ fn plan_file(name: &str, f: v1::PlanFinished, improvements: Vec<(f64, f64)>) -> 
                 object: s.object_id.clone(),
                 primitive: primitive_name(s.primitive),
                 predicted: pose(s.predicted),
+                fraction: (s.fraction > 0.0 && s.fraction < 1.0).then_some(s.fraction),
             })
             .collect(),
         final_poses: plan

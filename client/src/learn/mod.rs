@@ -11,6 +11,7 @@
 //! recreating the world; no sample is logged for a push whose answer did not arrive, so every
 //! logged sample is one the bridge reported, and none is lost.
 
+pub mod fraction_check;
 pub mod samples;
 pub mod stopping;
 pub mod welford;
@@ -107,7 +108,7 @@ pub async fn learn(
             while !settings.rule.done(g) {
                 let mut backoff = Backoff::default();
                 let d = loop {
-                    match world.push(bridge, p, settings.recentre_after).await {
+                    match world.push(bridge, p, None, settings.recentre_after).await {
                         Ok(d) => break d,
                         Err(status) if lost_bridge(&status) && backoff.wait().await => {
                             tracing::warn!(%status, object = %o.id, "bridge unreachable or restarted; recreating the world");
@@ -226,13 +227,15 @@ impl LearningWorld {
         Ok(reply.world_id)
     }
 
-    /// Applies `p` and returns the observed displacement in the object's frame; then resets
+    /// Applies `p` (for `distance`, or the world's push distance) and returns the observed
+    /// displacement in the object's frame; then resets
     /// the world if the object has wandered (if that reset fails because the bridge went away,
     /// the sample still counts and the world is recreated before the next push).
     async fn push(
         &mut self,
         bridge: &mut BridgeClient<Channel>,
         p: Primitive,
+        distance: Option<f64>,
         recentre_after: f64,
     ) -> Result<[f64; 3], tonic::Status> {
         let id = self.id(bridge).await?;
@@ -241,7 +244,7 @@ impl LearningWorld {
                 world_id: id.clone(),
                 object_id: self.object.clone(),
                 primitive: taskspace_proto::models::primitive_to(p) as i32,
-                distance: None,
+                distance,
             })
             .await?
             .into_inner();

@@ -170,9 +170,10 @@ impl<'a> Episode<'a> {
             .track(&self.observed, &step.object, &step.predicted)
         {
             None => Next::Replan(Why::Blocked),
-            Some((_, _, off)) if off > self.settings.max_off_path => Next::Replan(Why::Drift),
-            Some((primitive, _, _)) => Next::Push(PlannedStep {
-                primitive,
+            Some((_, off)) if off > self.settings.max_off_path => Next::Replan(Why::Drift),
+            Some((push, _)) => Next::Push(PlannedStep {
+                primitive: push.primitive,
+                fraction: push.fraction,
                 ..step.clone()
             }),
         }
@@ -186,22 +187,13 @@ impl<'a> Episode<'a> {
             return Next::Done;
         }
         match self.judge.descent(&self.observed) {
-            Some((object, primitive, gain)) if gain >= self.min_gain() => {
-                let predicted = self
-                    .judge
-                    .predict(&self.observed, &object, primitive)
-                    .unwrap_or(PoseSpec {
-                        x: f64::NAN,
-                        y: f64::NAN,
-                        theta: f64::NAN,
-                    });
-                Next::Push(PlannedStep {
-                    object,
-                    primitive,
-                    predicted,
-                    cost: now - gain,
-                })
-            }
+            Some((push, gain)) if gain >= self.min_gain() => Next::Push(PlannedStep {
+                object: push.object,
+                primitive: push.primitive,
+                predicted: push.predicted,
+                cost: now - gain,
+                fraction: push.fraction,
+            }),
             _ => Next::Replan(Why::PlanEnded),
         }
     }
@@ -319,13 +311,16 @@ impl<'a> Episode<'a> {
             return Some(Stop::Stuck);
         };
         self.recoveries += 1;
-        let predicted = self.judge.predict(&self.observed, &object, primitive)?;
+        let predicted = self
+            .judge
+            .predict(&self.observed, &object, primitive, 1.0)?;
         let cost = self.judge.cost(&self.observed);
         self.remaining = VecDeque::from([PlannedStep {
             object,
             primitive,
             predicted,
             cost,
+            fraction: 1.0,
         }]);
         None
     }
@@ -338,7 +333,7 @@ impl<'a> Episode<'a> {
         let t = Instant::now();
         let predicted = self
             .judge
-            .predict(&self.observed, &step.object, step.primitive)
+            .predict(&self.observed, &step.object, step.primitive, step.fraction)
             .unwrap_or(step.predicted);
         let applied = self
             .services
@@ -347,7 +342,7 @@ impl<'a> Episode<'a> {
                 world_id: self.world.clone(),
                 object_id: step.object.clone(),
                 primitive: taskspace_proto::models::primitive_to(step.primitive) as i32,
-                distance: None,
+                distance: (step.fraction < 1.0).then(|| step.fraction * self.push_distance()),
             })
             .await;
         self.execute_seconds += t.elapsed().as_secs_f64();
@@ -377,6 +372,7 @@ impl<'a> Episode<'a> {
             plan: self.plans.len().saturating_sub(1),
             object: step.object.clone(),
             primitive: step.primitive.name().to_string(),
+            fraction: step.fraction,
             predicted,
             planned_cost: step.cost,
             observed: self.observed.clone(),
@@ -395,6 +391,14 @@ impl<'a> Episode<'a> {
         let surprise =
             drift > self.settings.drift_position || turn_error > self.settings.drift_angle;
         Ok((None, surprise))
+    }
+
+    /// The full length of a push on the bridge (m): what the models were learned with.
+    fn push_distance(&self) -> f64 {
+        self.settings
+            .sim
+            .push_distance
+            .unwrap_or(super::DEFAULT_PUSH_DISTANCE)
     }
 
     fn show(&self, cost: f64, drift: f64) {

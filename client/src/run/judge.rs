@@ -5,12 +5,26 @@
 
 use crate::scenario::{PoseSpec, Scenario};
 use std::collections::BTreeMap;
+use taskspace_core::fraction::best_fraction;
 use taskspace_core::{Action, Pose, Primitive, Problem};
 use taskspace_proto::{PlanJob, v1};
 
 /// The scenario's problem with the learned models.
 pub struct Judge {
     problem: Problem,
+    /// The least fraction of a push the loop may execute.
+    min_fraction: f64,
+}
+
+/// A push the loop may execute: what, how far, and where it is predicted to end.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Push {
+    pub object: String,
+    pub primitive: Primitive,
+    /// The share of the primitive's full push, in (0, 1].
+    pub fraction: f64,
+    /// The pushed object's predicted pose after the push.
+    pub predicted: PoseSpec,
 }
 
 impl Judge {
@@ -20,6 +34,7 @@ impl Judge {
         let job = PlanJob::try_from(request)?;
         Ok(Judge {
             problem: job.problem,
+            min_fraction: job.options.min_fraction,
         })
     }
 
@@ -73,20 +88,18 @@ impl Judge {
         out
     }
 
-    /// Where one push of `primitive` moves `object` from its observed pose.
+    /// Where a push of `fraction` of `primitive` moves `object` from its observed pose.
     pub fn predict(
         &self,
         observed: &BTreeMap<String, PoseSpec>,
         object: &str,
         primitive: Primitive,
+        fraction: f64,
     ) -> Option<PoseSpec> {
         let i = self.index(object)?;
-        let p = self.problem.models[i].predict(&self.poses(observed)[i], primitive);
-        Some(PoseSpec {
-            x: p.x,
-            y: p.y,
-            theta: p.theta,
-        })
+        let p =
+            self.problem.models[i].predict_fraction(&self.poses(observed)[i], primitive, fraction);
+        Some(spec(&p))
     }
 
     /// A push of an object in a broken constraint whose predicted end is a valid state, the
@@ -102,7 +115,7 @@ impl Judge {
                 continue;
             }
             for p in Primitive::ALL {
-                let Some(to) = self.predict(observed, &id, p) else {
+                let Some(to) = self.predict(observed, &id, p, 1.0) else {
                     continue;
                 };
                 let mut trial = observed.clone();
@@ -116,16 +129,17 @@ impl Judge {
         best.map(|(_, id, p)| (id, p))
     }
 
-    /// Feedback toward a waypoint: the valid push of `object` from its observed pose whose
-    /// one-push prediction lands nearest `waypoint` (a world pose the plan predicted), with
-    /// that prediction and its distance in pushes (position over the object's longest push,
-    /// plus turn over its largest turn; disks have no turn). `None` when no push is valid.
+    /// Feedback toward a waypoint: of the valid pushes of `object` from its observed pose —
+    /// each primitive at the fraction of its length that lands nearest — the one whose
+    /// prediction lands nearest `waypoint` (a world pose the plan predicted), with its distance
+    /// from the waypoint in pushes (position over the object's longest push, plus turn over
+    /// its largest turn; disks have no turn). `None` when no push is valid.
     pub fn track(
         &self,
         observed: &BTreeMap<String, PoseSpec>,
         object: &str,
         waypoint: &PoseSpec,
-    ) -> Option<(Primitive, PoseSpec, f64)> {
+    ) -> Option<(Push, f64)> {
         let i = self.index(object)?;
         let poses = self.poses(observed);
         let model = &self.problem.models[i];
@@ -136,70 +150,98 @@ impl Judge {
             taskspace_core::Shape::Disk { .. }
         );
         let w = Pose::new(waypoint.x, waypoint.y, waypoint.theta);
-        let mut best: Option<(Primitive, PoseSpec, f64)> = None;
+        let off = |to: &Pose| {
+            let d = (to.x - w.x).hypot(to.y - w.y) / step;
+            if disk {
+                d
+            } else {
+                d + taskspace_core::pose::wrap_angle(to.theta - w.theta).abs() / turn
+            }
+        };
+        let mut best: Option<(Push, f64)> = None;
         for p in Primitive::ALL {
-            let action = Action {
-                object: i,
-                primitive: p,
-            };
+            let (fraction, d) = best_fraction(self.min_fraction, |f| {
+                off(&model.predict_fraction(&poses[i], p, f))
+            });
+            let action = Action::partial(i, p, fraction);
             let to = self.problem.predict(&poses, action);
-            if !self.problem.push_valid(&poses, action, &to) {
+            if best.as_ref().is_some_and(|b| d >= b.1)
+                || !self.problem.push_valid(&poses, action, &to)
+            {
                 continue;
             }
-            let mut d = (to.x - w.x).hypot(to.y - w.y) / step;
-            if !disk {
-                d += taskspace_core::pose::wrap_angle(to.theta - w.theta).abs() / turn;
-            }
-            if best.as_ref().is_none_or(|b| d < b.2) {
-                let spec = PoseSpec {
-                    x: to.x,
-                    y: to.y,
-                    theta: to.theta,
-                };
-                best = Some((p, spec, d));
-            }
+            best = Some((self.push(action, &to), d));
         }
         best
     }
 
+    fn push(&self, action: Action, to: &Pose) -> Push {
+        Push {
+            object: self.problem.scene.objects[action.object].id.clone(),
+            primitive: action.primitive,
+            fraction: action.fraction,
+            predicted: spec(to),
+        }
+    }
+
     /// Closed-loop descent on the objective: the first push of the best sequence of one or two
     /// valid pushes (any objects) from `observed`, by predicted cost, with its predicted
-    /// gain. Two pushes find pairs a single push cannot (a turn and a counter-turn that leave a
-    /// smaller net turn); the first push must not raise the predicted cost, so a run stopped
-    /// between the two is no worse. `None` when nothing lowers the predicted cost.
-    pub fn descent(
-        &self,
-        observed: &BTreeMap<String, PoseSpec>,
-    ) -> Option<(String, Primitive, f64)> {
+    /// gain. The first push may be shortened to the fraction that lowers the cost most; two
+    /// whole pushes find pairs one push cannot (a turn and a counter-turn). The first push
+    /// must not raise the predicted cost, so a run stopped between the two is no worse. `None`
+    /// when nothing lowers the predicted cost.
+    pub fn descent(&self, observed: &BTreeMap<String, PoseSpec>) -> Option<(Push, f64)> {
         let poses = self.poses(observed);
         let now = self.problem.objective.cost(&poses);
-        let mut best: Option<(Action, f64)> = None;
-        let mut consider = |first: Action, cost: f64| {
-            if cost < now - 1e-12 && best.is_none_or(|b| cost < b.1) {
-                best = Some((first, cost));
+        let mut best: Option<(Action, Pose, f64)> = None;
+        let mut consider = |first: Action, to: Pose, cost: f64| {
+            if cost < now - 1e-12 && best.is_none_or(|b| cost < b.2) {
+                best = Some((first, to, cost));
             }
         };
-        for first in self.valid_pushes(&poses) {
+        for (first, to) in self.valid_pushes(&poses) {
             let mut one = poses.clone();
-            one[first.0.object] = first.1;
+            one[first.object] = to;
             let after_one = self.problem.objective.cost(&one);
             if after_one > now {
                 continue;
             }
-            consider(first.0, after_one);
-            for second in self.valid_pushes(&one) {
+            consider(first, to, after_one);
+            for (second, to2) in self.valid_pushes(&one) {
                 let mut two = one.clone();
-                two[second.0.object] = second.1;
-                consider(first.0, self.problem.objective.cost(&two));
+                two[second.object] = to2;
+                consider(first, to, self.problem.objective.cost(&two));
             }
         }
-        best.map(|(a, cost)| {
-            (
-                self.problem.scene.objects[a.object].id.clone(),
-                a.primitive,
-                now - cost,
-            )
-        })
+        for (first, to) in self.shortened_pushes(&poses) {
+            let mut one = poses.clone();
+            one[first.object] = to;
+            consider(first, to, self.problem.objective.cost(&one));
+        }
+        best.map(|(a, to, cost)| (self.push(a, &to), now - cost))
+    }
+
+    /// For each object and primitive, the push shortened to the fraction that lowers the cost
+    /// most, where that is valid and shorter than a whole push.
+    fn shortened_pushes(&self, poses: &[Pose]) -> Vec<(Action, Pose)> {
+        let mut out = Vec::new();
+        let mut scratch = poses.to_vec();
+        for object in 0..poses.len() {
+            let model = &self.problem.models[object];
+            for primitive in Primitive::ALL {
+                let (fraction, _) = best_fraction(self.min_fraction, |f| {
+                    scratch[object] = model.predict_fraction(&poses[object], primitive, f);
+                    self.problem.objective.cost(&scratch)
+                });
+                scratch[object] = poses[object];
+                let action = Action::partial(object, primitive, fraction);
+                let to = self.problem.predict(poses, action);
+                if fraction < 1.0 && self.problem.push_valid(poses, action, &to) {
+                    out.push((action, to));
+                }
+            }
+        }
+        out
     }
 
     /// Every push valid from `poses`, with where it ends.
@@ -207,7 +249,7 @@ impl Judge {
         let mut out = Vec::new();
         for object in 0..poses.len() {
             for primitive in Primitive::ALL {
-                let action = Action { object, primitive };
+                let action = Action::whole(object, primitive);
                 let to = self.problem.predict(poses, action);
                 if self.problem.push_valid(poses, action, &to) {
                     out.push((action, to));
@@ -222,5 +264,13 @@ impl Judge {
         a.iter()
             .filter_map(|(id, p)| b.get(id).map(|q| (p.x - q.x).hypot(p.y - q.y)))
             .fold(0.0, f64::max)
+    }
+}
+
+fn spec(p: &Pose) -> PoseSpec {
+    PoseSpec {
+        x: p.x,
+        y: p.y,
+        theta: p.theta,
     }
 }

@@ -30,6 +30,10 @@ pub use stop::{Stop, Why};
 /// their prediction (m).
 pub const EXECUTION_CLEARANCE: f64 = 0.015;
 
+/// The bridge's push distance when its settings give none (m), as `SimSettings.push_distance`
+/// documents: a step of fraction f is executed as a push of f × this.
+pub const DEFAULT_PUSH_DISTANCE: f64 = 0.05;
+
 /// How the loop runs.
 #[derive(Clone, Debug)]
 pub struct RunSettings {

@@ -5,6 +5,7 @@ use crate::plan::pose_of;
 use crate::scenario::PoseSpec;
 use std::collections::BTreeMap;
 use taskspace_core::Primitive;
+use taskspace_proto::kept_target::fraction_from;
 use taskspace_proto::models::primitive_from;
 use taskspace_proto::v1;
 
@@ -17,6 +18,8 @@ pub struct PlannedStep {
     pub predicted: PoseSpec,
     /// The objective the plan predicts after this push.
     pub cost: f64,
+    /// The share of the primitive's full push, in (0, 1] (1: a whole push).
+    pub fraction: f64,
 }
 
 impl PlannedStep {
@@ -27,6 +30,11 @@ impl PlannedStep {
             primitive: taskspace_proto::models::primitive_to(self.primitive) as i32,
             predicted: Some(pose_to(&self.predicted)),
             predicted_cost: self.cost,
+            fraction: if self.fraction < 1.0 {
+                self.fraction
+            } else {
+                0.0
+            },
         }
     }
 }
@@ -61,6 +69,7 @@ impl TryFrom<v1::PlanFinished> for Plan {
                     primitive: primitive_from(&format!("plan.steps[{k}].primitive"), s.primitive)?,
                     predicted: pose_of(s.predicted),
                     cost: s.predicted_cost,
+                    fraction: fraction_from(&format!("plan.steps[{k}].fraction"), s.fraction)?,
                 })
             })
             .collect::<anyhow::Result<Vec<_>>>()?;

@@ -12,6 +12,8 @@ pub struct StepRecord {
     pub plan: usize,
     pub object: String,
     pub primitive: String,
+    /// The share of the primitive's full push executed, in (0, 1] (1: a whole push).
+    pub fraction: f64,
     /// The pushed object's pose predicted one push ahead, from where it was observed before
     /// the push (Eq. 7 with the learned mean).
     pub predicted: PoseSpec,
