@@ -108,7 +108,8 @@ pub fn jittered(s: &Scenario, rng: &mut impl Rng) -> anyhow::Result<Scenario> {
 }
 
 /// Runs the loop on `seeds` jittered starts of `s`: learning fresh models each time (with the
-/// default stopping rule), then `run` with the seed.
+/// default stopping rule), then `run` with the seed; with `report`, each run's report goes to
+/// `report/NAME-SEED/`.
 pub async fn bench_loop(
     services: &mut Services,
     s: &Scenario,
@@ -116,6 +117,7 @@ pub async fn bench_loop(
     seeds: u64,
     run: &RunSettings,
     bar: Option<&indicatif::ProgressBar>,
+    report: Option<&std::path::Path>,
 ) -> anyhow::Result<LoopRow> {
     let mut runs = Vec::new();
     let dir = std::env::temp_dir().join(format!("taskspace-bench-loop-{}", std::process::id()));
@@ -155,6 +157,9 @@ pub async fn bench_loop(
             ..noise
         };
         let record = run_loop(services, &start, &learned.models, &settings, (0, 0.0), None).await?;
+        if let Some(dir) = report {
+            crate::report::write(&dir.join(format!("{}-{seed}", s.name)), &start, &record)?;
+        }
         let m = &record.summary;
         runs.push(LoopRun {
             seed,

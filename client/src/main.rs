@@ -127,6 +127,9 @@ enum Command {
         /// tset3, clean, obst, tset6.
         #[arg(long = "loop")]
         closed_loop: bool,
+        /// With --loop: write each run's report (index.html, run.json) to DIR/SCENARIO-SEED/.
+        #[arg(long)]
+        report: Option<PathBuf>,
     },
 }
 
@@ -325,10 +328,11 @@ async fn main() -> anyhow::Result<()> {
             gd_only,
             json,
             closed_loop,
+            report,
         } => {
             let refs = scenario::load_references(&reference)?;
             if closed_loop {
-                return bench_closed_loop(scenarios, seeds, &refs, json).await;
+                return bench_closed_loop(scenarios, seeds, &refs, json, report.as_deref()).await;
             }
             let files = if scenarios.is_empty() {
                 default_scenarios()?
@@ -435,6 +439,7 @@ async fn bench_closed_loop(
     seeds: u64,
     refs: &std::collections::BTreeMap<String, scenario::Reference>,
     json: bool,
+    report: Option<&std::path::Path>,
 ) -> anyhow::Result<()> {
     let files = if scenarios.is_empty() {
         ["tset3", "clean", "obst", "tset6"]
@@ -465,6 +470,7 @@ async fn bench_closed_loop(
             seeds,
             &run::RunSettings::default(),
             Some(&bar),
+            report,
         )
         .await?;
         if json {

@@ -45,6 +45,8 @@ pub(super) struct Episode<'a> {
     steps: Vec<StepRecord>,
     plans: Vec<PlanRecord>,
     recoveries: usize,
+    /// True while the remaining plan is a recovery push, to be executed from an invalid state.
+    recovering: bool,
     /// The best observed cost and the push count when it was reached.
     best: (f64, usize),
     /// The push count when the remaining plan ran out and polishing began.
@@ -97,6 +99,7 @@ impl<'a> Episode<'a> {
             steps: Vec::new(),
             plans: Vec::new(),
             recoveries: 0,
+            recovering: false,
             best: (initial_cost, 0),
             polish_from: None,
             plan_seconds: 0.0,
@@ -160,7 +163,10 @@ impl<'a> Episode<'a> {
     /// done when the plan is used up and the observed cost is within tolerance of the target.
     fn next(&self) -> Next {
         if !self.judge.valid(&self.observed) {
-            return Next::Replan(Why::InvalidState);
+            return match self.remaining.front() {
+                Some(step) if self.recovering => Next::Push(step.clone()),
+                _ => Next::Replan(Why::InvalidState),
+            };
         }
         let Some(step) = self.remaining.front() else {
             return self.polish();
@@ -233,6 +239,11 @@ impl<'a> Episode<'a> {
             switched_target: switched,
             reliability: plan.reliability.map(|r| r.probability),
             reliability_tolerance: plan.reliability.map(|r| r.tolerance),
+            culprits: if plan.status == v1::PlannerStatus::InvalidStart {
+                self.judge.culprits(&self.observed)
+            } else {
+                Vec::new()
+            },
             seconds: t.elapsed().as_secs_f64(),
         });
         if plan.status == v1::PlannerStatus::InvalidStart {
@@ -297,11 +308,13 @@ impl<'a> Episode<'a> {
             self.target_cost = plan.cost;
         }
         self.remaining = plan.steps.into();
+        self.recovering = false;
         self.polish_from = None;
         None
     }
 
-    /// After an invalid start: the cheapest push predicted to mend the observed state.
+    /// After an invalid start: the cheapest push predicted to mend the observed state, ahead of
+    /// the rest of the plan.
     fn recover(&mut self) -> Option<Stop> {
         if self.recoveries >= MAX_RECOVERIES {
             return Some(Stop::Stuck);
@@ -311,17 +324,19 @@ impl<'a> Episode<'a> {
             return Some(Stop::Stuck);
         };
         self.recoveries += 1;
+        self.recovering = true;
         let predicted = self
             .judge
             .predict(&self.observed, &object, primitive, 1.0)?;
         let cost = self.judge.cost(&self.observed);
-        self.remaining = VecDeque::from([PlannedStep {
+        // The recovery push goes before what is left of the plan, which feedback then resumes.
+        self.remaining.push_front(PlannedStep {
             object,
             primitive,
             predicted,
             cost,
             fraction: 1.0,
-        }]);
+        });
         None
     }
 
@@ -330,6 +345,7 @@ impl<'a> Episode<'a> {
     /// its one-push prediction that the loop should replan.
     async fn execute_step(&mut self, step: &PlannedStep) -> anyhow::Result<(Option<Stop>, bool)> {
         self.remaining.pop_front();
+        self.recovering = false;
         let t = Instant::now();
         let predicted = self
             .judge

@@ -49,6 +49,9 @@ pub struct PlanRecord {
     /// within `reliability_tolerance` of its predicted cost.
     pub reliability: Option<f64>,
     pub reliability_tolerance: Option<f64>,
+    /// For an invalid start: the objects in a broken constraint (off the table or touching).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub culprits: Vec<String>,
     /// Wall time of the request, seconds.
     pub seconds: f64,
 }
