@@ -4,6 +4,7 @@
 //! after the others have moved. What no pass can route is then extended greedily: at each step
 //! the valid push that brings the configuration closest to the target under ρ (Eq. 11).
 
+use crate::planner::order::routing_order;
 use crate::planner::route::{Route, route};
 use crate::planner::search::Search;
 use crate::pose::Pose;
@@ -19,7 +20,7 @@ impl Search<'_> {
         self.connect_greedy(at, target)
     }
 
-    /// Passes over the objects, farthest first, routing each to its target — or nearer it when
+    /// Passes over the objects in dependency order, routing each to its target — or nearer it when
     /// its way is blocked, which may free the way of others; stops when a pass moves nothing,
     /// after a few passes.
     fn connect_by_objects(&mut self, from: usize, target: &[Pose]) -> usize {
@@ -59,17 +60,18 @@ impl Search<'_> {
         at
     }
 
-    /// The objects not yet routed, farthest from their targets under ρ first.
+    /// The objects not yet routed, in dependency order ([`routing_order`]), farthest from
+    /// their targets under ρ first among the free.
     fn routing_order(&self, at: usize, target: &[Pose], done: &[bool]) -> Vec<usize> {
         let metric = self.tree.metric();
         let config = self.tree.config(at);
-        let mut order: Vec<(f64, usize)> = (0..target.len())
-            .filter(|&i| !done[i])
-            .map(|i| (metric.object(i, &config[i], &target[i]), i))
-            .filter(|&(d, _)| d > 1e-9)
+        let far: Vec<f64> = (0..target.len())
+            .map(|i| metric.object(i, &config[i], &target[i]))
             .collect();
-        order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
-        order.into_iter().map(|(_, i)| i).collect()
+        let pending: Vec<usize> = (0..target.len())
+            .filter(|&i| !done[i] && far[i] > 1e-9)
+            .collect();
+        routing_order(self.problem, config, target, &pending, &far)
     }
 
     /// The greedy RRT-CONNECT of the paper: the valid push that brings the configuration

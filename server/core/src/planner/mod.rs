@@ -9,6 +9,7 @@ mod connect;
 mod descend;
 pub mod direct_gd;
 mod land;
+mod order;
 pub mod repair;
 pub mod restart;
 pub mod route;

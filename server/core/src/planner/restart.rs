@@ -11,8 +11,13 @@ use crate::problem::Problem;
 use rand::{Rng, RngCore};
 use std::f64::consts::PI;
 
-/// `base` with one or two objects moved to random poses on the table, projected onto the
-/// constraints with `margin`; `None` when the projection leaves it invalid.
+/// Random poses tried when one object is relocated to the best of them.
+const RELOCATION_TRIES: usize = 64;
+
+/// `base` with one or two objects moved to random poses on the table — or, half the time, one
+/// object moved to the cheapest free pose of [`RELOCATION_TRIES`] random ones (a plate stuck
+/// at a mid-edge finds the empty corner) — projected onto the constraints with `margin`;
+/// `None` when the projection leaves it invalid.
 pub fn perturb(
     problem: &Problem,
     base: &[Pose],
@@ -20,17 +25,46 @@ pub fn perturb(
     rng: &mut dyn RngCore,
 ) -> Option<Vec<Pose>> {
     let mut poses = base.to_vec();
-    let moved = if poses.len() > 1 && rng.random_bool(0.5) {
-        2
-    } else {
-        1
-    };
-    for _ in 0..moved {
+    if rng.random_bool(0.5) {
         let i = rng.random_range(0..poses.len());
-        poses[i] = random_pose(problem, i, rng);
+        poses[i] = best_relocation(problem, &poses, i, rng)?;
+    } else {
+        let moved = if poses.len() > 1 && rng.random_bool(0.5) {
+            2
+        } else {
+            1
+        };
+        for _ in 0..moved {
+            let i = rng.random_range(0..poses.len());
+            poses[i] = random_pose(problem, i, rng);
+        }
     }
     project(problem, &mut poses, margin);
     problem.constraints.is_valid(&poses).then_some(poses)
+}
+
+/// The cheapest of [`RELOCATION_TRIES`] random poses of object `i` where it is clear of the
+/// others at `poses`; `None` when none is.
+fn best_relocation(
+    problem: &Problem,
+    poses: &[Pose],
+    i: usize,
+    rng: &mut dyn RngCore,
+) -> Option<Pose> {
+    let mut trial = poses.to_vec();
+    let mut best: Option<(f64, Pose)> = None;
+    for _ in 0..RELOCATION_TRIES {
+        let p = random_pose(problem, i, rng);
+        if !problem.constraints.object_clear(i, &p, poses) {
+            continue;
+        }
+        trial[i] = p;
+        let c = problem.objective.cost(&trial);
+        if best.is_none_or(|b| c < b.0) {
+            best = Some((c, p));
+        }
+    }
+    best.map(|(_, p)| p)
 }
 
 /// A pose of object `i` drawn uniformly where its bounding disk fits on the table.
@@ -114,6 +148,22 @@ mod tests {
         // Disks keep their own orientation.
         assert_eq!((out[0].theta, out[1].theta), (0.5, 1.0));
         assert!((p.objective.cost(&out) - p.objective.cost(&target)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_relocated_object_goes_to_a_cheap_free_pose() {
+        // Spread: b relocated far from a, which sits in a corner.
+        let p = problem(
+            vec![Pose::new(0.1, 0.1, 0.0), Pose::new(0.25, 0.1, 0.0)],
+            false,
+        );
+        for seed in 0..10 {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let b = best_relocation(&p, &p.start.poses, 1, &mut rng).expect("room for b");
+            assert!(p.constraints.object_clear(1, &b, &p.start.poses));
+            let apart = planar_distance(&b, &p.start.poses[0]);
+            assert!(apart > 0.6, "seed {seed}: only {apart:.2} m apart");
+        }
     }
 
     #[test]
