@@ -12,7 +12,7 @@ use taskspace_proto::sim::{
 };
 use taskspace_proto::v1;
 use tonic::{Request, Response, Status};
-use tracing::{Instrument, info, info_span};
+use tracing::{Instrument, debug, info, info_span};
 
 /// Most worlds one server holds at once, unless configured otherwise.
 pub const DEFAULT_MAX_WORLDS: usize = 256;
@@ -248,7 +248,7 @@ impl v1::bridge_server::Bridge for BridgeService {
                 Ok(w.apply_primitive(&object_id, primitive, distance)?)
             })
             .await?;
-            info!(cpu_ms = out.cpu_s * 1e3, "pushed");
+            debug!(cpu_ms = out.cpu_s * 1e3, "pushed");
             Ok(Response::new(conv::outcome_to(&out)))
         }
         .instrument(span)
@@ -278,7 +278,7 @@ impl v1::bridge_server::Bridge for BridgeService {
                 Ok(w.apply_tip_path(&path, object_id.as_deref())?)
             })
             .await?;
-            info!(cpu_ms = out.cpu_s * 1e3, "pushed");
+            debug!(cpu_ms = out.cpu_s * 1e3, "pushed");
             Ok(Response::new(conv::outcome_to(&out)))
         }
         .instrument(span)
