@@ -2,6 +2,7 @@
 
 use clap::Parser;
 use std::path::PathBuf;
+use std::process::ExitCode;
 use std::time::Duration;
 use taskspace_server::{Limits, PlannerService, Security, serve_with};
 use tracing_subscriber::EnvFilter;
@@ -62,8 +63,8 @@ struct SecurityArgs {
 
 #[derive(clap::Subcommand)]
 enum Command {
-    /// Checks a planner's grpc.health.v1 status; exits 0 when it is serving (for container
-    /// health checks).
+    /// Check a server's grpc.health.v1 status for the Planner: print `ADDR:
+    /// taskspace.v1.Planner SERVING` and exit 0, or say why not and exit 1 (health checks).
     Probe {
         /// The planner's URL.
         #[arg(long, default_value = "http://127.0.0.1:50051")]
@@ -72,7 +73,7 @@ enum Command {
 }
 
 #[tokio::main]
-async fn main() -> anyhow::Result<()> {
+async fn main() -> anyhow::Result<ExitCode> {
     tracing_subscriber::fmt()
         .with_env_filter(
             EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
@@ -81,7 +82,7 @@ async fn main() -> anyhow::Result<()> {
         .init();
     let cli = Cli::parse();
     if let Some(Command::Probe { addr }) = cli.command {
-        return probe(&addr).await;
+        return Ok(probe(&addr).await);
     }
     let mut limits = Limits {
         default_budget: Duration::from_millis(cli.default_budget_ms),
@@ -120,31 +121,56 @@ async fn main() -> anyhow::Result<()> {
         shutdown_signal(),
     )
     .await?;
-    Ok(())
+    Ok(ExitCode::SUCCESS)
 }
 
-async fn probe(addr: &str) -> anyhow::Result<()> {
+/// `probe`: one grpc.health.v1 check of the Planner service at `addr`, at most 5 s. Prints
+/// `ADDR: taskspace.v1.Planner SERVING` (stdout, exit 0) or `ADDR: taskspace.v1.Planner not
+/// serving (WHY)` (stderr, exit 1): the same lines as `taskspace-sim probe` for the Bridge.
+async fn probe(addr: &str) -> ExitCode {
     use tonic_health::pb::{
         HealthCheckRequest, health_check_response::ServingStatus, health_client::HealthClient,
     };
-    let channel = tonic::transport::Endpoint::from_shared(addr.to_string())?
-        .connect_timeout(Duration::from_secs(2))
-        .timeout(Duration::from_secs(2))
-        .connect()
-        .await?;
-    let reply = HealthClient::new(channel)
-        .check(HealthCheckRequest {
-            service: "taskspace.v1.Planner".into(),
-        })
-        .await?
-        .into_inner();
-    anyhow::ensure!(
-        reply.status == ServingStatus::Serving as i32,
-        "planner at {addr} is not serving (status {})",
-        reply.status
-    );
-    println!("serving");
-    Ok(())
+    const SERVICE: &str = "taskspace.v1.Planner";
+    let check = async {
+        let channel = tonic::transport::Endpoint::from_shared(addr.to_string())?
+            .connect_timeout(Duration::from_secs(2))
+            .timeout(Duration::from_secs(2))
+            .connect()
+            .await?;
+        let reply = HealthClient::new(channel)
+            .check(HealthCheckRequest {
+                service: SERVICE.into(),
+            })
+            .await?;
+        anyhow::Ok(reply.into_inner().status)
+    };
+    let why = match tokio::time::timeout(Duration::from_secs(5), check).await {
+        Ok(Ok(s)) if s == ServingStatus::Serving as i32 => {
+            println!("{addr}: {SERVICE} SERVING");
+            return ExitCode::SUCCESS;
+        }
+        Ok(Ok(s)) => ServingStatus::try_from(s)
+            .map_or_else(|_| format!("status {s}"), |s| s.as_str_name().to_string()),
+        Ok(Err(e)) => causes(&e),
+        Err(_) => "no answer within 5 s".to_string(),
+    };
+    eprintln!("{addr}: {SERVICE} not serving ({why})");
+    ExitCode::from(1)
+}
+
+/// An error and its causes, each said once (tonic's errors repeat their source's message).
+fn causes(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for m in e.chain().map(|c| c.to_string()) {
+        if !out.contains(&m) {
+            if !out.is_empty() {
+                out.push_str(": ");
+            }
+            out.push_str(&m);
+        }
+    }
+    out
 }
 
 /// Completes on SIGINT or SIGTERM: the server then stops accepting and drains in-flight streams.

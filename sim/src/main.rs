@@ -90,7 +90,8 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Check a server's grpc.health.v1 status for the Bridge; exit 0 if serving, else 1.
+    /// Check a server's grpc.health.v1 status for the Bridge: print `ADDR:
+    /// taskspace.v1.Bridge SERVING` and exit 0, or say why not and exit 1 (health checks).
     Probe {
         /// Server URL.
         #[arg(long, default_value = "http://127.0.0.1:50052")]
@@ -231,38 +232,56 @@ async fn shutdown_signal() {
     tracing::info!("shutting down");
 }
 
+/// `probe`: one grpc.health.v1 check of the Bridge service at `addr`, at most 5 s. Prints
+/// `ADDR: taskspace.v1.Bridge SERVING` (stdout, exit 0) or `ADDR: taskspace.v1.Bridge not
+/// serving (WHY)` (stderr, exit 1): the same lines as `taskspace-planner probe` for the Planner.
 fn probe(addr: &str) -> anyhow::Result<ExitCode> {
+    use std::time::Duration;
     use tonic_health::pb::health_check_response::ServingStatus;
     use tonic_health::pb::{HealthCheckRequest, health_client::HealthClient};
-    let serving = runtime()?.block_on(async {
+    const SERVICE: &str = taskspace_sim::SERVICE_NAME;
+    let answer = runtime()?.block_on(async {
         let check = async {
-            let channel = tonic::transport::Endpoint::from_shared(addr.to_owned())
-                .ok()?
+            let channel = tonic::transport::Endpoint::from_shared(addr.to_owned())?
+                .connect_timeout(Duration::from_secs(2))
+                .timeout(Duration::from_secs(2))
                 .connect()
-                .await
-                .ok()?;
-            let mut client = HealthClient::new(channel);
-            let r = client
+                .await?;
+            let reply = HealthClient::new(channel)
                 .check(HealthCheckRequest {
-                    service: taskspace_sim::SERVICE_NAME.into(),
+                    service: SERVICE.into(),
                 })
-                .await
-                .ok()?;
-            Some(r.into_inner().status == ServingStatus::Serving as i32)
+                .await?;
+            anyhow::Ok(reply.into_inner().status)
         };
-        tokio::time::timeout(std::time::Duration::from_secs(5), check)
-            .await
-            .ok()
-            .flatten()
-            .unwrap_or(false)
+        tokio::time::timeout(Duration::from_secs(5), check).await
     });
-    if serving {
-        println!("{addr}: {} SERVING", taskspace_sim::SERVICE_NAME);
-        Ok(ExitCode::SUCCESS)
-    } else {
-        println!("{addr}: not serving");
-        Ok(ExitCode::from(1))
+    let why = match answer {
+        Ok(Ok(s)) if s == ServingStatus::Serving as i32 => {
+            println!("{addr}: {SERVICE} SERVING");
+            return Ok(ExitCode::SUCCESS);
+        }
+        Ok(Ok(s)) => ServingStatus::try_from(s)
+            .map_or_else(|_| format!("status {s}"), |s| s.as_str_name().to_string()),
+        Ok(Err(e)) => causes(&e),
+        Err(_) => "no answer within 5 s".to_string(),
+    };
+    eprintln!("{addr}: {SERVICE} not serving ({why})");
+    Ok(ExitCode::from(1))
+}
+
+/// An error and its causes, each said once (tonic's errors repeat their source's message).
+fn causes(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for m in e.chain().map(|c| c.to_string()) {
+        if !out.contains(&m) {
+            if !out.is_empty() {
+                out.push_str(": ");
+            }
+            out.push_str(&m);
+        }
     }
+    out
 }
 
 fn stats_json(s: &ErrorStats) -> serde_json::Value {
