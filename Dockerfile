@@ -1,5 +1,3 @@
-# syntax=docker/dockerfile:1
-#
 # One image with the three taskspace binaries (taskspace-planner, taskspace-sim, taskspace)
 # and the shipped scenarios. The default command serves the planner on 0.0.0.0:50051;
 # docker-compose.yml runs the sim and the demo client from the same image.
@@ -7,8 +5,13 @@
 #   docker build -t taskspace .
 #   docker run --rm -p 50051:50051 taskspace
 #
+# Needs BuildKit (for the cache mounts): the default builder from Engine 23, DOCKER_BUILDKIT=1
+# with Engine 20.10. No `# syntax=` line: the engine's built-in Dockerfile frontend has
+# `RUN --mount`, so nothing is pulled but the two base images.
+#
 # Checked without a Docker engine by tests/docker_files.rs (commands and flags against the
-# binaries' --help, ports, COPY paths against .dockerignore).
+# binaries' --help, ports, COPY paths against .dockerignore), and on an engine by the shared
+# run_compose.sh (README "Docker").
 
 # --- build: an official Rust image (the workspace needs rustc >= 1.90, edition 2024).
 # The protos compile with protox, so no system protoc is needed.
@@ -21,17 +24,25 @@ COPY server server
 COPY sim sim
 COPY client client
 COPY tests tests
+# Lean binaries: the release profile's line tables (kept for local backtraces) are most of a
+# binary's size (the planner: 67 MB with them, 10.7 MB without), and the symbol table is a
+# quarter of the rest (8.0 MB without). Panic messages keep their file:line (that is data, not
+# debug info); only RUST_BACKTRACE's frames are unnamed in the image.
 RUN --mount=type=cache,target=/usr/local/cargo/registry \
     --mount=type=cache,target=/src/target \
+    CARGO_PROFILE_RELEASE_DEBUG=false CARGO_PROFILE_RELEASE_STRIP=symbols \
     cargo build --release --locked \
         --bin taskspace --bin taskspace-planner --bin taskspace-sim \
  && install -D -m 0755 -t /dist/bin \
         target/release/taskspace target/release/taskspace-planner target/release/taskspace-sim
 
 # --- runtime: slim Debian (same glibc as the build image), no compiler, no cargo.
+# The user: uid/gid 10001, a regular (not --system) account, so useradd has no range to warn
+# about and the id matches no host account; no home, no lastlog/faillog entry.
 FROM debian:bookworm-slim
-RUN groupadd --system --gid 10001 taskspace \
- && useradd --system --uid 10001 --gid taskspace --home-dir /app --shell /usr/sbin/nologin taskspace \
+RUN groupadd --gid 10001 taskspace \
+ && useradd --uid 10001 --gid taskspace --no-create-home --no-log-init \
+        --home-dir /app --shell /usr/sbin/nologin taskspace \
  && mkdir -p /app /out \
  && chown taskspace:taskspace /out
 COPY --from=build /dist/bin/ /usr/local/bin/

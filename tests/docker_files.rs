@@ -9,6 +9,8 @@
 //!   `.dockerignore`; every workspace member's sources reach the build; `target/` stays out.
 //! - `scripts/compose-local.sh` runs the same commands as the compose file, with the container
 //!   addresses mapped to loopback.
+//! - The Dockerfile needs no registry frontend (no `# syntax=` line), ships binaries without
+//!   debug info, and adds its user without `--system`.
 //!
 //! The binaries are built with `cargo build --workspace --bin ...` into `$CARGO_TARGET_DIR`
 //! (else `<workspace>/target`), debug profile, and run with `--help`.
@@ -1314,6 +1316,49 @@ fn compose_local_script_runs_what_compose_runs() {
         text.contains("trap"),
         "the script must stop the servers on exit (trap)"
     );
+}
+
+#[test]
+fn dockerfile_needs_no_registry_frontend_and_ships_no_debug_info() {
+    let text = read("Dockerfile");
+    let syntax = text.lines().find(|l| {
+        l.strip_prefix('#')
+            .map(|r| r.trim_start().to_ascii_lowercase())
+            .is_some_and(|r| r.starts_with("syntax") && r[6..].trim_start().starts_with('='))
+    });
+    assert!(
+        syntax.is_none(),
+        "Dockerfile: `{}` makes BuildKit pull its frontend from a registry; the built-in one has RUN --mount",
+        syntax.unwrap_or_default()
+    );
+    let stages = dockerfile();
+    let cargo = stages[0]
+        .runs
+        .iter()
+        .find(|r| r.contains("cargo build"))
+        .expect("a cargo build RUN");
+    assert!(
+        [
+            "CARGO_PROFILE_RELEASE_DEBUG=false",
+            "CARGO_PROFILE_RELEASE_STRIP=debuginfo",
+            "CARGO_PROFILE_RELEASE_STRIP=symbols",
+            "strip --strip-debug",
+        ]
+        .iter()
+        .any(|x| cargo.contains(x)),
+        "the image's binaries must not carry debug info (most of their size): {cargo}"
+    );
+    let run = stages.last().expect("a stage");
+    for r in run
+        .runs
+        .iter()
+        .filter(|r| r.contains("useradd") || r.contains("groupadd"))
+    {
+        assert!(
+            !r.contains("--system") && !r.split_whitespace().any(|w| w == "-r"),
+            "a --system account with a uid above SYS_UID_MAX makes useradd warn: {r}"
+        );
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
