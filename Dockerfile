@@ -10,8 +10,8 @@
 # `RUN --mount`, so nothing is pulled but the two base images.
 #
 # Checked without a Docker engine by tests/docker_files.rs (commands and flags against the
-# binaries' --help, ports, COPY paths against .dockerignore), and on an engine by the shared
-# run_compose.sh (README "Docker").
+# binaries' --help, ports, COPY paths against .dockerignore, the entrypoint's behaviour), and
+# on an engine by the shared run_compose.sh (README "Docker").
 
 # --- build: an official Rust image (the workspace needs rustc >= 1.90, edition 2024).
 # The protos compile with protox, so no system protoc is needed.
@@ -46,6 +46,9 @@ RUN groupadd --gid 10001 taskspace \
  && mkdir -p /app /out \
  && chown taskspace:taskspace /out
 COPY --from=build /dist/bin/ /usr/local/bin/
+# Runs the command as given; started as root (compose's demo) it runs it as the owner of
+# /out instead, so the report on the host belongs to whoever owns ./out (docker/entrypoint.sh).
+COPY --chmod=0755 docker/entrypoint.sh /usr/local/bin/taskspace-entrypoint
 WORKDIR /app
 COPY scenarios scenarios
 USER taskspace:taskspace
@@ -54,4 +57,5 @@ EXPOSE 50051 50052
 # grpc.health.v1 check of the planner; the compose file overrides it for the sim service.
 HEALTHCHECK --interval=5s --timeout=5s --start-period=10s --retries=6 \
     CMD ["taskspace-planner", "probe", "--addr", "http://127.0.0.1:50051"]
+ENTRYPOINT ["taskspace-entrypoint"]
 CMD ["taskspace-planner", "--listen", "0.0.0.0:50051"]

@@ -48,9 +48,11 @@ services:
       sim:
         condition: service_healthy
     command: ["taskspace", "run", "scenarios/clean.json", "--planner", "http://planner:50051", "--sim", "http://sim:50052", "--report", "/out"]
-    # The report is written as this user, so that ./out stays the host user's (create ./out
-    # first, or the engine creates it owned by root; see README "Docker").
-    user: "${TASKSPACE_UID:-1000}:${TASKSPACE_GID:-1000}"
+    # Started as root only so that the image's entrypoint (docker/entrypoint.sh) can run the
+    # demo as the owner of the mounted ./out: the report is then the host user's, whoever
+    # that is (root, uid 1000, any other). Create ./out first, or the engine creates it owned
+    # by root. TASKSPACE_UID/TASKSPACE_GID (both) run the demo as exactly that user instead.
+    user: "${TASKSPACE_UID:-0}:${TASKSPACE_GID:-0}"
     volumes:
       - ./out:/out
     healthcheck:

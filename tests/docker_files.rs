@@ -9,6 +9,10 @@
 //!   `.dockerignore`; every workspace member's sources reach the build; `target/` stays out.
 //! - `scripts/compose-local.sh` runs the same commands as the compose file, with the container
 //!   addresses mapped to loopback.
+//! - The image's ENTRYPOINT is `docker/entrypoint.sh`, which `exec`s its command: as given when
+//!   started as non-root, as the owner of the report folder when started as root (run here on
+//!   the host: for real as root, with `setpriv`; else the non-root path only); the compose demo
+//!   starts as root by default so that its report belongs to the owner of ./out.
 //! - The Dockerfile needs no registry frontend (no `# syntax=` line), ships binaries without
 //!   debug info, and adds its user without `--system`.
 //!
@@ -22,6 +26,9 @@ use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 const BINARIES: [&str; 3] = ["taskspace", "taskspace-planner", "taskspace-sim"];
+/// The image's ENTRYPOINT, on PATH in the image, and the script it is copied from.
+const ENTRYPOINT: &str = "taskspace-entrypoint";
+const ENTRYPOINT_SRC: &str = "docker/entrypoint.sh";
 
 fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -551,6 +558,19 @@ fn dockerfile() -> Vec<Stage> {
     parse_dockerfile(&read("Dockerfile"))
 }
 
+/// The runtime stage's main command: ENTRYPOINT + CMD, except that the image's own wrapper
+/// ENTRYPOINT (which `exec`s its arguments; see `the_entrypoint_*`) is left out, so what is
+/// checked against the binaries is the command it runs.
+fn main_command(run: &Stage) -> Vec<String> {
+    let mut main = match &run.entrypoint {
+        Some(e) if e.len() == 1 && e[0] == ENTRYPOINT => Vec::new(),
+        Some(e) => e.clone(),
+        None => Vec::new(),
+    };
+    main.extend(run.cmd.clone().unwrap_or_default());
+    main
+}
+
 // ---------------------------------------------------------------------------------------------
 // .dockerignore (moby's rules: paths relative to the context, `*` `?` within a segment, `**`
 // any number of segments, `!` re-includes, the last matching pattern wins, and a pattern that
@@ -665,6 +685,7 @@ struct Service {
     depends_healthy: Vec<String>,
     build: Option<String>,
     image: Option<String>,
+    user: Option<String>,
 }
 
 fn compose() -> Vec<Service> {
@@ -749,6 +770,7 @@ fn compose() -> Vec<Service> {
                 depends_healthy,
                 build: s.get("build").and_then(Yaml::str).map(String::from),
                 image: s.get("image").and_then(Yaml::str).map(String::from),
+                user: s.get("user").and_then(Yaml::str).map(String::from),
             }
         })
         .collect()
@@ -803,8 +825,7 @@ fn every_command_and_flag_exists_in_the_binaries_help() {
     }
     let stages = dockerfile();
     let run = stages.last().expect("a stage");
-    let mut main = run.entrypoint.clone().unwrap_or_default();
-    main.extend(run.cmd.clone().unwrap_or_default());
+    let main = main_command(run);
     assert!(
         !main.is_empty(),
         "the runtime stage has no CMD / ENTRYPOINT"
@@ -827,8 +848,7 @@ fn every_command_and_flag_exists_in_the_binaries_help() {
 fn health_checks_use_the_probe_of_the_binary_they_watch() {
     let stages = dockerfile();
     let run = stages.last().expect("a stage");
-    let mut main = run.entrypoint.clone().unwrap_or_default();
-    main.extend(run.cmd.clone().unwrap_or_default());
+    let main = main_command(run);
     let image_health = run.healthcheck.clone().expect("Dockerfile HEALTHCHECK");
     let check = |who: &str, server: &[String], probe: &[String]| {
         assert_eq!(
@@ -916,8 +936,7 @@ fn ports_and_service_names_agree() {
         );
     }
     // The image's default command serves the planner on its exposed port.
-    let mut main = run.entrypoint.clone().unwrap_or_default();
-    main.extend(run.cmd.clone().unwrap_or_default());
+    let main = main_command(run);
     let p = listen_port(&main).expect("the default CMD listens");
     assert!(
         run.expose.contains(&p),
@@ -1316,6 +1335,163 @@ fn compose_local_script_runs_what_compose_runs() {
         text.contains("trap"),
         "the script must stop the servers on exit (trap)"
     );
+}
+
+/// `${VAR:-default}` → `default` (what compose substitutes when VAR is unset); other text kept.
+fn compose_defaults(s: &str) -> String {
+    let mut out = String::new();
+    let mut rest = s;
+    while let Some(at) = rest.find("${") {
+        out.push_str(&rest[..at]);
+        let Some(end) = rest[at..].find('}') else {
+            out.push_str(&rest[at..]);
+            return out;
+        };
+        let inner = &rest[at + 2..at + end];
+        out.push_str(inner.split_once(":-").map_or("", |(_, d)| d));
+        rest = &rest[at + end + 1..];
+    }
+    out.push_str(rest);
+    out
+}
+
+#[test]
+fn the_entrypoint_is_the_shipped_script_and_the_demo_starts_as_root() {
+    let stages = dockerfile();
+    let run = stages.last().expect("a stage");
+    assert_eq!(
+        run.entrypoint.as_deref(),
+        Some(&[ENTRYPOINT.to_string()][..]),
+        "the runtime stage's ENTRYPOINT must be [\"{ENTRYPOINT}\"] ({ENTRYPOINT_SRC})"
+    );
+    let installed_at = format!("/usr/local/bin/{ENTRYPOINT}");
+    let installed = run.copies.iter().any(|(srcs, dest, wd)| {
+        let dest = if dest.starts_with('/') {
+            dest.clone()
+        } else {
+            format!("{}/{dest}", wd.trim_end_matches('/'))
+        };
+        srcs.iter()
+            .any(|s| s.trim_start_matches("./") == ENTRYPOINT_SRC)
+            && dest == installed_at
+    });
+    assert!(
+        installed,
+        "the runtime stage must COPY {ENTRYPOINT_SRC} to {installed_at}"
+    );
+    let script = read(ENTRYPOINT_SRC);
+    assert!(
+        script.starts_with("#!/bin/sh\n"),
+        "{ENTRYPOINT_SRC}: a POSIX sh script (the slim image has no bash guarantee)"
+    );
+    assert!(
+        script.contains("exec \"$@\"") && script.contains("exec $as_owner \"$@\""),
+        "{ENTRYPOINT_SRC} must exec its command, so that the command is PID 1 and gets SIGTERM"
+    );
+    // The folder whose owner it runs as is where compose mounts ./out for the demo's report.
+    assert!(
+        script.contains("${TASKSPACE_OUT:-/out}"),
+        "{ENTRYPOINT_SRC}: the report folder defaults to /out"
+    );
+    let services = compose();
+    let demo = services
+        .iter()
+        .find(|s| s.name == "demo")
+        .expect("a demo service");
+    assert_eq!(
+        flag(&demo.argv, "--report"),
+        Some("/out"),
+        "the demo writes to /out, the folder the entrypoint takes the owner of"
+    );
+    let user = demo.user.as_deref().map(compose_defaults);
+    assert!(
+        matches!(user.as_deref(), Some("0:0" | "0" | "root" | "root:root")),
+        "demo user {:?} (unset: {user:?}): must default to root, so that the entrypoint runs \
+         it as the owner of ./out and the report is the caller's",
+        demo.user
+    );
+    for s in services.iter().filter(|s| s.name != "demo") {
+        assert!(
+            s.user.is_none(),
+            "service {}: the servers run as the image's non-root USER",
+            s.name
+        );
+    }
+}
+
+/// Runs the entrypoint script with `TASKSPACE_OUT=out`: (exit code, stdout, stderr, its pid).
+fn entrypoint(out: &Path, argv: &[&str]) -> (Option<i32>, String, String, u32) {
+    let child = Command::new("sh")
+        .arg(workspace().join(ENTRYPOINT_SRC))
+        .args(argv)
+        .env("TASKSPACE_OUT", out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("sh runs");
+    let pid = child.id();
+    let o = child.wait_with_output().expect("entrypoint ends");
+    (
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout).trim().to_string(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+        pid,
+    )
+}
+
+#[test]
+fn the_entrypoint_runs_the_command_as_the_owner_of_the_report_folder() {
+    use std::os::unix::fs::{MetadataExt, PermissionsExt, chown};
+    let id = |flag: &str| {
+        let o = Command::new("id").arg(flag).output().expect("id runs");
+        String::from_utf8_lossy(&o.stdout).trim().to_string()
+    };
+    let dir = std::env::temp_dir().join(format!("taskspace-entrypoint-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("temp folder");
+    let show = ["sh", "-c", "echo $$ $(id -u) $(id -g) $(id -G)"];
+
+    let (code, _, err, _) = entrypoint(&dir, &[]);
+    assert_eq!(code, Some(2), "no command: {err}");
+
+    let me = id("-u");
+    let has_setpriv = Command::new("setpriv").arg("--version").output().is_ok();
+    if me != "0" || !has_setpriv {
+        // Not root (or no util-linux): the command runs as is, as this user.
+        let (code, out, err, pid) = entrypoint(&dir, &show);
+        assert_eq!(code, Some(0), "{err}");
+        let want = format!("{pid} {me} {} ", id("-g"));
+        assert!(
+            out.starts_with(&want),
+            "want `{want}...` (exec'd, same user), got `{out}`"
+        );
+        eprintln!("(not root or no setpriv: only the non-root path of {ENTRYPOINT_SRC} was run)");
+    } else {
+        // Root, folder owned by 1000:1000: the command runs as 1000:1000, no other groups,
+        // in the same process (exec), and what it writes belongs to 1000:1000.
+        chown(&dir, Some(1000), Some(1000)).expect("chown");
+        let (code, out, err, pid) = entrypoint(&dir, &show);
+        assert_eq!(code, Some(0), "{err}");
+        assert_eq!(out, format!("{pid} 1000 1000 1000"), "stderr: {err}");
+        let (code, _, err, _) = entrypoint(&dir, &["sh", "-c", "echo x > \"$TASKSPACE_OUT/f\""]);
+        assert_eq!(code, Some(0), "{err}");
+        let m = std::fs::metadata(dir.join("f")).expect("the command wrote f");
+        assert_eq!((m.uid(), m.gid()), (1000, 1000));
+        std::fs::remove_file(dir.join("f")).expect("rm f");
+        // An owner who cannot write it: refused, with what to do, and the command not run.
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o500)).expect("chmod");
+        let (code, out, err, _) = entrypoint(&dir, &show);
+        assert_eq!(code, Some(1), "stdout `{out}`, stderr {err}");
+        assert!(out.is_empty() && err.contains("chmod u+rwx out"), "{err}");
+        // Root's folder: stays root, and says how to get files of your own.
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o755)).expect("chmod");
+        chown(&dir, Some(0), Some(0)).expect("chown");
+        let (code, out, err, pid) = entrypoint(&dir, &show);
+        assert_eq!(code, Some(0), "{err}");
+        assert!(out.starts_with(&format!("{pid} 0 0")), "{out}");
+        assert!(err.contains("mkdir -p out"), "{err}");
+    }
+    std::fs::remove_dir_all(&dir).expect("rm temp folder");
 }
 
 #[test]
