@@ -120,6 +120,18 @@ async fn learn_plan_execute_replan_on_tset3() {
         );
     }
     assert!(m.final_valid);
+    // It closes most of the gap to the best known optimum, landing with shorter pushes.
+    let reference = taskspace_client::scenario::load_references(
+        &taskspace_tests::scenarios_dir().join("reference.json"),
+    )
+    .unwrap()["tset3"]
+        .c_opt;
+    let gap = (m.initial_cost - m.final_cost) / (m.initial_cost - reference);
+    assert!(gap > 0.85, "closed {gap:.2} of the gap to {reference}");
+    assert!(
+        record.steps.iter().any(|s| s.fraction < 1.0),
+        "some pushes are shortened to land"
+    );
 
     taskspace_client::report::write(&dir, &s, &record).unwrap();
     let html = std::fs::read_to_string(dir.join("index.html")).unwrap();

@@ -218,7 +218,7 @@ impl<'a> Episode<'a> {
         if let Some(s) = self.steps.last_mut() {
             s.replan = true;
         }
-        let request = self.request();
+        let request = self.request(why);
         if let Some(b) = self.bar {
             b.set_message(format!("planning ({why}, plan {})", self.plans.len() + 1));
         }
@@ -249,26 +249,41 @@ impl<'a> Episode<'a> {
         if plan.status == v1::PlannerStatus::InvalidStart {
             return Ok(self.recover());
         }
+        let short = !matches!(why, Why::First | Why::Straighten | Why::Escalated);
+        if short && !self.reaches_target(&plan) && self.settings.escalate {
+            return Box::pin(self.replan(Why::Escalated)).await;
+        }
+        if why == Why::Straighten && !self.reaches_target(&plan) {
+            // Straight routes did not reach the target: the first plan, which does, stays.
+            return Ok(None);
+        }
         let stop = self.adopt(why, plan);
         if why == Why::First && stop.is_none() && self.settings.straighten {
             // The first plan chose the target; a repair from the same start routes every
             // object straight to it.
-            self.remaining.clear();
             return Box::pin(self.replan(Why::Straighten)).await;
         }
         Ok(stop)
     }
 
+    /// True when `plan` is predicted to end within tolerance of the kept target's cost.
+    fn reaches_target(&self, plan: &Plan) -> bool {
+        plan.cost <= self.target_cost + self.tolerance()
+    }
+
     /// The request for a plan from the observed state; after the first, a repair toward the
-    /// kept target with the remaining pushes as its warm start.
-    fn request(&self) -> v1::PlanRequest {
+    /// kept target with the remaining pushes as its warm start (none when straightening), on
+    /// the short repair budget unless escalated.
+    fn request(&self, why: Why) -> v1::PlanRequest {
         let s = self.settings;
         let mut settings = s.plan.clone();
         settings.seed = s.plan.seed.wrapping_add(self.plans.len() as u64);
-        let repair = !self.plans.is_empty();
+        let repair = why != Why::First;
         if repair {
-            settings.budget_ms = s.repair_budget_ms;
-            settings.stall_ms = s.repair_stall_ms;
+            if why != Why::Escalated {
+                settings.budget_ms = s.repair_budget_ms;
+                settings.stall_ms = s.repair_stall_ms;
+            }
             settings.target_cost = Some(self.target_cost + 0.5 * self.tolerance());
         }
         let mut request = crate::plan::request(
@@ -279,7 +294,7 @@ impl<'a> Episode<'a> {
         );
         if repair {
             request.target_poses = target_to(&self.target);
-            if self.settings.warm_start {
+            if self.settings.warm_start && why != Why::Straighten {
                 request.warm_start = self.remaining.iter().map(PlannedStep::to_wire).collect();
             }
         }
@@ -302,7 +317,7 @@ impl<'a> Episode<'a> {
                 Stop::NoGain
             });
         }
-        let reached = plan.cost <= self.target_cost + self.tolerance();
+        let reached = self.reaches_target(&plan);
         if why == Why::First || plan.cost < self.target_cost || !reached {
             self.target = plan.target.clone();
             self.target_cost = plan.cost;

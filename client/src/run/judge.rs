@@ -274,3 +274,101 @@ fn spec(p: &Pose) -> PoseSpec {
         theta: p.theta,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan::{PlanSettings, request};
+
+    fn judge_of(name: &str, min_fraction: Option<f64>) -> (Judge, BTreeMap<String, PoseSpec>) {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join(format!("../scenarios/{name}.json"));
+        let s = Scenario::load(&path).unwrap();
+        let settings = PlanSettings {
+            min_fraction,
+            ..Default::default()
+        };
+        let r = request(&s, s.reference_models().unwrap(), None, &settings);
+        let observed = s
+            .objects
+            .iter()
+            .filter(|o| o.movable)
+            .map(|o| (o.id.clone(), o.pose))
+            .collect();
+        (Judge::new(&r).unwrap(), observed)
+    }
+
+    /// A waypoint `share` of a push+x of `object` ahead of where it is observed.
+    fn ahead(
+        j: &Judge,
+        observed: &BTreeMap<String, PoseSpec>,
+        object: &str,
+        share: f64,
+    ) -> PoseSpec {
+        j.predict(observed, object, Primitive::PushPosX, share)
+            .unwrap()
+    }
+
+    #[test]
+    fn feedback_shortens_the_push_to_land_on_a_near_waypoint() {
+        let (j, observed) = judge_of("clean", None);
+        let waypoint = ahead(&j, &observed, "eraser", 0.55);
+        let (push, off) = j.track(&observed, "eraser", &waypoint).unwrap();
+        assert_eq!(push.primitive, Primitive::PushPosX);
+        assert!(
+            (push.fraction - 0.55).abs() < 0.01,
+            "fraction {}",
+            push.fraction
+        );
+        assert!(off < 0.01, "lands on the waypoint: {off}");
+        // With whole pushes only, the same waypoint is missed by about half a push.
+        let (j, observed) = judge_of("clean", Some(1.0));
+        let (push, off) = j.track(&observed, "eraser", &waypoint).unwrap();
+        assert_eq!(push.fraction, 1.0);
+        assert!(off > 0.3, "{off}");
+    }
+
+    #[test]
+    fn descent_lands_an_object_a_part_push_from_its_best_pose() {
+        // The eraser alone, square, 0.4 of its push+x short of the table's centre, drawn there
+        // by the centroid term.
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/clean.json");
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let push = v["reference_models"]["eraser"]["push+x"]["mean"][0]
+            .as_f64()
+            .unwrap();
+        let t = v["table"].clone();
+        let centre = |lo: &str, hi: &str| 0.5 * (t[lo].as_f64().unwrap() + t[hi].as_f64().unwrap());
+        let (cx, cy) = (centre("x_min", "x_max"), centre("y_min", "y_max"));
+        let objects = v["objects"].as_array_mut().unwrap();
+        objects.retain(|o| o["id"] == "eraser");
+        objects[0]["pose"] = serde_json::json!({"x": cx - 0.4 * push, "y": cy, "theta": 0.0});
+        v["objective"]["terms"]
+            .as_array_mut()
+            .unwrap()
+            .retain(|t| t["kind"] == "centroid");
+        let models = v["reference_models"].as_object_mut().unwrap();
+        models.retain(|k, _| k == "eraser");
+        let s: Scenario = serde_json::from_value(v).unwrap();
+        let judge = |min_fraction| {
+            let settings = PlanSettings {
+                min_fraction,
+                ..Default::default()
+            };
+            Judge::new(&request(&s, s.reference_models().unwrap(), None, &settings)).unwrap()
+        };
+        let observed: BTreeMap<String, PoseSpec> =
+            [("eraser".to_string(), s.objects[0].pose)].into();
+        let now = judge(None).cost(&observed);
+        let (push, gain) = judge(None).descent(&observed).unwrap();
+        assert_eq!(push.primitive, Primitive::PushPosX);
+        assert!((push.fraction - 0.4).abs() < 0.01, "{push:?}");
+        assert!(
+            gain > 0.97 * now,
+            "lands on the centre: gain {gain} of {now}"
+        );
+        // A whole push would overshoot by 0.6 of a push: worse than staying.
+        assert_eq!(judge(Some(1.0)).descent(&observed), None);
+    }
+}

@@ -63,6 +63,9 @@ pub struct RunSettings {
     pub warm_start: bool,
     /// Whether the first plan is followed by a repair from the same start toward its target.
     pub straighten: bool,
+    /// Whether a repair that does not reach the kept target is asked again with the first
+    /// plan's budget before the loop settles for a costlier target.
+    pub escalate: bool,
     /// Stop when this many pushes in a row have not lowered the best observed cost by the
     /// least gain: the cost is random-walking on execution noise.
     pub stall_pushes: usize,
@@ -95,6 +98,7 @@ impl Default for RunSettings {
             max_plans: 25,
             warm_start: true,
             straighten: true,
+            escalate: true,
             stall_pushes: 12,
             detour: 2.0,
             sim: v1::SimSettings::default(),

@@ -61,6 +61,9 @@ pub enum Why {
     InvalidState,
     /// Straight routes to the first plan's target, from the same start.
     Straighten,
+    /// A repair did not reach the kept target within its short budget: asked again with the
+    /// first plan's budget before the loop settles for a costlier target.
+    Escalated,
 }
 
 impl fmt::Display for Why {
@@ -72,6 +75,7 @@ impl fmt::Display for Why {
             Why::PlanEnded => "plan ended",
             Why::InvalidState => "invalid state",
             Why::Straighten => "straighten",
+            Why::Escalated => "escalated",
         })
     }
 }
