@@ -1,7 +1,7 @@
 //! `PlanRequest.target_poses` and `warm_start` → the core's [`KeptTarget`], validated: one
 //! pose per movable object, by id, and warm-start pushes of known objects.
 
-use crate::error::{FieldError, required};
+use crate::error::{FieldError, clip, required};
 use crate::models::primitive_from;
 use crate::scene::pose_from;
 use crate::v1;
@@ -106,12 +106,4 @@ fn movable_index(scene: &Scene, id: &str, path: &str) -> Result<usize, FieldErro
                 format!("{:?} is not a movable object of the scene", clip(id)),
             )
         })
-}
-
-/// At most 64 characters of an id, for error messages.
-fn clip(id: &str) -> String {
-    match id.char_indices().nth(64) {
-        Some((at, _)) => format!("{}…", &id[..at]),
-        None => id.to_string(),
-    }
 }

@@ -18,6 +18,7 @@ pub const FILE_DESCRIPTOR_SET: &[u8] =
 #[cfg(feature = "sim")]
 pub mod sim;
 
+pub mod deadline;
 pub mod error;
 pub mod kept_target;
 pub mod models;

@@ -1,5 +1,6 @@
 //! Core results → wire messages.
 
+use crate::error::clip;
 use crate::models::primitive_to;
 use crate::v1;
 use taskspace_core::{
@@ -94,6 +95,7 @@ pub fn status_to(s: PlannerStatus) -> v1::PlannerStatus {
         PlannerStatus::ExactSolution => v1::PlannerStatus::ExactSolution,
         PlannerStatus::ApproximateSolution => v1::PlannerStatus::ApproximateSolution,
         PlannerStatus::NoImprovement => v1::PlannerStatus::NoImprovement,
+        PlannerStatus::Timeout => v1::PlannerStatus::Timeout,
         PlannerStatus::InvalidStart => v1::PlannerStatus::InvalidStart,
         PlannerStatus::Cancelled => v1::PlannerStatus::Cancelled,
     }
@@ -111,6 +113,20 @@ pub fn reason_to(r: StopReason) -> v1::StopReason {
     }
 }
 
+/// Most violations listed in one response (`PlanFinished`, `EvaluateResponse`): an invalid
+/// start of 500 overlapping objects has 124 750 pairs, which would make one message far larger
+/// than a client accepts. The first ones are listed; `valid` and the status say the rest.
+pub const MAX_VIOLATIONS: usize = 100;
+
+/// The first [`MAX_VIOLATIONS`] broken constraints on the wire.
+pub fn violations_to(scene: &Scene, violations: &[Violation]) -> Vec<v1::Violation> {
+    violations
+        .iter()
+        .take(MAX_VIOLATIONS)
+        .map(|v| violation_to(scene, v))
+        .collect()
+}
+
 /// A broken constraint, with ids and a readable message.
 pub fn violation_to(scene: &Scene, v: &Violation) -> v1::Violation {
     match *v {
@@ -118,7 +134,7 @@ pub fn violation_to(scene: &Scene, v: &Violation) -> v1::Violation {
             let id = scene.objects[object].id.clone();
             v1::Violation {
                 kind: v1::ViolationKind::OffTable as i32,
-                message: format!("{id} is not wholly on the table"),
+                message: format!("{} is not wholly on the table", clip(&id)),
                 object_id: id,
                 other_id: String::new(),
             }
@@ -131,7 +147,7 @@ pub fn violation_to(scene: &Scene, v: &Violation) -> v1::Violation {
             };
             v1::Violation {
                 kind: v1::ViolationKind::Overlap as i32,
-                message: format!("{id} overlaps {other_id}"),
+                message: format!("{} overlaps {}", clip(&id), clip(&other_id)),
                 object_id: id,
                 other_id,
             }

@@ -1,6 +1,6 @@
 //! Whole requests → what the core runs: a problem, planner options and limits.
 
-use crate::error::{FieldError, finite, non_negative, positive, required};
+use crate::error::{FieldError, clip, derived_finite, finite, non_negative, positive, required};
 use crate::kept_target::kept_target_from;
 use crate::models::models_from;
 use crate::objective::terms_from;
@@ -54,6 +54,7 @@ impl TryFrom<&v1::PlanRequest> for PlanJob {
         } = msg;
         let SceneParts { scene, start } = SceneParts::try_from(required("scene", scene.as_ref())?)?;
         let objective = objective_for(&scene, required("objective", objective.as_ref())?)?;
+        check_cost(&objective, &start.poses)?;
         let models = models_from(&scene, models)?;
         let default = v1::PlannerOptions::default();
         let o = options.as_ref().unwrap_or(&default);
@@ -97,6 +98,7 @@ impl TryFrom<&v1::EvaluateRequest> for EvaluateJob {
         let v1::EvaluateRequest { scene, objective } = msg;
         let SceneParts { scene, start } = SceneParts::try_from(required("scene", scene.as_ref())?)?;
         let objective = objective_for(&scene, required("objective", objective.as_ref())?)?;
+        check_cost(&objective, &start.poses)?;
         Ok(EvaluateJob {
             scene,
             state: start,
@@ -108,11 +110,30 @@ impl TryFrom<&v1::EvaluateRequest> for EvaluateJob {
 fn objective_for(scene: &Scene, msg: &v1::Objective) -> Result<Objective, FieldError> {
     let specs = terms_from(msg)?;
     Objective::new(scene, &specs).map_err(|e| match e {
-        taskspace_core::objective::ObjectiveError::EmptySelection { term, .. }
-        | taskspace_core::objective::ObjectiveError::SpreadNeedsPairs { term, .. } => {
+        taskspace_core::objective::ObjectiveError::EmptySelection { term, selectors } => {
+            FieldError::new(
+                format!("objective.terms[{term}].select"),
+                format!("selectors {} match no movable object", clip(&selectors)),
+            )
+        }
+        taskspace_core::objective::ObjectiveError::SpreadNeedsPairs { term, .. } => {
             FieldError::new(format!("objective.terms[{term}].select"), e.to_string())
         }
     })
+}
+
+/// The objective's cost at `poses` and every term's, checked finite: a request whose fields
+/// are each in range must not make the planner compute with infinities.
+fn check_cost(objective: &Objective, poses: &[taskspace_core::Pose]) -> Result<(), FieldError> {
+    derived_finite("objective", "the cost at the start", objective.cost(poses))?;
+    for (k, (_, c)) in objective.breakdown(poses).into_iter().enumerate() {
+        derived_finite(
+            format!("objective.terms[{k}]"),
+            "the term's cost at the start",
+            c,
+        )?;
+    }
+    Ok(())
 }
 
 struct Limits {
@@ -264,4 +285,180 @@ fn reliability_from(
         .map(|t| positive("options.reliability_tolerance", t))
         .transpose()?;
     Ok((reliability_samples, reliability_tolerance))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two disks on a table, SPREAD over both, a model for every primitive.
+    fn request() -> v1::PlanRequest {
+        let disk = |id: &str, x: f64| v1::Object {
+            id: id.into(),
+            class_name: "disk".into(),
+            shape: Some(v1::Shape {
+                kind: Some(v1::shape::Kind::Disk(v1::Disk { radius: 0.05 })),
+            }),
+            pose: Some(v1::Pose2 {
+                x,
+                y: 0.4,
+                theta: 0.0,
+            }),
+            movable: true,
+            physics: None,
+        };
+        v1::PlanRequest {
+            scene: Some(v1::Scene {
+                table: Some(v1::Table {
+                    x_min: 0.0,
+                    x_max: 1.0,
+                    y_min: 0.0,
+                    y_max: 0.8,
+                }),
+                objects: vec![disk("a", 0.4), disk("b", 0.6)],
+            }),
+            objective: Some(v1::Objective {
+                terms: vec![v1::Term {
+                    kind: v1::TermKind::Spread as i32,
+                    select: vec!["*".into()],
+                    weight: 1.0,
+                    target: None,
+                    period: None,
+                }],
+            }),
+            models: vec![v1::ActionModel {
+                key: Some(v1::action_model::Key::ClassName("disk".into())),
+                primitives: (1..=6)
+                    .map(|p| v1::PrimitiveModel {
+                        primitive: p,
+                        mean: Some(v1::Displacement {
+                            dx: 0.01,
+                            dy: 0.0,
+                            dtheta: 0.0,
+                        }),
+                        covariance: vec![],
+                        std: None,
+                        samples: 1,
+                    })
+                    .collect(),
+            }],
+            options: None,
+            target_poses: vec![],
+            warm_start: vec![],
+        }
+    }
+
+    fn error_of(f: impl FnOnce(&mut v1::PlanRequest)) -> FieldError {
+        let mut r = request();
+        f(&mut r);
+        match PlanJob::try_from(&r) {
+            Ok(_) => panic!("accepted"),
+            Err(e) => e,
+        }
+    }
+
+    fn table(r: &mut v1::PlanRequest) -> &mut v1::Table {
+        r.scene.as_mut().unwrap().table.as_mut().unwrap()
+    }
+
+    #[test]
+    fn the_request_is_valid() {
+        PlanJob::try_from(&request()).unwrap();
+    }
+
+    #[test]
+    fn a_table_whose_depth_overflows_is_refused_naming_the_field() {
+        let e = error_of(|r| {
+            let t = table(r);
+            t.y_min = -1e308;
+            t.y_max = 1e308;
+        });
+        assert!(e.field.starts_with("scene.table.y_"), "{e}");
+        // Within the coordinate bound, the derived width is checked too (defence in depth).
+        let e = crate::error::derived_finite("scene.table.x_max", "the width", 1e308 * 10.0)
+            .unwrap_err();
+        assert_eq!(e.field, "scene.table.x_max");
+    }
+
+    #[test]
+    fn coordinates_beyond_the_physical_range_are_refused() {
+        let e = error_of(|r| {
+            r.scene.as_mut().unwrap().objects[0]
+                .pose
+                .as_mut()
+                .unwrap()
+                .x = 1e307
+        });
+        assert_eq!(e.field, "scene.objects[0].pose.x", "{e}");
+        let e = error_of(|r| {
+            r.objective.as_mut().unwrap().terms[0] = v1::Term {
+                kind: v1::TermKind::Distance as i32,
+                select: vec!["*".into()],
+                weight: 1.0,
+                target: Some(v1::Point2 { x: 1e308, y: 0.0 }),
+                period: None,
+            }
+        });
+        assert_eq!(e.field, "objective.terms[0].target.x", "{e}");
+        let e = error_of(|r| r.objective.as_mut().unwrap().terms[0].weight = 1e300);
+        assert_eq!(e.field, "objective.terms[0].weight", "{e}");
+        let e = error_of(|r| {
+            r.scene.as_mut().unwrap().objects[0].shape = Some(v1::Shape {
+                kind: Some(v1::shape::Kind::Disk(v1::Disk { radius: 1e200 })),
+            })
+        });
+        assert_eq!(e.field, "scene.objects[0].shape.disk.radius", "{e}");
+    }
+
+    #[test]
+    fn long_ids_and_selectors_are_refused_and_never_echoed_whole() {
+        let long = "x".repeat(16 * 1024);
+        let e = error_of(|r| r.scene.as_mut().unwrap().objects[0].id = long.clone());
+        assert_eq!(e.field, "scene.objects[0].id");
+        assert!(e.to_string().len() < 200, "{e}");
+        let e = error_of(|r| r.objective.as_mut().unwrap().terms[0].select[0] = long.clone());
+        assert_eq!(e.field, "objective.terms[0].select[0]");
+        assert!(e.to_string().len() < 200, "{e}");
+        // At the limit an unknown selector is echoed clipped.
+        let e = error_of(|r| {
+            r.objective.as_mut().unwrap().terms[0].select[0] = format!("id:{}", "y".repeat(250))
+        });
+        assert!(
+            e.to_string().len() < 200 && e.to_string().contains('…'),
+            "{e}"
+        );
+        let e =
+            error_of(|r| r.models[0].key = Some(v1::action_model::Key::ObjectId("z".repeat(200))));
+        assert!(e.to_string().len() < 200, "{e}");
+    }
+
+    #[test]
+    fn polygons_have_at_most_256_points() {
+        let e = error_of(|r| {
+            let n = 300;
+            r.scene.as_mut().unwrap().objects[0].shape = Some(v1::Shape {
+                kind: Some(v1::shape::Kind::Polygon(v1::Polygon {
+                    points: (0..n)
+                        .map(|i| {
+                            let a = i as f64 / n as f64 * std::f64::consts::TAU;
+                            v1::Point2 {
+                                x: 0.05 * a.cos(),
+                                y: 0.05 * a.sin(),
+                            }
+                        })
+                        .collect(),
+                })),
+            })
+        });
+        assert_eq!(e.field, "scene.objects[0].shape.polygon.points", "{e}");
+    }
+
+    #[test]
+    fn invalid_covariances_are_refused_with_the_field_path() {
+        let e = error_of(|r| {
+            r.models[0].primitives[2].covariance =
+                vec![1e-4, 0.0, 0.0, 0.0, -1e-4, 0.0, 0.0, 0.0, 1e-4]
+        });
+        assert_eq!(e.field, "models[0].primitives[2].covariance[4]", "{e}");
+    }
 }

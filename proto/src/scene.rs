@@ -1,6 +1,6 @@
 //! `Scene` → the core's scene and start configuration, validated.
 
-use crate::error::{FieldError, finite, positive, required};
+use crate::error::{FieldError, bounded_id, clip, coordinate, derived_finite, required, size};
 use crate::v1;
 use std::collections::HashSet;
 use taskspace_core as core;
@@ -38,10 +38,12 @@ impl TryFrom<&v1::Scene> for SceneParts {
             if id.is_empty() {
                 return Err(FieldError::new(format!("{path}.id"), "must not be empty"));
             }
+            bounded_id(format!("{path}.id"), id)?;
+            bounded_id(format!("{path}.class_name"), class_name)?;
             if !seen.insert(id.as_str()) {
                 return Err(FieldError::new(
                     format!("{path}.id"),
-                    format!("duplicate id {id:?}"),
+                    format!("duplicate id {:?}", clip(id)),
                 ));
             }
             let shape = shape_from(
@@ -92,10 +94,10 @@ fn table_from(t: &v1::Table) -> Result<core::Table, FieldError> {
         y_max,
     } = *t;
     let table = core::Table {
-        x_min: finite("scene.table.x_min", x_min)?,
-        x_max: finite("scene.table.x_max", x_max)?,
-        y_min: finite("scene.table.y_min", y_min)?,
-        y_max: finite("scene.table.y_max", y_max)?,
+        x_min: coordinate("scene.table.x_min", x_min)?,
+        x_max: coordinate("scene.table.x_max", x_max)?,
+        y_min: coordinate("scene.table.y_min", y_min)?,
+        y_max: coordinate("scene.table.y_max", y_max)?,
     };
     if table.x_max <= table.x_min {
         return Err(FieldError::new(
@@ -109,39 +111,65 @@ fn table_from(t: &v1::Table) -> Result<core::Table, FieldError> {
             format!("must exceed y_min ({y_min}), got {y_max}"),
         ));
     }
+    // Each edge may be fine while the table's extent overflows (y_min = -1e308,
+    // y_max = 1e308): the planner samples over the width, height and area.
+    let width = derived_finite(
+        "scene.table.x_max",
+        "the width x_max - x_min",
+        x_max - x_min,
+    )?;
+    let height = derived_finite(
+        "scene.table.y_max",
+        "the depth y_max - y_min",
+        y_max - y_min,
+    )?;
+    derived_finite("scene.table", "the area", width * height)?;
     Ok(table)
 }
 
-/// A pose, every component finite.
+/// A pose, every component finite and within the physical range ([`MAX_COORDINATE`](crate::error::MAX_COORDINATE)).
 pub fn pose_from(path: &str, p: &v1::Pose2) -> Result<core::Pose, FieldError> {
     let v1::Pose2 { x, y, theta } = *p;
     Ok(core::Pose::new(
-        finite(format!("{path}.x"), x)?,
-        finite(format!("{path}.y"), y)?,
-        finite(format!("{path}.theta"), theta)?,
+        coordinate(format!("{path}.x"), x)?,
+        coordinate(format!("{path}.y"), y)?,
+        coordinate(format!("{path}.theta"), theta)?,
     ))
 }
 
-/// A footprint: positive sizes, polygons with three or more points and an area.
+/// Most points of one polygon outline.
+pub const MAX_POLYGON_POINTS: usize = 256;
+
+/// A footprint: positive sizes within [`MAX_COORDINATE`](crate::error::MAX_COORDINATE), polygons with three to
+/// [`MAX_POLYGON_POINTS`] points and a finite, non-zero area.
 pub fn shape_from(path: &str, s: &v1::Shape) -> Result<core::Shape, FieldError> {
     let v1::Shape { kind } = s;
     match required(format!("{path}.kind"), kind.as_ref())? {
         v1::shape::Kind::Disk(v1::Disk { radius }) => Ok(core::Shape::Disk {
-            radius: positive(format!("{path}.disk.radius"), *radius)?,
+            radius: size(format!("{path}.disk.radius"), *radius)?,
         }),
         v1::shape::Kind::Box(v1::Box { length, width }) => Ok(core::Shape::Box {
-            length: positive(format!("{path}.box.length"), *length)?,
-            width: positive(format!("{path}.box.width"), *width)?,
+            length: size(format!("{path}.box.length"), *length)?,
+            width: size(format!("{path}.box.width"), *width)?,
         }),
         v1::shape::Kind::Polygon(v1::Polygon { points }) => {
+            if points.len() > MAX_POLYGON_POINTS {
+                return Err(FieldError::new(
+                    format!("{path}.polygon.points"),
+                    format!(
+                        "{} points exceed the limit of {MAX_POLYGON_POINTS}",
+                        points.len()
+                    ),
+                ));
+            }
             let pts = points
                 .iter()
                 .enumerate()
                 .map(|(i, p)| {
                     let v1::Point2 { x, y } = *p;
                     Ok([
-                        finite(format!("{path}.polygon.points[{i}].x"), x)?,
-                        finite(format!("{path}.polygon.points[{i}].y"), y)?,
+                        coordinate(format!("{path}.polygon.points[{i}].x"), x)?,
+                        coordinate(format!("{path}.polygon.points[{i}].y"), y)?,
                     ])
                 })
                 .collect::<Result<Vec<_>, FieldError>>()?;
@@ -157,6 +185,7 @@ pub fn shape_from(path: &str, s: &v1::Shape) -> Result<core::Shape, FieldError> 
                     a[0] * b[1] - b[0] * a[1]
                 })
                 .sum();
+            derived_finite(format!("{path}.polygon.points"), "the area", area2)?;
             if area2.abs() < 1e-12 {
                 return Err(FieldError::new(
                     format!("{path}.polygon.points"),
