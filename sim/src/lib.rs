@@ -25,6 +25,7 @@ use std::future::Future;
 use taskspace_proto::v1::bridge_server::BridgeServer;
 use tokio::net::TcpListener;
 use tokio_stream::wrappers::TcpListenerStream;
+use tonic::codec::CompressionEncoding;
 use tonic::service::interceptor::InterceptedService;
 
 /// The name under which health reports the Bridge service.
@@ -71,10 +72,21 @@ pub async fn serve_with(
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1()?;
     let max_bytes = limits.max_message_bytes;
+    let service = BridgeService::with_limits(limits);
+    let stop_pushes = service.shutdown_flag();
     let bridge = InterceptedService::new(
-        BridgeServer::new(BridgeService::with_limits(limits)).max_decoding_message_size(max_bytes),
+        BridgeServer::new(service)
+            .max_decoding_message_size(max_bytes)
+            .accept_compressed(CompressionEncoding::Gzip)
+            .send_compressed(CompressionEncoding::Gzip),
         security.interceptor(),
     );
+    // On shutdown, stop running pushes first: draining then waits one physics step, not a
+    // whole push.
+    let shutdown = async move {
+        shutdown.await;
+        stop_pushes.store(true, std::sync::atomic::Ordering::Relaxed);
+    };
     let mut builder = tonic::transport::Server::builder();
     if let Some(tls) = security.server_tls() {
         builder = builder.tls_config(tls)?;

@@ -32,6 +32,12 @@ struct Cli {
     /// Largest request, bytes.
     #[arg(long, default_value_t = taskspace_sim::service::MAX_MESSAGE_BYTES)]
     max_message_bytes: usize,
+    /// Longest push one call may simulate, seconds (a 5 cm push at 5 cm/s is 1.1 s).
+    #[arg(long, default_value_t = taskspace_sim::service::MAX_SIM_SECONDS)]
+    max_sim_seconds: f64,
+    /// Most points of one polygon outline.
+    #[arg(long, default_value_t = taskspace_sim::service::MAX_POLYGON_POINTS)]
+    max_polygon_points: usize,
     /// Serve TLS with this certificate chain (PEM); needs --tls-key.
     #[arg(long)]
     tls_cert: Option<PathBuf>,
@@ -185,6 +191,8 @@ fn serve(listen: &str, cli: &Cli) -> anyhow::Result<ExitCode> {
         max_objects: cli.max_objects,
         max_waypoints: cli.max_waypoints,
         max_message_bytes: cli.max_message_bytes,
+        max_sim_seconds: cli.max_sim_seconds,
+        max_polygon_points: cli.max_polygon_points,
     };
     let security = taskspace_sim::Security::from_flags(
         cli.tls_cert.as_deref(),

@@ -3,10 +3,13 @@
 //! and respond. Worlds are independent: pushes in different worlds run in parallel.
 
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::Instant;
 
-use taskspace_physics::World;
+use taskspace_physics::{StepBound, World};
+use taskspace_proto::deadline::request_timeout;
+use taskspace_proto::error::clip as conv_clip;
 use taskspace_proto::sim::{
     self as conv, ApplyPrimitive, ApplyTipPath, CreateWorld, ResetWorld, SimRequestError,
 };
@@ -22,6 +25,11 @@ pub const MAX_OBJECTS: usize = 500;
 pub const MAX_WAYPOINTS: usize = 10_000;
 /// Largest request message, bytes, unless configured otherwise.
 pub const MAX_MESSAGE_BYTES: usize = 4 * 1024 * 1024;
+/// Longest push one call may simulate, seconds, unless configured otherwise: a default 5 cm
+/// push at 5 cm/s lasts 1.1 s, the slowest the tip-speed check of a recorded push allows
+/// are a few seconds.
+pub const MAX_SIM_SECONDS: f64 = 60.0;
+pub use taskspace_proto::sim::DEFAULT_MAX_POLYGON_POINTS as MAX_POLYGON_POINTS;
 
 /// What one Bridge server accepts.
 #[derive(Clone, Debug)]
@@ -34,6 +42,11 @@ pub struct SimLimits {
     pub max_waypoints: usize,
     /// Largest request message, bytes.
     pub max_message_bytes: usize,
+    /// Longest tip path one push may simulate, seconds (INVALID_ARGUMENT beyond, naming
+    /// `settings.push_speed`, `distance` or the last waypoint's time).
+    pub max_sim_seconds: f64,
+    /// Most points of one polygon (INVALID_ARGUMENT beyond).
+    pub max_polygon_points: usize,
 }
 
 impl Default for SimLimits {
@@ -43,6 +56,8 @@ impl Default for SimLimits {
             max_objects: MAX_OBJECTS,
             max_waypoints: MAX_WAYPOINTS,
             max_message_bytes: MAX_MESSAGE_BYTES,
+            max_sim_seconds: MAX_SIM_SECONDS,
+            max_polygon_points: MAX_POLYGON_POINTS,
         }
     }
 }
@@ -56,6 +71,17 @@ pub struct BridgeService {
     next_id: AtomicU64,
     max_worlds: usize,
     limits: SimLimits,
+    shutdown: Arc<AtomicBool>,
+}
+
+/// Sets its flag when dropped: held by a handler's future, so a push whose client went away
+/// (cancelled, or tonic's own `grpc-timeout` dropped the call) stops at its next step.
+struct CancelOnDrop(Arc<AtomicBool>);
+
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
 }
 
 impl Default for BridgeService {
@@ -80,7 +106,20 @@ impl BridgeService {
             next_id: AtomicU64::new(1),
             max_worlds: limits.max_worlds.max(1),
             limits,
+            shutdown: Arc::new(AtomicBool::new(false)),
         }
+    }
+
+    /// Stops every running push at its next step (they answer UNAVAILABLE) and every later
+    /// one before it starts: called when the server begins shutting down, so that draining
+    /// in-flight calls does not wait for long pushes.
+    pub fn stop_pushes(&self) {
+        self.shutdown.store(true, Ordering::Relaxed);
+    }
+
+    /// The flag [`BridgeService::stop_pushes`] sets.
+    pub fn shutdown_flag(&self) -> Arc<AtomicBool> {
+        self.shutdown.clone()
     }
 
     fn check_size(&self, scene: Option<&v1::Scene>) -> Result<(), SimRequestError> {
@@ -92,7 +131,37 @@ impl BridgeService {
                 reason: format!("at most {max} objects on this server, got {n}"),
             });
         }
+        conv::check_polygon_points(scene, self.limits.max_polygon_points)
+    }
+
+    /// A world's settings must allow a push within the bound of simulated time.
+    fn check_push_time(
+        &self,
+        settings: &taskspace_physics::WorldSettings,
+    ) -> Result<(), SimRequestError> {
+        let secs = World::push_duration(settings);
+        let max = self.limits.max_sim_seconds;
+        if secs > max {
+            return Err(SimRequestError::Invalid {
+                field: "settings.push_speed".into(),
+                reason: format!(
+                    "a {} m push at {} m/s lasts {secs:.4e} s simulated, more than this server's limit of {max} s",
+                    settings.push_distance, settings.push_speed
+                ),
+            });
+        }
         Ok(())
+    }
+
+    /// The bound of one push: the server's simulated-time limit, the client's deadline, the
+    /// handler's cancel flag and the server's shutdown flag.
+    fn bound<T>(&self, request: &Request<T>, cancel: &CancelOnDrop) -> StepBound {
+        StepBound {
+            max_sim_s: Some(self.limits.max_sim_seconds),
+            deadline: request_timeout(request).map(|d| Instant::now() + d),
+            cancel: Some(cancel.0.clone()),
+            shutdown: Some(self.shutdown.clone()),
+        }
     }
 
     fn check_waypoints(&self, n: usize) -> Result<(), SimRequestError> {
@@ -149,6 +218,7 @@ impl v1::bridge_server::Bridge for BridgeService {
         async move {
             self.check_size(msg.scene.as_ref())?;
             let CreateWorld { scene, settings } = CreateWorld::try_from(&msg)?;
+            self.check_push_time(&settings)?;
             if self.worlds.lock().map_or(0, |w| w.len()) >= self.max_worlds {
                 return Err(SimRequestError::TooManyWorlds(self.max_worlds));
             }
@@ -188,7 +258,7 @@ impl v1::bridge_server::Bridge for BridgeService {
         request: Request<v1::ResetWorldRequest>,
     ) -> Result<Response<v1::Observation>, Status> {
         let msg = request.into_inner();
-        let span = info_span!("reset_world", world_id = %msg.world_id);
+        let span = info_span!("reset_world", world_id = %conv_clip(&msg.world_id));
         async move {
             self.check_size(msg.scene.as_ref())?;
             let ResetWorld {
@@ -214,7 +284,7 @@ impl v1::bridge_server::Bridge for BridgeService {
         request: Request<v1::ObserveRequest>,
     ) -> Result<Response<v1::Observation>, Status> {
         let v1::ObserveRequest { world_id } = request.into_inner();
-        let span = info_span!("observe", world_id = %world_id);
+        let span = info_span!("observe", world_id = %conv_clip(&world_id));
         async move {
             let world = self.world(&world_id)?;
             let o = with_world(world, |w| Ok(w.observe())).await?;
@@ -229,11 +299,13 @@ impl v1::bridge_server::Bridge for BridgeService {
         &self,
         request: Request<v1::ApplyPrimitiveRequest>,
     ) -> Result<Response<v1::PushOutcome>, Status> {
+        let cancel = CancelOnDrop(Arc::new(AtomicBool::new(false)));
+        let bound = self.bound(&request, &cancel);
         let msg = request.into_inner();
         let span = info_span!(
             "apply_primitive",
-            world_id = %msg.world_id,
-            object_id = %msg.object_id,
+            world_id = %conv_clip(&msg.world_id),
+            object_id = %conv_clip(&msg.object_id),
             primitive = msg.primitive
         );
         async move {
@@ -245,9 +317,10 @@ impl v1::bridge_server::Bridge for BridgeService {
             } = ApplyPrimitive::try_from(&msg)?;
             let world = self.world(&world_id)?;
             let out = with_world(world, move |w| {
-                Ok(w.apply_primitive(&object_id, primitive, distance)?)
+                Ok(w.apply_primitive_within(&object_id, primitive, distance, &bound)?)
             })
             .await?;
+            drop(cancel);
             debug!(cpu_ms = out.cpu_s * 1e3, "pushed");
             Ok(Response::new(conv::outcome_to(&out)))
         }
@@ -260,10 +333,12 @@ impl v1::bridge_server::Bridge for BridgeService {
         &self,
         request: Request<v1::ApplyTipPathRequest>,
     ) -> Result<Response<v1::PushOutcome>, Status> {
+        let cancel = CancelOnDrop(Arc::new(AtomicBool::new(false)));
+        let bound = self.bound(&request, &cancel);
         let msg = request.into_inner();
         let span = info_span!(
             "apply_tip_path",
-            world_id = %msg.world_id,
+            world_id = %conv_clip(&msg.world_id),
             waypoints = msg.waypoints.len()
         );
         async move {
@@ -275,9 +350,10 @@ impl v1::bridge_server::Bridge for BridgeService {
             } = ApplyTipPath::try_from(&msg)?;
             let world = self.world(&world_id)?;
             let out = with_world(world, move |w| {
-                Ok(w.apply_tip_path(&path, object_id.as_deref())?)
+                Ok(w.apply_tip_path_within(&path, object_id.as_deref(), &bound)?)
             })
             .await?;
+            drop(cancel);
             debug!(cpu_ms = out.cpu_s * 1e3, "pushed");
             Ok(Response::new(conv::outcome_to(&out)))
         }
@@ -291,7 +367,7 @@ impl v1::bridge_server::Bridge for BridgeService {
         request: Request<v1::CloseWorldRequest>,
     ) -> Result<Response<v1::CloseWorldResponse>, Status> {
         let v1::CloseWorldRequest { world_id } = request.into_inner();
-        let span = info_span!("close_world", world_id = %world_id);
+        let span = info_span!("close_world", world_id = %conv_clip(&world_id));
         async move {
             let id = conv::world_id(&world_id)?;
             let removed = self

@@ -1,7 +1,7 @@
 //! The Bridge service's errors and their one mapping into gRPC statuses.
 
-use crate::error::FieldError;
-use taskspace_physics::PhysicsError;
+use crate::error::{FieldError, clip};
+use taskspace_physics::{Interruption, PhysicsError};
 
 /// Everything a Bridge request can fail with.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -15,21 +15,26 @@ pub enum SimRequestError {
         reason: String,
     },
     /// No world has this id (never created, or closed): `NOT_FOUND`.
-    #[error("world_id: no world {0:?} (never created, or closed)")]
+    #[error("world_id: no world {:?} (never created, or closed)", clip(.0))]
     UnknownWorld(String),
     /// No object has this id in the world: `INVALID_ARGUMENT`.
-    #[error("object_id: no object {0:?} in the world")]
+    #[error("object_id: no object {:?} in the world", clip(.0))]
     UnknownObject(String),
     /// The object is a fixed obstacle, which is never pushed: `INVALID_ARGUMENT`.
-    #[error("object_id: {0:?} is a fixed obstacle and cannot be pushed")]
+    #[error("object_id: {:?} is a fixed obstacle and cannot be pushed", clip(.0))]
     FixedObstacle(String),
     /// The object has fallen off the table: `FAILED_PRECONDITION` (the world's state, not the
     /// request, forbids it; reset the world to push it again).
-    #[error("object_id: {0:?} is off the table and cannot be pushed")]
+    #[error("object_id: {:?} is off the table and cannot be pushed", clip(.0))]
     OffTable(String),
     /// The server holds as many worlds as it may: `RESOURCE_EXHAUSTED` (close some).
     #[error("the server already holds its limit of {0} worlds; close some")]
     TooManyWorlds(usize),
+    /// The push was stopped before its end: `DEADLINE_EXCEEDED` (the client's deadline
+    /// passed), `CANCELLED` (the client went away), `UNAVAILABLE` (the server is shutting
+    /// down; retry elsewhere) or `OUT_OF_RANGE` (its bound of simulated time).
+    #[error("{0}")]
+    Interrupted(PhysicsError),
     /// The physics worker failed (a bug): `INTERNAL`.
     #[error("internal: {0}")]
     Internal(String),
@@ -52,6 +57,7 @@ impl From<PhysicsError> for SimRequestError {
                 field: what,
                 reason,
             },
+            e @ PhysicsError::Interrupted { .. } => Self::Interrupted(e),
         }
     }
 }
@@ -66,7 +72,15 @@ impl From<SimRequestError> for tonic::Status {
             SimRequestError::UnknownWorld(_) => tonic::Status::not_found(message),
             SimRequestError::OffTable(_) => tonic::Status::failed_precondition(message),
             SimRequestError::TooManyWorlds(_) => tonic::Status::resource_exhausted(message),
-            SimRequestError::Internal(_) => tonic::Status::internal(message),
+            SimRequestError::Interrupted(PhysicsError::Interrupted { why, .. }) => match why {
+                Interruption::Deadline => tonic::Status::deadline_exceeded(message),
+                Interruption::Cancelled => tonic::Status::cancelled(message),
+                Interruption::Shutdown => tonic::Status::unavailable(message),
+                Interruption::SimTime => tonic::Status::out_of_range(message),
+            },
+            SimRequestError::Interrupted(_) | SimRequestError::Internal(_) => {
+                tonic::Status::internal(message)
+            }
         }
     }
 }

@@ -6,7 +6,7 @@
 
 use taskspace_physics as phys;
 
-use crate::error::{finite, non_negative, positive, required};
+use crate::error::{bounded_id, clip, finite, non_negative, positive, required, within};
 use crate::v1;
 
 mod error;
@@ -21,13 +21,74 @@ fn invalid(field: impl Into<String>, reason: impl Into<String>) -> SimRequestErr
     }
 }
 
-/// A world id from a request: must not be empty.
+/// The range within which the bridge's f32 physics is accurate, meters: table edges, poses,
+/// sizes, polygon points and tip waypoints must lie within ±this. The engine runs in
+/// centimeters in f32; at 50 m from the origin a float's step is 5 µm, well below the 0.05 mm
+/// its contact tolerances need (at 1 km it is 0.1 mm, and a push drifts).
+pub const MAX_SIM_COORDINATE: f64 = 50.0;
+/// Largest |heading| accepted, radians (an f32 angle of 100 rad is exact to 8 µrad).
+pub const MAX_SIM_HEADING: f64 = 100.0;
+/// Largest mass of an object, kg.
+pub const MAX_MASS: f64 = 1e4;
+/// Largest friction coefficient.
+pub const MAX_FRICTION: f64 = 100.0;
+/// Largest tip height above the table, meters.
+pub const MAX_TIP_HEIGHT: f64 = 1.0;
+/// Most points per polygon unless the server is configured otherwise.
+pub const DEFAULT_MAX_POLYGON_POINTS: usize = 256;
+
+/// A world id from a request: must not be empty nor longer than
+/// [`MAX_ID_BYTES`](crate::error::MAX_ID_BYTES).
 pub fn world_id(id: &str) -> Result<String> {
     if id.is_empty() {
-        Err(invalid("world_id", "must not be empty"))
-    } else {
-        Ok(id.to_owned())
+        return Err(invalid("world_id", "must not be empty"));
     }
+    bounded_id("world_id", id)?;
+    Ok(id.to_owned())
+}
+
+/// An object id naming what to push or report: non-empty, bounded.
+fn object_id_from(id: &str) -> Result<String> {
+    if id.is_empty() {
+        return Err(invalid("object_id", "must not be empty"));
+    }
+    bounded_id("object_id", id)?;
+    Ok(id.to_owned())
+}
+
+/// Checks a scene's polygons against the server's limit of points per polygon, before any
+/// geometry is computed (the decomposition of a concave outline is super-linear in its points).
+pub fn check_polygon_points(scene: Option<&v1::Scene>, max: usize) -> Result<()> {
+    for (k, o) in scene.map_or(&[][..], |s| &s.objects[..]).iter().enumerate() {
+        if let Some(v1::Shape {
+            kind: Some(v1::shape::Kind::Polygon(v1::Polygon { points })),
+        }) = &o.shape
+            && points.len() > max
+        {
+            return Err(invalid(
+                format!("scene.objects[{k}].shape.polygon.points"),
+                format!(
+                    "{} points exceed this server's limit of {max} per polygon",
+                    points.len()
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A length within the accurate range: positive, at most [`MAX_SIM_COORDINATE`].
+fn sim_size(field: String, v: f64) -> Result<f64> {
+    Ok(within(
+        field.clone(),
+        positive(field, v)?,
+        MAX_SIM_COORDINATE,
+    )?)
+}
+
+/// A coordinate within the accurate range (±[`MAX_SIM_COORDINATE`]).
+fn sim_coordinate(field: impl Into<String>, v: f64) -> Result<f64> {
+    Ok(within(field, v, MAX_SIM_COORDINATE)?)
 }
 
 /// Re-roots a physics validation error at `prefix` (e.g. `scene.`).
@@ -40,13 +101,14 @@ fn rooted(e: phys::PhysicsError, prefix: &str) -> SimRequestError {
     }
 }
 
-/// A pose from the wire; every coordinate must be finite.
+/// A pose from the wire: x and y within ±[`MAX_SIM_COORDINATE`], the heading within
+/// ±[`MAX_SIM_HEADING`].
 pub fn pose_from(path: &str, msg: &v1::Pose2) -> Result<phys::Pose2> {
     let v1::Pose2 { x, y, theta } = msg;
     Ok(phys::Pose2::new(
-        finite(format!("{path}.x"), *x)?,
-        finite(format!("{path}.y"), *y)?,
-        finite(format!("{path}.theta"), *theta)?,
+        sim_coordinate(format!("{path}.x"), *x)?,
+        sim_coordinate(format!("{path}.y"), *y)?,
+        within(format!("{path}.theta"), *theta, MAX_SIM_HEADING)?,
     ))
 }
 
@@ -63,19 +125,19 @@ fn shape_from(path: &str, msg: &v1::Shape) -> Result<phys::Shape> {
     let v1::Shape { kind } = msg;
     match required(path, kind.as_ref())? {
         v1::shape::Kind::Disk(v1::Disk { radius }) => Ok(phys::Shape::Disk {
-            radius: positive(format!("{path}.disk.radius"), *radius)?,
+            radius: sim_size(format!("{path}.disk.radius"), *radius)?,
         }),
         v1::shape::Kind::Box(v1::Box { length, width }) => Ok(phys::Shape::Box {
-            length: positive(format!("{path}.box.length"), *length)?,
-            width: positive(format!("{path}.box.width"), *width)?,
+            length: sim_size(format!("{path}.box.length"), *length)?,
+            width: sim_size(format!("{path}.box.width"), *width)?,
         }),
         v1::shape::Kind::Polygon(v1::Polygon { points }) => {
             let mut out = Vec::with_capacity(points.len());
             for (k, p) in points.iter().enumerate() {
                 let v1::Point2 { x, y } = p;
                 out.push([
-                    finite(format!("{path}.polygon.points[{k}].x"), *x)?,
-                    finite(format!("{path}.polygon.points[{k}].y"), *y)?,
+                    sim_coordinate(format!("{path}.polygon.points[{k}].x"), *x)?,
+                    sim_coordinate(format!("{path}.polygon.points[{k}].y"), *y)?,
                 ]);
             }
             phys::geometry::Outline::new(&out)
@@ -96,12 +158,13 @@ pub fn scene_from(msg: &v1::Scene) -> Result<phys::SceneSpec> {
         y_max,
     } = required("scene.table", table.as_ref())?;
     let table = phys::Table {
-        x_min: finite("scene.table.x_min", *x_min)?,
-        x_max: finite("scene.table.x_max", *x_max)?,
-        y_min: finite("scene.table.y_min", *y_min)?,
-        y_max: finite("scene.table.y_max", *y_max)?,
+        x_min: sim_coordinate("scene.table.x_min", *x_min)?,
+        x_max: sim_coordinate("scene.table.x_max", *x_max)?,
+        y_min: sim_coordinate("scene.table.y_min", *y_min)?,
+        y_max: sim_coordinate("scene.table.y_max", *y_max)?,
     };
     let mut specs = Vec::with_capacity(objects.len());
+    let mut seen = std::collections::HashSet::new();
     for (k, o) in objects.iter().enumerate() {
         let path = format!("scene.objects[{k}]");
         let v1::Object {
@@ -112,6 +175,17 @@ pub fn scene_from(msg: &v1::Scene) -> Result<phys::SceneSpec> {
             movable,
             physics,
         } = o;
+        if id.is_empty() {
+            return Err(invalid(format!("{path}.id"), "must not be empty"));
+        }
+        bounded_id(format!("{path}.id"), id)?;
+        bounded_id(format!("{path}.class_name"), class_name)?;
+        if !seen.insert(id.as_str()) {
+            return Err(invalid(
+                format!("{path}.id"),
+                format!("duplicate id {:?}", clip(id)),
+            ));
+        }
         let shape = shape_from(
             &format!("{path}.shape"),
             required(format!("{path}.shape"), shape.as_ref())?,
@@ -123,11 +197,19 @@ pub fn scene_from(msg: &v1::Scene) -> Result<phys::SceneSpec> {
         let (mass, friction) = match physics {
             Some(v1::Physics { mass, friction }) => (
                 if *movable {
-                    positive(format!("{path}.physics.mass"), *mass)?
+                    within(
+                        format!("{path}.physics.mass"),
+                        positive(format!("{path}.physics.mass"), *mass)?,
+                        MAX_MASS,
+                    )?
                 } else {
                     finite(format!("{path}.physics.mass"), *mass)?
                 },
-                non_negative(format!("{path}.physics.friction"), *friction)?,
+                within(
+                    format!("{path}.physics.friction"),
+                    non_negative(format!("{path}.physics.friction"), *friction)?,
+                    MAX_FRICTION,
+                )?,
             ),
             None => (phys::scene::DEFAULT_MASS, phys::scene::DEFAULT_FRICTION),
         };
@@ -172,22 +254,47 @@ pub fn settings_from(msg: Option<&v1::SimSettings>) -> Result<phys::WorldSetting
             None => d.pusher_radius,
         },
         push_distance: match push_distance {
-            Some(v) => positive("settings.push_distance", *v)?,
+            Some(v) => {
+                let v = positive("settings.push_distance", *v)?;
+                if v > 1.0 {
+                    return Err(invalid(
+                        "settings.push_distance",
+                        format!("must be at most 1 m, got {v}"),
+                    ));
+                }
+                v
+            }
             None => d.push_distance,
         },
         push_speed: match push_speed {
             Some(v) => positive("settings.push_speed", *v)?,
             None => d.push_speed,
         },
-        position_noise: non_negative("settings.position_noise", *position_noise)?,
-        angle_noise: non_negative("settings.angle_noise", *angle_noise)?,
+        position_noise: within(
+            "settings.position_noise",
+            non_negative("settings.position_noise", *position_noise)?,
+            1.0,
+        )?,
+        angle_noise: within(
+            "settings.angle_noise",
+            non_negative("settings.angle_noise", *angle_noise)?,
+            std::f64::consts::PI,
+        )?,
         seed: *seed,
         tip_friction: match tip_friction {
-            Some(v) => non_negative("settings.tip_friction", *v)?,
+            Some(v) => within(
+                "settings.tip_friction",
+                non_negative("settings.tip_friction", *v)?,
+                MAX_FRICTION,
+            )?,
             None => d.tip_friction,
         },
         object_friction: match object_friction {
-            Some(v) => non_negative("settings.object_friction", *v)?,
+            Some(v) => within(
+                "settings.object_friction",
+                non_negative("settings.object_friction", *v)?,
+                MAX_FRICTION,
+            )?,
             None => d.object_friction,
         },
         dt: d.dt,
@@ -298,9 +405,7 @@ impl TryFrom<&v1::ApplyPrimitiveRequest> for ApplyPrimitive {
             primitive,
             distance,
         } = msg;
-        if object_id.is_empty() {
-            return Err(invalid("object_id", "must not be empty"));
-        }
+        let object_id = object_id_from(object_id)?;
         let distance = distance.map(|d| positive("distance", d)).transpose()?;
         if let Some(d) = distance
             && d > 1.0
@@ -309,7 +414,7 @@ impl TryFrom<&v1::ApplyPrimitiveRequest> for ApplyPrimitive {
         }
         Ok(ApplyPrimitive {
             world_id: world_id(id)?,
-            object_id: object_id.clone(),
+            object_id,
             primitive: primitive_from("primitive", *primitive)?,
             distance,
         })
@@ -352,10 +457,21 @@ impl TryFrom<&v1::ApplyTipPathRequest> for ApplyTipPath {
             height: *height,
         };
         path.validate().map_err(|e| rooted(e, ""))?;
+        for (i, w) in path.waypoints.iter().enumerate() {
+            sim_coordinate(format!("waypoints[{i}].x"), w.x)?;
+            sim_coordinate(format!("waypoints[{i}].y"), w.y)?;
+        }
+        if let Some(h) = path.height {
+            within("height", h, MAX_TIP_HEIGHT)?;
+        }
         Ok(ApplyTipPath {
             world_id: world_id(id)?,
             path,
-            object_id: (!object_id.is_empty()).then(|| object_id.clone()),
+            object_id: if object_id.is_empty() {
+                None
+            } else {
+                Some(object_id_from(object_id)?)
+            },
         })
     }
 }
@@ -568,5 +684,113 @@ mod tests {
         assert!(st.message().starts_with("object_id"), "{}", st.message());
         let off: SimRequestError = phys::PhysicsError::OffTable("x".into()).into();
         assert_eq!(status_of(off).code(), tonic::Code::FailedPrecondition);
+    }
+
+    #[test]
+    fn the_bridge_refuses_what_f32_physics_cannot_represent() {
+        let mut m = scene();
+        m.table.as_mut().unwrap().x_max = 1e6;
+        let e = scene_from(&m).unwrap_err();
+        assert!(e.to_string().starts_with("scene.table.x_max"), "{e}");
+        let mut m = scene();
+        m.table.as_mut().unwrap().y_max = 1e39;
+        assert!(
+            scene_from(&m)
+                .unwrap_err()
+                .to_string()
+                .starts_with("scene.table.y_max")
+        );
+        let mut m = scene();
+        m.objects[0].pose.as_mut().unwrap().y = -60.0;
+        assert!(
+            scene_from(&m)
+                .unwrap_err()
+                .to_string()
+                .starts_with("scene.objects[0].pose.y")
+        );
+        let t = v1::ApplyTipPathRequest {
+            world_id: "w".into(),
+            waypoints: vec![v1::TipWaypoint {
+                t: 0.0,
+                x: 1e5,
+                y: 0.0,
+            }],
+            object_id: String::new(),
+            height: None,
+        };
+        let e = ApplyTipPath::try_from(&t).unwrap_err();
+        assert!(e.to_string().starts_with("waypoints[0].x"), "{e}");
+    }
+
+    #[test]
+    fn push_distance_is_named_as_a_setting() {
+        let s = v1::SimSettings {
+            push_distance: Some(5.0),
+            ..Default::default()
+        };
+        let e = settings_from(Some(&s)).unwrap_err();
+        assert!(e.to_string().starts_with("settings.push_distance"), "{e}");
+    }
+
+    #[test]
+    fn ids_are_bounded_and_errors_echo_them_clipped() {
+        let long = "w".repeat(16 * 1024);
+        let e = world_id(&long).unwrap_err();
+        assert!(e.to_string().starts_with("world_id") && e.to_string().len() < 200);
+        let e = SimRequestError::UnknownWorld("q".repeat(255));
+        assert!(e.to_string().len() < 200, "{e}");
+        let mut m = scene();
+        m.objects[0].id = long.clone();
+        assert!(scene_from(&m).unwrap_err().to_string().len() < 200);
+        let mut m = scene();
+        m.objects.push(m.objects[0].clone());
+        m.objects[0].id = "d".repeat(200);
+        m.objects[1].id = "d".repeat(200);
+        let e = scene_from(&m).unwrap_err();
+        assert!(e.to_string().starts_with("scene.objects[1].id") && e.to_string().len() < 200);
+        let r = v1::ApplyPrimitiveRequest {
+            world_id: "w".into(),
+            object_id: long,
+            primitive: 1,
+            distance: None,
+        };
+        assert!(
+            ApplyPrimitive::try_from(&r)
+                .unwrap_err()
+                .to_string()
+                .starts_with("object_id")
+        );
+    }
+
+    #[test]
+    fn polygons_beyond_the_point_limit_are_refused_before_any_geometry() {
+        let mut m = scene();
+        m.objects[0].shape = Some(v1::Shape {
+            kind: Some(v1::shape::Kind::Polygon(v1::Polygon {
+                points: vec![v1::Point2 { x: 0.0, y: 0.0 }; 20_000],
+            })),
+        });
+        let e = check_polygon_points(Some(&m), 256).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("scene.objects[0].shape.polygon.points"),
+            "{e}"
+        );
+        assert!(check_polygon_points(Some(&scene()), 256).is_ok());
+    }
+
+    #[test]
+    fn interrupted_pushes_get_their_codes() {
+        use taskspace_physics::Interruption;
+        let code = |why| {
+            status_of(SimRequestError::from(phys::PhysicsError::Interrupted {
+                why,
+                sim_s: 1.0,
+            }))
+            .code()
+        };
+        assert_eq!(code(Interruption::Deadline), tonic::Code::DeadlineExceeded);
+        assert_eq!(code(Interruption::Cancelled), tonic::Code::Cancelled);
+        assert_eq!(code(Interruption::Shutdown), tonic::Code::Unavailable);
     }
 }

@@ -22,6 +22,15 @@ pub enum PhysicsError {
     /// The object has fallen off the table: primitives cannot be applied to it.
     #[error("object {0:?} is off the table and cannot be pushed")]
     OffTable(String),
+    /// A push was stopped before its end (see [`Interruption`]); the objects stay where the
+    /// cut-short push left them, the tip is lifted away.
+    #[error("the push was stopped after {sim_s:.3} s simulated: {why}")]
+    Interrupted {
+        /// Why it stopped.
+        why: Interruption,
+        /// Simulated seconds it had run.
+        sim_s: f64,
+    },
     /// A file of recorded pushes (or a scenario) could not be read.
     #[error("reading {what}: {reason}")]
     Format {
@@ -30,6 +39,30 @@ pub enum PhysicsError {
         /// Why it failed.
         reason: String,
     },
+}
+
+/// Why a push stopped early.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Interruption {
+    /// Its wall-clock deadline passed.
+    Deadline,
+    /// Its caller went away.
+    Cancelled,
+    /// The server is shutting down.
+    Shutdown,
+    /// It reached its bound of simulated time.
+    SimTime,
+}
+
+impl std::fmt::Display for Interruption {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Interruption::Deadline => "its deadline passed",
+            Interruption::Cancelled => "the caller went away",
+            Interruption::Shutdown => "the server is shutting down",
+            Interruption::SimTime => "it reached its bound of simulated time",
+        })
+    }
 }
 
 impl PhysicsError {

@@ -13,9 +13,9 @@ pub mod scene;
 pub mod tip_path;
 pub mod world;
 
-pub use error::{PhysicsError, Result};
+pub use error::{Interruption, PhysicsError, Result};
 pub use observe::{Displacement, Observation, ObservedObject};
 pub use primitive::Primitive;
 pub use scene::{ObjectSpec, Pose2, SceneSpec, Shape, Table, WorldSettings};
 pub use tip_path::{TipPath, TipWaypoint};
-pub use world::{PushOutcome, World};
+pub use world::{PushOutcome, StepBound, World};

@@ -3,11 +3,13 @@
 //! and the end-effector as a kinematic ball. Pushes run the ball along a tip path, lift it and
 //! let the world settle.
 
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use rapier3d::prelude::*;
 
-use crate::error::{PhysicsError, Result};
+use crate::error::{Interruption, PhysicsError, Result};
 use crate::geometry::Outline;
 use crate::observe::{Camera, Displacement, Observation, ObservedObject, wrap_angle};
 use crate::primitive::Primitive;
@@ -51,6 +53,65 @@ pub struct PushOutcome {
     pub observation: Observation,
     /// Wall-clock time the physics took on its (single) thread, seconds.
     pub cpu_s: f64,
+}
+
+/// What bounds one push's work, checked before every physics step: its simulated time, a
+/// wall-clock deadline, and flags set from outside (the caller went away, the server shuts
+/// down). `Default`: unbounded, as for local replays and benches.
+#[derive(Clone, Debug, Default)]
+pub struct StepBound {
+    /// Longest tip path accepted, simulated seconds (checked before stepping), and the bound
+    /// on the whole push's simulated time with the lift and settling (checked while stepping).
+    pub max_sim_s: Option<f64>,
+    /// Stop when this instant has passed.
+    pub deadline: Option<Instant>,
+    /// Stop when set: the caller went away.
+    pub cancel: Option<Arc<AtomicBool>>,
+    /// Stop when set: the server is shutting down.
+    pub shutdown: Option<Arc<AtomicBool>>,
+}
+
+/// Simulated seconds a push may take beyond its tip path: the lift and the settling.
+const AFTER_PATH_S: f64 = MAX_SETTLE + 1.0;
+
+impl StepBound {
+    fn check(&self, sim_s: f64) -> Result<()> {
+        let why = if self
+            .shutdown
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+        {
+            Interruption::Shutdown
+        } else if self
+            .cancel
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::Relaxed))
+        {
+            Interruption::Cancelled
+        } else if self.deadline.is_some_and(|d| Instant::now() >= d) {
+            Interruption::Deadline
+        } else if self.max_sim_s.is_some_and(|m| sim_s > m + AFTER_PATH_S) {
+            Interruption::SimTime
+        } else {
+            return Ok(());
+        };
+        Err(PhysicsError::Interrupted { why, sim_s })
+    }
+
+    /// Refuses a tip path longer than `max_sim_s` before any step, naming `field`.
+    fn admit(&self, path: &TipPath, field: &str, what: impl FnOnce() -> String) -> Result<()> {
+        match self.max_sim_s {
+            Some(max) if path.duration() > max => Err(PhysicsError::invalid(
+                field,
+                format!(
+                    "{} lasts {:.4e} s simulated, more than this server's limit of {max} s",
+                    what(),
+                    path.duration()
+                ),
+            )),
+            _ => Ok(()),
+        }
+    }
 }
 
 /// Gives every contact of the tip the tip's own friction coefficient.
@@ -325,7 +386,7 @@ impl World {
             sim_time: 0.0,
         };
         // Let the objects find their contacts with the table, then put them to sleep.
-        world.settle();
+        world.settle(&StepBound::default(), 0.0)?;
         world.sim_time = 0.0;
         Ok(world)
     }
@@ -435,7 +496,26 @@ impl World {
         primitive: Primitive,
         distance: Option<f64>,
     ) -> Result<PushOutcome> {
+        self.apply_primitive_within(id, primitive, distance, &StepBound::default())
+    }
+
+    /// [`World::apply_primitive`] within `bound`: a push whose path lasts longer than the
+    /// bound's simulated time is refused before it starts (naming `distance`, or
+    /// `settings.push_speed` for the world's own push distance), and the push stops at the
+    /// first step after its deadline passes or a flag is set.
+    pub fn apply_primitive_within(
+        &mut self,
+        id: &str,
+        primitive: Primitive,
+        distance: Option<f64>,
+        bound: &StepBound,
+    ) -> Result<PushOutcome> {
         let i = self.pushable(id)?;
+        let field = if distance.is_some() {
+            "distance"
+        } else {
+            "settings.push_speed"
+        };
         let distance = distance.unwrap_or(self.settings.push_distance);
         if !(distance.is_finite() && distance > 0.0 && distance <= 1.0) {
             return Err(PhysicsError::invalid(
@@ -454,7 +534,16 @@ impl World {
             self.settings.push_speed,
         );
         path.height = Some(self.bodies[i].height / 2.0);
-        self.push_and_report(&path, Some((i, seen)))
+        bound.admit(&path, field, || {
+            format!("a {distance} m push at {} m/s", self.settings.push_speed)
+        })?;
+        self.push_and_report(&path, Some((i, seen)), bound)
+    }
+
+    /// The longest push of this world's settings, simulated seconds: its push distance (plus
+    /// the approach) at its push speed.
+    pub fn push_duration(settings: &WorldSettings) -> f64 {
+        (settings.push_distance + crate::primitive::APPROACH_GAP) / settings.push_speed
     }
 
     /// Moves the tip along a path (lowered at the first waypoint, lifted after the last), lets
@@ -464,7 +553,22 @@ impl World {
         path: &TipPath,
         object_id: Option<&str>,
     ) -> Result<PushOutcome> {
+        self.apply_tip_path_within(path, object_id, &StepBound::default())
+    }
+
+    /// [`World::apply_tip_path`] within `bound` (see [`World::apply_primitive_within`]; a
+    /// path too long is refused naming its last waypoint's time).
+    pub fn apply_tip_path_within(
+        &mut self,
+        path: &TipPath,
+        object_id: Option<&str>,
+        bound: &StepBound,
+    ) -> Result<PushOutcome> {
         path.validate()?;
+        let last = path.waypoints.len() - 1;
+        bound.admit(path, &format!("waypoints[{last}].t"), || {
+            "the tip path".to_string()
+        })?;
         let report = match object_id {
             Some(id) => {
                 let i = self.pushable(id)?;
@@ -473,17 +577,24 @@ impl World {
             }
             None => None,
         };
-        self.push_and_report(path, report)
+        self.push_and_report(path, report, bound)
     }
 
     fn push_and_report(
         &mut self,
         path: &TipPath,
         report: Option<(usize, Pose2)>,
+        bound: &StepBound,
     ) -> Result<PushOutcome> {
         let started = Instant::now();
-        self.run_tip_path(path);
-        self.settle();
+        let t0 = self.sim_time;
+        if let Err(e) = self
+            .run_tip_path(path, bound, t0)
+            .and_then(|()| self.settle(bound, t0))
+        {
+            self.park_tip();
+            return Err(e);
+        }
         let cpu_s = started.elapsed().as_secs_f64();
         let observation = self.observe();
         let displacement =
@@ -507,9 +618,22 @@ impl World {
         self.settings.pusher_radius.min(lowest / 2.0)
     }
 
-    fn step(&mut self) {
+    /// One physics step, unless `bound` says stop (`t0`: the simulated time the push began).
+    fn step(&mut self, bound: &StepBound, t0: f64) -> Result<()> {
+        bound.check(self.sim_time - t0)?;
         self.physics.step_with_events(&self.hooks, &());
         self.sim_time += self.settings.dt;
+        Ok(())
+    }
+
+    /// Turns the tip's collider off and parks it high above where it is.
+    fn park_tip(&mut self) {
+        if let Some(c) = self.physics.colliders.get_mut(self.tip_collider) {
+            c.set_enabled(false);
+        }
+        let at = self.physics.bodies[self.tip].translation();
+        let (x, y) = (at.x, at.y);
+        self.set_tip(Vector::new(x, y, len(PARK_HEIGHT)), true);
     }
 
     fn set_tip(&mut self, p: Vector, teleport: bool) {
@@ -521,7 +645,7 @@ impl World {
         }
     }
 
-    fn run_tip_path(&mut self, path: &TipPath) {
+    fn run_tip_path(&mut self, path: &TipPath, bound: &StepBound, t0: f64) -> Result<()> {
         let z = path.height.unwrap_or_else(|| self.default_tip_height());
         let start = path.position_at(0.0);
         self.set_tip(v3(start[0], start[1], z), true);
@@ -533,7 +657,7 @@ impl World {
         for k in 1..=steps {
             let p = path.position_at(k as f64 * dt);
             self.set_tip(v3(p[0], p[1], z), false);
-            self.step();
+            self.step(bound, t0)?;
         }
         // Lift straight up until clear of the tallest object, then park.
         let top = self.bodies.iter().map(|b| b.height).fold(0.0, f64::max)
@@ -544,17 +668,18 @@ impl World {
         while h < top {
             h = (h + LIFT_SPEED * dt).min(top);
             self.set_tip(v3(end[0], end[1], h), false);
-            self.step();
+            self.step(bound, t0)?;
         }
         if let Some(c) = self.physics.colliders.get_mut(self.tip_collider) {
             c.set_enabled(false);
         }
         self.set_tip(v3(end[0], end[1], PARK_HEIGHT), true);
+        Ok(())
     }
 
     /// Steps until every awake object is (nearly) at rest for a few steps, then puts them to
     /// sleep so that later pushes stay cheap.
-    fn settle(&mut self) {
+    fn settle(&mut self, bound: &StepBound, t0: f64) -> Result<()> {
         let dt = self.settings.dt;
         let quiet_needed = (0.05 / dt).ceil() as usize;
         let mut quiet = 0;
@@ -575,7 +700,7 @@ impl World {
             } else {
                 quiet = 0;
             }
-            self.step();
+            self.step(bound, t0)?;
             t += dt;
         }
         for b in &self.bodies {
@@ -587,6 +712,7 @@ impl World {
                 rb.sleep();
             }
         }
+        Ok(())
     }
 }
 
@@ -653,7 +779,7 @@ mod tests {
         };
         let mut w = World::new(scene, WorldSettings::default()).unwrap();
         for _ in 0..60 {
-            w.step();
+            w.step(&StepBound::default(), 0.0).unwrap();
         }
         let p = w.true_pose("a").unwrap();
         assert!(
@@ -882,5 +1008,55 @@ mod tests {
         let out = w.apply_tip_path(&path, Some("a")).unwrap();
         let d = out.displacement.unwrap();
         assert!((d.dy - 0.03).abs() < 0.006 && d.dx.abs() < 0.003, "{d:?}");
+    }
+
+    #[test]
+    fn a_bounded_push_is_refused_when_too_long_and_stops_when_told() {
+        let scene = SceneSpec {
+            table: table(),
+            objects: vec![boxed("a", 0.5, 0.5, 0.0)],
+        };
+        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        let bound = StepBound {
+            max_sim_s: Some(60.0),
+            ..StepBound::default()
+        };
+        let slow = TipPath::straight([0.5, 0.3], [0.5, 0.48], 1e-6);
+        let e = w.apply_tip_path_within(&slow, None, &bound).unwrap_err();
+        assert!(e.to_string().starts_with("waypoints[1].t"), "{e}");
+        assert_eq!(w.sim_time(), 0.0, "refused before any step");
+
+        let flag = Arc::new(AtomicBool::new(true));
+        let cancelled = StepBound {
+            cancel: Some(flag),
+            ..StepBound::default()
+        };
+        let path = TipPath::straight([0.5, 0.3], [0.5, 0.48], 0.1);
+        let e = w
+            .apply_tip_path_within(&path, Some("a"), &cancelled)
+            .unwrap_err();
+        assert!(matches!(
+            e,
+            PhysicsError::Interrupted {
+                why: Interruption::Cancelled,
+                ..
+            }
+        ));
+        let late = StepBound {
+            deadline: Some(Instant::now()),
+            ..StepBound::default()
+        };
+        let e = w
+            .apply_primitive_within("a", Primitive::PushPosX, None, &late)
+            .unwrap_err();
+        assert!(matches!(
+            e,
+            PhysicsError::Interrupted {
+                why: Interruption::Deadline,
+                ..
+            }
+        ));
+        // The world still pushes afterwards.
+        w.apply_primitive("a", Primitive::PushPosX, None).unwrap();
     }
 }
