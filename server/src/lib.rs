@@ -18,6 +18,7 @@ pub use taskspace_proto::security::Security;
 use taskspace_proto::v1::planner_server::PlannerServer;
 use tokio::net::TcpListener;
 use tokio_stream::wrappers::TcpListenerStream;
+use tonic::codec::CompressionEncoding;
 use tonic::service::interceptor::InterceptedService;
 
 /// Errors starting or running the server.
@@ -65,7 +66,10 @@ pub async fn serve_with(
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1()?;
     let planner = InterceptedService::new(
-        PlannerServer::new(service).max_decoding_message_size(max_bytes),
+        PlannerServer::new(service)
+            .max_decoding_message_size(max_bytes)
+            .accept_compressed(CompressionEncoding::Gzip)
+            .send_compressed(CompressionEncoding::Gzip),
         security.interceptor(),
     );
     let mut builder = tonic::transport::Server::builder();

@@ -54,13 +54,13 @@ impl Observer for StreamObserver<'_> {
             nodes: stats.nodes as u64,
             elapsed_s: stats.elapsed.as_secs_f64(),
         });
-        if self
-            .tx
-            .blocking_send(Ok(v1::PlanUpdate {
-                update: Some(update),
-            }))
-            .is_err()
-        {
+        // An improvement too large to stream is skipped (the final message says what).
+        let Ok(update) = crate::service::fit(v1::PlanUpdate {
+            update: Some(update),
+        }) else {
+            return;
+        };
+        if self.tx.blocking_send(Ok(update)).is_err() {
             self.stop.stop();
         }
     }

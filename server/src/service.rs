@@ -11,13 +11,13 @@ use std::time::{Duration, Instant};
 use taskspace_core::{
     Constraints, Outcome, Stall, StopFlag, Termination, constraints::DEFAULT_PUSHER_RADIUS,
 };
-use taskspace_proto::plan::{plan_to, reason_to, status_to, term_costs, violation_to};
+use taskspace_proto::plan::{plan_to, reason_to, status_to, term_costs, violations_to};
 use taskspace_proto::v1::planner_server::Planner;
 use taskspace_proto::{ApiError, EvaluateJob, FieldError, PlanJob, v1};
 use tokio::sync::{Semaphore, mpsc};
 use tokio_stream::Stream;
 use tokio_stream::wrappers::ReceiverStream;
-use tracing::{Instrument, info, info_span, warn};
+use tracing::{Instrument, error, info, info_span, warn};
 
 /// An improvement counts against a stall when it lowers the best cost by this share of the
 /// gain made so far (`options.stall_ms`).
@@ -202,23 +202,21 @@ impl Planner for PlannerService {
         tokio::task::spawn_blocking(move || {
             let _entered = worker_span.enter();
             let started = Instant::now();
-            let observer = StreamObserver {
-                tx: tx.clone(),
-                job: &job,
-                stop: flag,
-            };
-            let outcome = taskspace_core::plan_parallel(
-                &job.problem,
-                &job.options,
+            let last = run_job(
+                id,
+                &job,
                 &termination,
-                job.seed,
-                &observer,
+                &tx,
+                flag,
+                taskspace_core::plan_parallel,
             );
             drop(busy);
-            worker_span.record("outcome", format!("{:?}", outcome.status));
             worker_span.record("ms", started.elapsed().as_millis() as u64);
-            info!(nodes = outcome.nodes, cost = outcome.plan.cost, pushes = outcome.plan.len(), reason = ?outcome.reason, "finished");
-            let _ = tx.blocking_send(Ok(finished(&job, &outcome)));
+            if let Ok(outcome) = &last {
+                worker_span.record("outcome", format!("{:?}", outcome.status));
+                info!(nodes = outcome.nodes, cost = outcome.plan.cost, pushes = outcome.plan.len(), reason = ?outcome.reason, "finished");
+            }
+            let _ = tx.blocking_send(last.and_then(|outcome| fit(finished(&job, &outcome))));
             drop(permit);
         });
         let stream = Guarded {
@@ -240,23 +238,103 @@ impl Planner for PlannerService {
         async move {
             self.check_size(msg.scene.as_ref())?;
             let job = EvaluateJob::try_from(&msg).map_err(ApiError::from)?;
-            let poses = &job.state.poses;
-            let constraints = Constraints::new(&job.scene, DEFAULT_PUSHER_RADIUS);
-            let violations: Vec<_> = constraints
-                .violations(poses)
-                .iter()
-                .map(|v| violation_to(&job.scene, v))
-                .collect();
-            Ok(tonic::Response::new(v1::EvaluateResponse {
-                cost: job.objective.cost(poses),
-                terms: term_costs(&job.objective, poses),
-                valid: violations.is_empty(),
-                violations,
-            }))
+            let id = self.next_id.fetch_add(1, Ordering::Relaxed);
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| evaluate(&job)))
+                .map_err(|panic| internal_panic(id, "evaluating", panic.as_ref()))?
+                .map(tonic::Response::new)
         }
         .instrument(span)
         .await
     }
+}
+
+/// Judges a state: cost, terms, constraints. Never answers a non-finite number.
+fn evaluate(job: &EvaluateJob) -> Result<v1::EvaluateResponse, tonic::Status> {
+    let poses = &job.state.poses;
+    let constraints = Constraints::new(&job.scene, DEFAULT_PUSHER_RADIUS);
+    let violations = constraints.violations(poses);
+    let cost = job.objective.cost(poses);
+    let terms = term_costs(&job.objective, poses);
+    if !cost.is_finite() || terms.iter().any(|t| !t.cost.is_finite()) {
+        return Err(ApiError::from(FieldError::new(
+            "objective",
+            format!("the cost at these poses is not a finite number ({cost})"),
+        ))
+        .into());
+    }
+    Ok(v1::EvaluateResponse {
+        cost,
+        terms,
+        valid: violations.is_empty(),
+        violations: violations_to(&job.scene, &violations),
+    })
+}
+
+/// The core's planner, as `plan_parallel` is called.
+type PlanFn = fn(
+    &taskspace_core::Problem,
+    &taskspace_core::Options,
+    &Termination,
+    u64,
+    &dyn taskspace_core::Observer,
+) -> Outcome;
+
+/// Runs one planning job on the current (blocking) thread, streaming improvements into `tx`.
+/// A panic anywhere in the planner becomes `INTERNAL` with its message, logged with the
+/// request id: a stream must never end OK without its `PlanFinished`.
+fn run_job(
+    id: u64,
+    job: &PlanJob,
+    termination: &Termination,
+    tx: &mpsc::Sender<Result<v1::PlanUpdate, tonic::Status>>,
+    stop: StopFlag,
+    plan: PlanFn,
+) -> Result<Outcome, tonic::Status> {
+    let observer = StreamObserver {
+        tx: tx.clone(),
+        job,
+        stop,
+    };
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        plan(&job.problem, &job.options, termination, job.seed, &observer)
+    }))
+    .map_err(|panic| internal_panic(id, "planning", panic.as_ref()))
+}
+
+/// The `INTERNAL` status of a panic, logged with the request id.
+fn internal_panic(id: u64, what: &str, panic: &(dyn std::any::Any + Send)) -> tonic::Status {
+    let message = panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without a message".into());
+    error!(request = id, panic = %message, "{what} panicked");
+    ApiError::Internal(format!(
+        "{what} failed on the server (request {id}): {}",
+        taskspace_proto::error::clip(&message)
+    ))
+    .into()
+}
+
+/// Largest message this server streams: gRPC clients refuse more than 4 MiB by default.
+pub const MAX_STREAMED_BYTES: usize = 4 * 1024 * 1024 - 1024;
+
+/// The update, or `RESOURCE_EXHAUSTED` if it would encode to more than
+/// [`MAX_STREAMED_BYTES`] (no accepted request reaches it: ids are bounded and violations
+/// listed up to `MAX_VIOLATIONS`; this is the backstop).
+pub(crate) fn fit(update: v1::PlanUpdate) -> Result<v1::PlanUpdate, tonic::Status> {
+    let n = prost::Message::encoded_len(&update);
+    if n > MAX_STREAMED_BYTES {
+        warn!(
+            bytes = n,
+            "an update would exceed the streamed message limit"
+        );
+        return Err(ApiError::Exhausted(format!(
+            "the plan would encode to {n} bytes, more than the {MAX_STREAMED_BYTES} a client accepts; ask for fewer nodes or shorter ids"
+        ))
+        .into());
+    }
+    Ok(update)
 }
 
 fn finished(job: &PlanJob, outcome: &Outcome) -> v1::PlanUpdate {
@@ -274,11 +352,126 @@ fn finished(job: &PlanJob, outcome: &Outcome) -> v1::PlanUpdate {
             nodes: outcome.nodes as u64,
             elapsed_s: outcome.elapsed.as_secs_f64(),
             initial_cost: outcome.initial_cost,
-            violations: outcome
-                .violations
-                .iter()
-                .map(|v| violation_to(scene, v))
-                .collect(),
+            violations: violations_to(scene, &outcome.violations),
         })),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small valid request: two disks on a table, SPREAD, a model for every primitive.
+    fn request() -> v1::PlanRequest {
+        let disk = |id: &str, x: f64| v1::Object {
+            id: id.into(),
+            class_name: "disk".into(),
+            shape: Some(v1::Shape {
+                kind: Some(v1::shape::Kind::Disk(v1::Disk { radius: 0.05 })),
+            }),
+            pose: Some(v1::Pose2 {
+                x,
+                y: 0.4,
+                theta: 0.0,
+            }),
+            movable: true,
+            physics: None,
+        };
+        let primitives = (1..=6)
+            .map(|p| v1::PrimitiveModel {
+                primitive: p,
+                mean: Some(v1::Displacement {
+                    dx: 0.01,
+                    dy: 0.0,
+                    dtheta: 0.0,
+                }),
+                covariance: vec![],
+                std: None,
+                samples: 1,
+            })
+            .collect();
+        v1::PlanRequest {
+            scene: Some(v1::Scene {
+                table: Some(v1::Table {
+                    x_min: 0.0,
+                    x_max: 1.0,
+                    y_min: 0.0,
+                    y_max: 0.8,
+                }),
+                objects: vec![disk("a", 0.4), disk("b", 0.6)],
+            }),
+            objective: Some(v1::Objective {
+                terms: vec![v1::Term {
+                    kind: v1::TermKind::Spread as i32,
+                    select: vec!["*".into()],
+                    weight: 1.0,
+                    target: None,
+                    period: None,
+                }],
+            }),
+            models: vec![v1::ActionModel {
+                key: Some(v1::action_model::Key::ClassName("disk".into())),
+                primitives,
+            }],
+            options: None,
+            target_poses: vec![],
+            warm_start: vec![],
+        }
+    }
+
+    fn panicking_planner(
+        _: &taskspace_core::Problem,
+        _: &taskspace_core::Options,
+        _: &Termination,
+        _: u64,
+        _: &dyn taskspace_core::Observer,
+    ) -> Outcome {
+        panic!("index out of bounds: the planner broke");
+    }
+
+    #[test]
+    fn a_panicking_planner_answers_internal_with_its_message() {
+        let job = PlanJob::try_from(&request()).unwrap();
+        let (tx, _rx) = mpsc::channel(4);
+        let stop = StopFlag::new();
+        let termination = Termination::MaxNodes(10);
+        let status = run_job(7, &job, &termination, &tx, stop, panicking_planner).unwrap_err();
+        assert_eq!(status.code(), tonic::Code::Internal);
+        assert!(
+            status.message().contains("request 7")
+                && status.message().contains("the planner broke"),
+            "{}",
+            status.message()
+        );
+        let outcome = run_job(
+            8,
+            &job,
+            &termination,
+            &tx,
+            StopFlag::new(),
+            taskspace_core::plan_parallel,
+        );
+        assert!(outcome.is_ok());
+    }
+
+    #[test]
+    fn an_oversized_update_is_refused_not_streamed() {
+        let big = v1::PlanUpdate {
+            update: Some(v1::plan_update::Update::Improved(v1::PlanImproved {
+                plan: Some(v1::Plan {
+                    final_poses: (0..20_000)
+                        .map(|i| v1::ObjectPose {
+                            id: format!("{i:0>256}"),
+                            pose: None,
+                        })
+                        .collect(),
+                    ..Default::default()
+                }),
+                nodes: 0,
+                elapsed_s: 0.0,
+            })),
+        };
+        assert_eq!(fit(big).unwrap_err().code(), tonic::Code::ResourceExhausted);
+        assert!(fit(v1::PlanUpdate::default()).is_ok());
     }
 }
