@@ -503,3 +503,82 @@ async fn fractional_steps_replay_by_the_proto_contract() {
     let steps = done.plan.unwrap().steps;
     assert!(!steps.is_empty() && steps.iter().all(|s| s.fraction == 0.0));
 }
+
+/// Streams `request`, returning every reported best cost (improvements and progress) and the
+/// final message.
+async fn reported_costs(
+    client: &mut taskspace_proto::v1::planner_client::PlannerClient<taskspace_client::plan::Conn>,
+    request: v1::PlanRequest,
+) -> (Vec<f64>, v1::PlanFinished) {
+    let mut stream = client.plan(request).await.unwrap().into_inner();
+    let mut costs = Vec::new();
+    while let Some(u) = stream.message().await.expect("stream") {
+        match u.update.expect("update set") {
+            v1::plan_update::Update::Improved(i) => costs.push(i.plan.unwrap().cost),
+            v1::plan_update::Update::Progress(p) => costs.push(p.best_cost),
+            v1::plan_update::Update::Finished(f) => return (costs, f),
+        }
+    }
+    panic!("stream ended without a final message");
+}
+
+#[tokio::test]
+async fn the_final_plan_is_the_cheapest_reported_and_a_met_target_is_exact() {
+    let server = start_planner(Default::default()).await;
+    let mut client = connect(&server.url).await.unwrap();
+    // Progress reported the best node's cost, whose plan had not been extracted, and a
+    // target met by a node whose shortcut plan missed it stopped as TARGET_COST with an
+    // approximate plan: each of these cases broke one or the other.
+    let cases = [
+        ("tset3", 1, None),
+        ("tset3", 2, None),
+        ("tset3", 3, Some(-1.09)),
+        ("tset3", 6, Some(-1.09)),
+        ("tset6", 2, None),
+    ];
+    for (scenario, seed, target) in cases {
+        let r = plan_request(
+            scenario,
+            v1::PlannerOptions {
+                budget_ms: 60_000,
+                max_nodes: 4000,
+                target_cost: target,
+                seed,
+                progress_interval_ms: Some(1),
+                ..Default::default()
+            },
+        );
+        let (costs, done) = reported_costs(&mut client, r).await;
+        let cost = done.plan.as_ref().unwrap().cost;
+        for c in &costs {
+            assert!(
+                cost <= c + 1e-9,
+                "seed {seed}: final {cost} above a reported {c}"
+            );
+        }
+        if done.reason == v1::StopReason::TargetCost as i32 {
+            assert_eq!(done.status, v1::PlannerStatus::ExactSolution as i32);
+            assert!(
+                cost <= target,
+                "seed {seed}: TARGET_COST means {cost} <= {target}"
+            );
+        }
+    }
+}
+
+#[tokio::test]
+async fn a_search_cut_before_its_first_round_is_a_timeout_not_no_improvement() {
+    let server = start_planner(Default::default()).await;
+    let mut client = connect(&server.url).await.unwrap();
+    let r = plan_request(
+        "tset3",
+        v1::PlannerOptions {
+            budget_ms: 60_000,
+            max_nodes: 1,
+            ..Default::default()
+        },
+    );
+    let (_, done) = collect(client.plan(r).await.unwrap().into_inner()).await;
+    assert_eq!(done.status, v1::PlannerStatus::Timeout as i32);
+    assert_eq!(done.reason, v1::StopReason::MaxNodes as i32);
+}

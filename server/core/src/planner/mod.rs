@@ -151,8 +151,12 @@ pub fn plan(
     }
     let mut search = Search::new(problem, options, termination, rng, observer);
     let (reason, plan) = search.run();
-    let nodes = search.nodes();
-    finish(problem, termination, reason, plan, nodes, started)
+    let run = Run {
+        reason,
+        nodes: search.nodes(),
+        searched: search.searched(),
+    };
+    finish(problem, termination, run, plan, started)
 }
 
 /// Plans with `options.workers` independent trees on as many threads, seeded `seed`,
@@ -178,7 +182,7 @@ pub fn plan_parallel(
         inner: observer,
         best: Mutex::new(f64::INFINITY),
     };
-    let results: Vec<(StopReason, Plan, usize)> = std::thread::scope(|scope| {
+    let results: Vec<(StopReason, Plan, usize, bool)> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..workers)
             .map(|k| {
                 let global = &global;
@@ -187,13 +191,14 @@ pub fn plan_parallel(
                         rand_chacha::ChaCha8Rng::seed_from_u64(seed.wrapping_add(k as u64));
                     let mut search = Search::new(problem, options, termination, &mut rng, global);
                     let (reason, plan) = search.run();
-                    (reason, plan, search.nodes())
+                    (reason, plan, search.nodes(), search.searched())
                 })
             })
             .collect();
         handles.into_iter().filter_map(|h| h.join().ok()).collect()
     });
     let nodes = results.iter().map(|r| r.2).sum();
+    let searched = results.iter().any(|r| r.3);
     let reason = results
         .iter()
         .map(|r| r.0)
@@ -204,7 +209,20 @@ pub fn plan_parallel(
         .map(|r| r.1)
         .min_by(|a, b| a.cost.total_cmp(&b.cost).then(a.len().cmp(&b.len())))
         .unwrap_or_else(|| Plan::empty(problem));
-    finish(problem, termination, reason, plan, nodes, started)
+    let run = Run {
+        reason,
+        nodes,
+        searched,
+    };
+    finish(problem, termination, run, plan, started)
+}
+
+/// How a search (or all workers) ended.
+struct Run {
+    reason: StopReason,
+    nodes: usize,
+    /// Whether the search finished its first round before it stopped.
+    searched: bool,
 }
 
 fn invalid_start(problem: &Problem, started: Instant) -> Option<Outcome> {
@@ -227,11 +245,15 @@ fn invalid_start(problem: &Problem, started: Instant) -> Option<Outcome> {
 fn finish(
     problem: &Problem,
     termination: &Termination,
-    reason: StopReason,
+    run: Run,
     plan: Plan,
-    nodes: usize,
     started: Instant,
 ) -> Outcome {
+    let Run {
+        reason,
+        nodes,
+        searched,
+    } = run;
     let initial_cost = problem.objective.cost(&problem.start.poses);
     let improved = plan.cost < initial_cost - 1e-12;
     let plan = if improved { plan } else { Plan::empty(problem) };
@@ -241,8 +263,10 @@ fn finish(
         PlannerStatus::ExactSolution
     } else if improved {
         PlannerStatus::ApproximateSolution
-    } else {
+    } else if searched {
         PlannerStatus::NoImprovement
+    } else {
+        PlannerStatus::Timeout
     };
     Outcome {
         status,

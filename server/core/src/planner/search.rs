@@ -140,12 +140,25 @@ impl<'a> Search<'a> {
         self.tree.len()
     }
 
-    /// True once the termination condition holds (remembered).
+    /// True when the search finished its first round (the start's descent and one DIRECTGD
+    /// round, or one extension without DIRECTGD) before it stopped.
+    pub(crate) fn searched(&self) -> bool {
+        self.iterations > 0
+    }
+
+    /// True once the termination condition holds (remembered). A target is met only by a
+    /// plan that can be returned: when the best node reaches it, the plan is extracted first.
     pub(crate) fn should_stop(&mut self) -> bool {
         if self.stop.is_none() {
-            self.stop = self
+            let node_cost = self.tree.node(self.best).cost;
+            if self
                 .termination
-                .check(self.tree.len(), self.tree.node(self.best).cost);
+                .target_cost()
+                .is_some_and(|t| node_cost <= t)
+            {
+                self.refresh_kept();
+            }
+            self.stop = self.termination.check(self.tree.len(), node_cost);
         }
         self.stop.is_some()
     }
@@ -298,20 +311,31 @@ impl<'a> Search<'a> {
             .collect()
     }
 
+    /// The best node's plan, shortcut if enabled — unless shortcutting gives back the cost
+    /// that reached the target, when the plan as grown is returned.
     fn best_plan(&self) -> Plan {
         let actions = self.tree.actions_to(self.best);
         let plan = Plan::replay(self.problem, &actions).expect("every tree edge was validated");
-        if self.options.shortcut {
-            shortcut(self.problem, plan, &|| self.termination.out_of_time())
-        } else {
+        if !self.options.shortcut {
+            return plan;
+        }
+        let short = shortcut(self.problem, plan.clone(), &|| {
+            self.termination.out_of_time()
+        });
+        let meets = |p: &Plan| self.termination.target_cost().is_some_and(|t| p.cost <= t);
+        if meets(&plan) && !meets(&short) {
             plan
+        } else {
+            short
         }
     }
 
     fn stats(&self) -> Stats {
         Stats {
             nodes: self.tree.len(),
-            best_cost: self.emitted_cost.min(self.tree.node(self.best).cost),
+            // The cost of a plan that exists (reported or kept), never of a node whose plan
+            // has not been extracted: the final plan is never costlier than a reported best.
+            best_cost: self.emitted_cost.min(self.kept.cost),
             elapsed: self.started.elapsed(),
         }
     }
