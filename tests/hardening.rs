@@ -129,6 +129,7 @@ async fn every_malformed_bridge_request_gets_its_code_and_health_still_answers()
         max_objects: 4,
         max_waypoints: 8,
         max_message_bytes: 64 * 1024,
+        ..Default::default()
     };
     let server = start_sim_with(limits, Security::default()).await;
     let mut c = connect_bridge(&server.url, &Default::default())
