@@ -367,6 +367,11 @@ async fn main() -> anyhow::Result<()> {
                 }
             }
             print!("{}", bench::format_rows(&rows));
+            let planner = embedded::start_planner(taskspace_server::Limits::default()).await?;
+            let tset3 = scenario::Scenario::load(std::path::Path::new("scenarios/tset3.json"))?;
+            let latency =
+                taskspace_client::latency::first_plan_latency(&planner.url, &tset3).await?;
+            println!("{}", latency.format());
         }
     }
     Ok(())

@@ -17,7 +17,6 @@ use std::future::Future;
 pub use taskspace_proto::security::Security;
 use taskspace_proto::v1::planner_server::PlannerServer;
 use tokio::net::TcpListener;
-use tokio_stream::wrappers::TcpListenerStream;
 use tonic::codec::CompressionEncoding;
 use tonic::service::interceptor::InterceptedService;
 
@@ -80,7 +79,12 @@ pub async fn serve_with(
         .add_service(health)
         .add_service(reflection)
         .add_service(planner)
-        .serve_with_incoming_shutdown(TcpListenerStream::new(listener), shutdown)
+        .serve_with_incoming_shutdown(
+            // TCP_NODELAY: a streamed plan (or a push's outcome) leaves at once instead of
+            // waiting out Nagle and the peer's delayed ACK (≈ 40 ms a message).
+            tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
+            shutdown,
+        )
         .await?;
     Ok(())
 }

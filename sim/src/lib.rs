@@ -24,7 +24,6 @@ pub use taskspace_proto::security::Security;
 use std::future::Future;
 use taskspace_proto::v1::bridge_server::BridgeServer;
 use tokio::net::TcpListener;
-use tokio_stream::wrappers::TcpListenerStream;
 use tonic::codec::CompressionEncoding;
 use tonic::service::interceptor::InterceptedService;
 
@@ -95,7 +94,12 @@ pub async fn serve_with(
         .add_service(health)
         .add_service(reflection)
         .add_service(bridge)
-        .serve_with_incoming_shutdown(TcpListenerStream::new(listener), shutdown)
+        .serve_with_incoming_shutdown(
+            // TCP_NODELAY: a streamed plan (or a push's outcome) leaves at once instead of
+            // waiting out Nagle and the peer's delayed ACK (≈ 40 ms a message).
+            tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
+            shutdown,
+        )
         .await?;
     Ok(())
 }
