@@ -334,46 +334,76 @@ async fn main() -> anyhow::Result<()> {
             if closed_loop {
                 return bench_closed_loop(scenarios, seeds, &refs, json, report.as_deref()).await;
             }
-            let files = if scenarios.is_empty() {
-                default_scenarios()?
-            } else {
-                scenarios
+            let settings = PlannerBench {
+                seeds,
+                budget: Duration::from_millis(budget_ms),
+                gd_only,
+                json,
             };
-            let mut rows = Vec::new();
-            for file in files {
-                let s = scenario::Scenario::load(&file)?;
-                let r = refs.get(&s.name).with_context(|| {
-                    format!("{} has no entry in {}", s.name, reference.display())
-                })?;
-                for gd in if gd_only {
-                    vec![true]
-                } else {
-                    vec![true, false]
-                } {
-                    let row =
-                        bench::bench_scenario(&s, r, gd, seeds, Duration::from_millis(budget_ms))?;
-                    if json {
-                        println!("{}", serde_json::to_string(&row)?);
-                    }
-                    eprint!(
-                        "{}",
-                        bench::format_rows(std::slice::from_ref(&row))
-                            .lines()
-                            .nth(1)
-                            .map(|l| format!("{l}\n"))
-                            .unwrap_or_default()
-                    );
-                    rows.push(row);
-                }
-            }
-            print!("{}", bench::format_rows(&rows));
-            let planner = embedded::start_planner(taskspace_server::Limits::default()).await?;
-            let tset3 = scenario::Scenario::load(std::path::Path::new("scenarios/tset3.json"))?;
-            let latency =
-                taskspace_client::latency::first_plan_latency(&planner.url, &tset3).await?;
-            println!("{}", latency.format());
+            bench_planner(scenarios, &refs, &reference, &settings).await?;
         }
     }
+    Ok(())
+}
+
+/// What `taskspace bench` runs without `--loop`.
+struct PlannerBench {
+    seeds: u64,
+    budget: Duration,
+    gd_only: bool,
+    json: bool,
+}
+
+/// `taskspace bench`: the paper's Fig. 9 columns per scenario, with and without DIRECTGD, then
+/// the first plan's client-side latency over loopback gRPC.
+async fn bench_planner(
+    scenarios: Vec<PathBuf>,
+    refs: &std::collections::BTreeMap<String, scenario::Reference>,
+    reference: &std::path::Path,
+    settings: &PlannerBench,
+) -> anyhow::Result<()> {
+    let PlannerBench {
+        seeds,
+        budget,
+        gd_only,
+        json,
+    } = *settings;
+    let files = if scenarios.is_empty() {
+        default_scenarios()?
+    } else {
+        scenarios
+    };
+    let mut rows = Vec::new();
+    for file in files {
+        let s = scenario::Scenario::load(&file)?;
+        let r = refs
+            .get(&s.name)
+            .with_context(|| format!("{} has no entry in {}", s.name, reference.display()))?;
+        for gd in if gd_only {
+            vec![true]
+        } else {
+            vec![true, false]
+        } {
+            let row = bench::bench_scenario(&s, r, gd, seeds, budget)?;
+            if json {
+                println!("{}", serde_json::to_string(&row)?);
+            }
+            eprint!(
+                "{}",
+                bench::format_rows(std::slice::from_ref(&row))
+                    .lines()
+                    .nth(1)
+                    .map(|l| format!("{l}\n"))
+                    .unwrap_or_default()
+            );
+            rows.push(row);
+        }
+    }
+    print!("{}", bench::format_rows(&rows));
+    let planner = embedded::start_planner(taskspace_server::Limits::default()).await?;
+    let tset3 = scenario::Scenario::load(std::path::Path::new("scenarios/tset3.json"))?;
+    let latency = taskspace_client::latency::first_plan_latency(&planner.url, &tset3).await?;
+    println!("{}", latency.format());
     Ok(())
 }
 
