@@ -156,13 +156,18 @@ impl Scenario {
             path: p.clone(),
             source,
         })?;
-        let s: Scenario = serde_json::from_str(&text).map_err(|source| ScenarioError::Json {
-            path: p.clone(),
+        Self::from_json(&text, &p)
+    }
+
+    /// Reads a scenario from its JSON text; `origin` names it in errors.
+    pub fn from_json(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
+        let s: Scenario = serde_json::from_str(text).map_err(|source| ScenarioError::Json {
+            path: origin.to_string(),
             source,
         })?;
         if s.format != "tabletop-scenario/1" {
             return Err(ScenarioError::Format {
-                path: p,
+                path: origin.to_string(),
                 reason: format!("format {:?} is not tabletop-scenario/1", s.format),
             });
         }
@@ -274,7 +279,15 @@ impl ModelsFile {
             path: p.clone(),
             source,
         })?;
-        serde_json::from_str(&text).map_err(|source| ScenarioError::Json { path: p, source })
+        Self::from_json(&text, &p)
+    }
+
+    /// Reads models from their JSON text; `origin` names them in errors.
+    pub fn from_json(text: &str, origin: &str) -> Result<ModelsFile, ScenarioError> {
+        serde_json::from_str(text).map_err(|source| ScenarioError::Json {
+            path: origin.to_string(),
+            source,
+        })
     }
 
     /// The models as the wire carries them; `origin` names the file in errors.
