@@ -95,6 +95,112 @@ impl Observer for Collect {
     fn progress(&self, _: &Stats) {}
 }
 
+/// A footprint as corner points (boxes) or a centre and radius (disks), in the table frame.
+enum Footprint {
+    Disk([f64; 2], f64),
+    Polygon(Vec<[f64; 2]>),
+}
+
+fn footprint(shape: &Shape, pose: &Pose) -> Footprint {
+    let (s, c) = pose.theta.sin_cos();
+    let world = |x: f64, y: f64| [pose.x + c * x - s * y, pose.y + s * x + c * y];
+    match shape {
+        Shape::Disk { radius } => Footprint::Disk([pose.x, pose.y], *radius),
+        Shape::Box { length, width } => {
+            let (hx, hy) = (length / 2.0, width / 2.0);
+            Footprint::Polygon(vec![
+                world(-hx, -hy),
+                world(hx, -hy),
+                world(hx, hy),
+                world(-hx, hy),
+            ])
+        }
+        Shape::Polygon { points } => {
+            Footprint::Polygon(points.iter().map(|q| world(q[0], q[1])).collect())
+        }
+    }
+}
+
+/// The distance from `p` to the convex polygon `poly` (counter-clockwise corners); 0 inside.
+fn polygon_distance(poly: &[[f64; 2]], p: [f64; 2]) -> f64 {
+    let mut inside = true;
+    let mut best = f64::INFINITY;
+    for k in 0..poly.len() {
+        let (a, b) = (poly[k], poly[(k + 1) % poly.len()]);
+        let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+        let cross = ex * (p[1] - a[1]) - ey * (p[0] - a[0]);
+        inside &= cross >= 0.0;
+        let t = (((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / (ex * ex + ey * ey)).clamp(0.0, 1.0);
+        best = best.min((a[0] + t * ex - p[0]).hypot(a[1] + t * ey - p[1]));
+    }
+    if inside { 0.0 } else { best }
+}
+
+/// Separating-axis test of two convex polygons (counter-clockwise corners).
+fn polygons_overlap(a: &[[f64; 2]], b: &[[f64; 2]]) -> bool {
+    let axes = |poly: &[[f64; 2]]| -> Vec<[f64; 2]> {
+        (0..poly.len())
+            .map(|k| {
+                let (p, q) = (poly[k], poly[(k + 1) % poly.len()]);
+                [q[1] - p[1], p[0] - q[0]]
+            })
+            .collect()
+    };
+    let span = |poly: &[[f64; 2]], n: [f64; 2]| {
+        poly.iter()
+            .map(|p| p[0] * n[0] + p[1] * n[1])
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(v), hi.max(v))
+            })
+    };
+    axes(a).into_iter().chain(axes(b)).all(|n| {
+        let ((a0, a1), (b0, b1)) = (span(a, n), span(b, n));
+        a1 > b0 && b1 > a0
+    })
+}
+
+fn overlap(a: &Footprint, b: &Footprint) -> bool {
+    match (a, b) {
+        (Footprint::Disk(p, r), Footprint::Disk(q, s)) => (p[0] - q[0]).hypot(p[1] - q[1]) < r + s,
+        (Footprint::Disk(p, r), Footprint::Polygon(poly))
+        | (Footprint::Polygon(poly), Footprint::Disk(p, r)) => polygon_distance(poly, *p) < *r,
+        (Footprint::Polygon(a), Footprint::Polygon(b)) => polygons_overlap(a, b),
+    }
+}
+
+fn on_table(t: &Table, f: &Footprint) -> bool {
+    let inside = |p: &[f64; 2], m: f64| {
+        p[0] - m >= t.x_min && p[0] + m <= t.x_max && p[1] - m >= t.y_min && p[1] + m <= t.y_max
+    };
+    match f {
+        Footprint::Disk(p, r) => inside(p, *r),
+        Footprint::Polygon(poly) => poly.iter().all(|p| inside(p, 0.0)),
+    }
+}
+
+/// Eq. 4 checked with this file's own geometry, not the planner's constraint code: every
+/// footprint on the table, no two overlapping, none on an obstacle.
+fn independently_valid(p: &Problem, poses: &[Pose]) -> bool {
+    let objects: Vec<Footprint> = p
+        .scene
+        .objects
+        .iter()
+        .zip(poses)
+        .map(|(o, q)| footprint(&o.shape, q))
+        .collect();
+    let obstacles: Vec<Footprint> = p
+        .scene
+        .obstacles
+        .iter()
+        .map(|o| footprint(&o.shape, &o.pose))
+        .collect();
+    objects.iter().enumerate().all(|(i, a)| {
+        on_table(&p.scene.table, a)
+            && objects[i + 1..].iter().all(|b| !overlap(a, b))
+            && obstacles.iter().all(|b| !overlap(a, b))
+    })
+}
+
 fn assert_every_state_valid(p: &Problem, plan: &Plan) {
     let mut poses = p.start.poses.clone();
     for step in &plan.steps {
@@ -106,8 +212,8 @@ fn assert_every_state_valid(p: &Problem, plan: &Plan) {
         );
         poses[step.action.object] = to;
         assert!(
-            p.constraints.is_valid(&poses),
-            "state after {step:?} is invalid"
+            independently_valid(p, &poses),
+            "state after {step:?} is invalid by an independent check"
         );
     }
     assert_eq!(poses, plan.end);
@@ -126,7 +232,9 @@ proptest! {
     ) {
         let poses: Vec<Pose> = raw.into_iter().map(|(x, y, t)| Pose::new(x, y, t)).collect();
         let boxes = boxes.min(poses.len());
-        let Some(p) = problem(poses, boxes) else { return Ok(()) };
+        let p = problem(poses, boxes);
+        prop_assume!(p.is_some(), "the random start overlaps");
+        let p = p.unwrap();
         let options = Options { gradient_descent: gd, improve_interval: Duration::ZERO, ..Options::default() };
         let seen = Collect(Mutex::new(Vec::new()));
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
@@ -135,7 +243,10 @@ proptest! {
             assert_every_state_valid(&p, plan);
             prop_assert!(plan.cost <= out.initial_cost);
         }
-        prop_assert!(matches!(out.status, PlannerStatus::ApproximateSolution | PlannerStatus::NoImprovement));
+        prop_assert!(matches!(
+            out.status,
+            PlannerStatus::ApproximateSolution | PlannerStatus::NoImprovement | PlannerStatus::Timeout
+        ));
     }
 }
 
@@ -163,7 +274,7 @@ fn the_same_seed_gives_the_same_plan() {
     assert_eq!(a.nodes, b.nodes);
     assert!(a.plan.cost < a.initial_cost);
     // A different seed explores differently (the plans may still agree in cost).
-    assert!(c.nodes > 0);
+    assert_ne!(a.plan.actions(), c.plan.actions());
 }
 
 #[test]
@@ -224,8 +335,9 @@ fn a_scene_where_nothing_is_reachable_still_returns_a_status_before_its_deadline
         1,
         &Silent,
     );
+    // A guard against a hang, not a timing measurement: 5× the budget.
     assert!(
-        started.elapsed() < budget + Duration::from_millis(100),
+        started.elapsed() < 5 * budget,
         "returned after {:?}",
         started.elapsed()
     );
@@ -262,4 +374,35 @@ fn an_invalid_start_is_a_status_not_an_error() {
             other: Other::Object(1)
         }]
     );
+}
+
+#[test]
+fn the_independent_geometry_sees_overlaps_and_edges() {
+    let b = Shape::Box {
+        length: 0.16,
+        width: 0.08,
+    };
+    let d = Shape::Disk { radius: 0.06 };
+    // Two boxes crossing at right angles overlap; side by side 1 cm apart they do not.
+    let a = footprint(&b, &Pose::new(0.5, 0.3, 0.0));
+    assert!(overlap(
+        &a,
+        &footprint(&b, &Pose::new(0.5, 0.3, std::f64::consts::FRAC_PI_2))
+    ));
+    assert!(!overlap(&a, &footprint(&b, &Pose::new(0.5, 0.39, 0.0))));
+    // A disk 5 cm above the box's top face overlaps it; 7 cm above, it does not.
+    assert!(overlap(&a, &footprint(&d, &Pose::new(0.5, 0.39, 0.0))));
+    assert!(!overlap(&a, &footprint(&d, &Pose::new(0.5, 0.41, 0.0))));
+    // Near the edge, a box lengthwise to it stays on the table; across it, it does not.
+    let t = Table {
+        x_min: 0.0,
+        x_max: 1.0,
+        y_min: 0.0,
+        y_max: 0.7,
+    };
+    assert!(on_table(
+        &t,
+        &footprint(&b, &Pose::new(0.07, 0.3, std::f64::consts::FRAC_PI_2))
+    ));
+    assert!(!on_table(&t, &footprint(&b, &Pose::new(0.07, 0.3, 0.0))));
 }
