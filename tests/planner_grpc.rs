@@ -553,14 +553,15 @@ async fn the_final_plan_is_the_cheapest_reported_and_a_met_target_is_exact() {
         for c in &costs {
             assert!(
                 cost <= c + 1e-9,
-                "seed {seed}: final {cost} above a reported {c}"
+                "{scenario} seed {seed}: final {cost} above a reported {c}"
             );
         }
         if done.reason == v1::StopReason::TargetCost as i32 {
             assert_eq!(done.status, v1::PlannerStatus::ExactSolution as i32);
+            let target = target.expect("a target was set");
             assert!(
                 cost <= target,
-                "seed {seed}: TARGET_COST means {cost} <= {target}"
+                "{scenario} seed {seed}: TARGET_COST means {cost} <= {target}"
             );
         }
     }
