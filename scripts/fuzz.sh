@@ -44,20 +44,23 @@ rm -f /tmp/fuzz-build.$$.log
 
 total_runs=0
 total_crashes=0
+scratch=$(mktemp -d)
+trap 'rm -rf "$scratch"' EXIT
 for t in "${targets[@]}"; do
-    corpus="fuzz/corpus/$t"
+    # The smoke starts from the seeds alone (replaying a grown corpus takes longer than it runs).
+    if [ "${FUZZ_SMOKE:-0}" = 1 ]; then corpus="$scratch/$t"; else corpus="$PWD/fuzz/corpus/$t"; fi
     mkdir -p "$corpus" "fuzz/artifacts/$t"
     if [ -z "$(ls -A "$corpus")" ]; then
         case "$t" in
         scenario_json) cp scenarios/*.json "$corpus"/ ;;
-        *) (cd fuzz && FUZZ_SEEDS_DIR="corpus/$t" cargo fuzz run "${flags[@]}" "$t" "corpus/$t" -- -runs=0 >/dev/null 2>&1) ;;
+        *) (cd fuzz && FUZZ_SEEDS_DIR="$corpus" cargo fuzz run "${flags[@]}" "$t" "$corpus" -- -runs=0 >/dev/null 2>&1) ;;
         esac
     fi
     before=$(ls "fuzz/artifacts/$t" | wc -l)
     log=$(mktemp)
     started=$(date +%s)
     status=0
-    (cd fuzz && cargo fuzz run "${flags[@]}" "$t" "corpus/$t" -- \
+    (cd fuzz && cargo fuzz run "${flags[@]}" "$t" "$corpus" -- \
         -max_total_time="$seconds" -timeout=20 -rss_limit_mb=3072 -print_final_stats=1 \
         >"$log" 2>&1) || status=$?
     took=$(($(date +%s) - started))
