@@ -195,7 +195,12 @@ pub fn plan_parallel(
                 })
             })
             .collect();
-        handles.into_iter().filter_map(|h| h.join().ok()).collect()
+        // A worker's panic is raised again here, so the caller's guard (the server's
+        // catch_unwind) sees it instead of a plan from the surviving workers.
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
     });
     let nodes = results.iter().map(|r| r.2).sum();
     let searched = results.iter().any(|r| r.3);
