@@ -5,7 +5,7 @@
 
 use crate::scenario::{PoseSpec, Scenario};
 use std::collections::BTreeMap;
-use taskspace_core::fraction::best_fraction;
+use taskspace_core::fraction::{best_fraction, best_partial};
 use taskspace_core::{Action, Pose, Primitive, Problem};
 use taskspace_proto::{PlanJob, v1};
 
@@ -227,13 +227,10 @@ impl Judge {
         let mut out = Vec::new();
         let mut scratch = poses.to_vec();
         for object in 0..poses.len() {
-            let model = &self.problem.models[object];
             for primitive in Primitive::ALL {
-                let (fraction, _) = best_fraction(self.min_fraction, |f| {
-                    scratch[object] = model.predict_fraction(&poses[object], primitive, f);
-                    self.problem.objective.cost(&scratch)
-                });
-                scratch[object] = poses[object];
+                let whole = Action::whole(object, primitive);
+                let (fraction, _) =
+                    best_partial(&self.problem, &mut scratch, whole, self.min_fraction);
                 let action = Action::partial(object, primitive, fraction);
                 let to = self.problem.predict(poses, action);
                 if fraction < 1.0 && self.problem.push_valid(poses, action, &to) {

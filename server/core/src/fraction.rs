@@ -3,6 +3,29 @@
 //! fraction ([`crate::action_model::PrimitiveModel::scaled`]). This is the 1-D search that
 //! picks the fraction, shared by the planner's LAND and the closed loop's feedback.
 
+use crate::pose::Pose;
+use crate::problem::Problem;
+use crate::tree::Action;
+
+/// The fraction of `whole`'s push (its `fraction` ignored) that lowers the objective most
+/// with the other objects where they are in `scratch` (see [`best_fraction`]), and the cost it
+/// reaches; validity is the caller's to check. Leaves `scratch` as it found it.
+pub fn best_partial(
+    problem: &Problem,
+    scratch: &mut [Pose],
+    whole: Action,
+    min: f64,
+) -> (f64, f64) {
+    let i = whole.object;
+    let keep = scratch[i];
+    let best = best_fraction(min, |f| {
+        scratch[i] = problem.models[i].predict_fraction(&keep, whole.primitive, f);
+        problem.objective.cost(scratch)
+    });
+    scratch[i] = keep;
+    best
+}
+
 /// Golden-section iterations refining the best grid fraction (the bracket shrinks to 0.8 % of
 /// its width).
 const REFINE: usize = 10;

@@ -4,7 +4,7 @@
 //! displacement the model's mean × fraction (see [`crate::action_model::PrimitiveModel::scaled`]),
 //! closes that last gap. (Not in the paper, whose pushes all have one length.)
 
-use crate::fraction::best_fraction;
+use crate::fraction::best_partial;
 use crate::planner::search::Search;
 use crate::pose::Pose;
 use crate::primitive::Primitive;
@@ -66,7 +66,7 @@ impl Search<'_> {
             .iter()
             .take(CANDIDATES)
             .filter_map(|&(_, whole)| {
-                let (fraction, after) = self.line_search(&mut scratch, whole, min);
+                let (fraction, after) = best_partial(self.problem, &mut scratch, whole, min);
                 if fraction >= 1.0 {
                     return None;
                 }
@@ -77,19 +77,6 @@ impl Search<'_> {
             .collect();
         out.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
         out
-    }
-
-    /// The best fraction of `whole`'s push (see [`best_fraction`]) with the other objects where
-    /// they are in `scratch`, and the cost it reaches. Leaves `scratch` as it found it.
-    fn line_search(&self, scratch: &mut [Pose], whole: Action, min: f64) -> (f64, f64) {
-        let i = whole.object;
-        let keep = scratch[i];
-        let best = best_fraction(min, |f| {
-            scratch[i] = self.problem.models[i].predict_fraction(&keep, whole.primitive, f);
-            self.problem.objective.cost(scratch)
-        });
-        scratch[i] = keep;
-        best
     }
 }
 
