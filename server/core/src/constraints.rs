@@ -126,6 +126,39 @@ impl Constraints {
         &self.bodies[i].shape
     }
 
+    /// True when object `j` at `pose` lies across object `i`'s straight way from `from` to
+    /// `to`: the corridor `i` sweeps — a capsule of `i`'s inner radius (the least room it needs
+    /// to pass) around the segment — grown by `margin`, meets `j`'s footprint.
+    pub fn blocks_corridor(
+        &self,
+        i: usize,
+        from: &Pose,
+        to: &Pose,
+        j: usize,
+        pose: &Pose,
+        margin: f64,
+    ) -> bool {
+        let [hx, hy] = self.bodies[i].half_extents;
+        let radius = hx.min(hy) + margin;
+        let far = crate::metric::planar_distance(from, to);
+        let reach = radius + self.bodies[j].radius;
+        if !within(from, pose, far + reach) {
+            return false;
+        }
+        let corridor = parry2d::shape::Capsule::new(
+            parry2d::math::Vector::new(from.x as f32, from.y as f32),
+            parry2d::math::Vector::new(to.x as f32, to.y as f32),
+            radius as f32,
+        );
+        intersection_test(
+            &parry_pose(&Pose::new(0.0, 0.0, 0.0)),
+            &corridor,
+            &parry_pose(pose),
+            self.bodies[j].collider.as_ref(),
+        )
+        .map_or(true, |hit| hit.intersecting)
+    }
+
     /// True when object `i`'s whole footprint at `pose` lies on the table.
     pub fn on_table(&self, i: usize, pose: &Pose) -> bool {
         self.table.holds(&self.bodies[i].shape.aabb(pose))
@@ -385,6 +418,25 @@ mod tests {
                 },
             ],
         }
+    }
+
+    #[test]
+    fn a_footprint_across_the_way_blocks_the_corridor() {
+        let c = Constraints::new(&scene(), DEFAULT_PUSHER_RADIUS);
+        // The disk (r 5 cm) goes from x 0.1 to 0.7 along y 0.3; the box (20 × 10 cm) is 1 = j.
+        let (from, to) = (Pose::new(0.1, 0.3, 0.0), Pose::new(0.7, 0.3, 0.0));
+        let across = |y: f64, theta: f64| {
+            c.blocks_corridor(1, &from, &to, 0, &Pose::new(0.4, y, theta), 0.0)
+        };
+        // Lying along the way, 11 cm off its line: its half-width 5 cm + the disk's 5 cm clear.
+        assert!(!across(0.41, 0.0));
+        // Turned across the way, its half-length 10 cm reaches into the corridor.
+        assert!(across(0.41, std::f64::consts::FRAC_PI_2));
+        // Beyond the way's end it is clear however it turns.
+        let past = Pose::new(0.95, 0.3, std::f64::consts::FRAC_PI_2);
+        assert!(!c.blocks_corridor(1, &from, &to, 0, &past, 0.0));
+        // A margin widens the corridor.
+        assert!(c.blocks_corridor(1, &from, &to, 0, &Pose::new(0.4, 0.41, 0.0), 0.02));
     }
 
     #[test]

@@ -5,6 +5,7 @@
 //! and an [`Observer`] for anytime results; the run ends with an [`Outcome`] whose
 //! [`PlannerStatus`] says what was achieved — partial results are statuses, not errors.
 
+mod arrange;
 mod connect;
 mod descend;
 pub mod direct_gd;

@@ -1,22 +1,23 @@
-//! ORDER: in what order RRT-CONNECT routes the objects to a target arrangement — the
-//! dependency graph of the tabletop-rearrangement literature (e.g. TRLB). Object j must move
-//! before object i when j now sits on i's target or on i's way there; i must move before j
-//! when j's target lies on i's way (j arriving first would wall i off). The graph is ordered
+//! ORDER: in what order ARRANGE routes the objects to a target arrangement — the dependency
+//! graph of the tabletop-rearrangement literature (e.g. TRLB). Object j must move before
+//! object i when j now sits on i's target or across i's way there; i must move before j when
+//! j's target lies across i's way (j arriving first would wall i off). The graph is ordered
 //! topologically, farthest first among the free; a cycle is broken at the object fewest others
-//! wait on, whose route then only takes it nearer (RRT-CONNECT's partial route, a buffer).
-
+//! wait on. Each object comes with whether it is free now: ARRANGE routes free objects first
+//! and breaks what is left with a buffer.
 use crate::pose::Pose;
 use crate::problem::Problem;
 
-/// The objects of `pending` in routing order, from `config` to `target`; `far[i]` is how far
-/// object i is from its target (the tie-break: farthest first).
+/// The objects of `pending` in routing order, from `config` to `target`, each with whether it
+/// is free now (no other pending object must move first); `far[i]` is how far object i is from
+/// its target (the tie-break: farthest first).
 pub(crate) fn routing_order(
     problem: &Problem,
     config: &[Pose],
     target: &[Pose],
     pending: &[usize],
     far: &[f64],
-) -> Vec<usize> {
+) -> Vec<(usize, bool)> {
     let n = pending.len();
     // before[a][b]: pending[a] must be routed before pending[b].
     let mut before = vec![vec![false; n]; n];
@@ -25,10 +26,10 @@ pub(crate) fn routing_order(
             if a == b {
                 continue;
             }
-            if sits_in_the_way(problem, i, config, target, &config[j], j) {
+            if sits_in_the_way(problem, i, config, target, &config[j], j, 0.0) {
                 before[b][a] = true;
             }
-            if sits_in_the_way(problem, i, config, target, &target[j], j) {
+            if sits_in_the_way(problem, i, config, target, &target[j], j, 0.0) {
                 before[a][b] = true;
             }
         }
@@ -36,6 +37,7 @@ pub(crate) fn routing_order(
     let mut waiting_on: Vec<usize> = (0..n)
         .map(|b| (0..n).filter(|&a| before[a][b]).count())
         .collect();
+    let free: Vec<bool> = waiting_on.iter().map(|&w| w == 0).collect();
     let mut placed = vec![false; n];
     let mut out = Vec::with_capacity(n);
     while out.len() < n {
@@ -51,7 +53,7 @@ pub(crate) fn routing_order(
             })
             .expect("an object is left");
         placed[next] = true;
-        out.push(pending[next]);
+        out.push((pending[next], free[next]));
         for b in 0..n {
             if before[next][b] && !placed[b] {
                 waiting_on[b] -= 1;
@@ -61,51 +63,27 @@ pub(crate) fn routing_order(
     out
 }
 
-/// True when object `j` at `at` lies on object i's target or on its straight way there from
-/// `config[i]`: within the two footprints' inner radii of the segment.
-fn sits_in_the_way(
+/// True when object `j` at `at` lies on object i's target or across its straight way there
+/// from `config[i]` (the corridor of [`crate::constraints::Constraints::blocks_corridor`],
+/// grown by `margin`).
+pub(crate) fn sits_in_the_way(
     problem: &Problem,
     i: usize,
     config: &[Pose],
     target: &[Pose],
     at: &Pose,
     j: usize,
+    margin: f64,
 ) -> bool {
-    let reach = inner_radius(problem, i) + inner_radius(problem, j);
-    segment_distance(&config[i], &target[i], at) < reach
-        || problem.constraints.objects_overlap(i, &target[i], j, at)
-}
-
-/// The radius of the largest origin-centred disk inside object i's bounding box: the least
-/// room it needs to pass.
-fn inner_radius(problem: &Problem, i: usize) -> f64 {
-    let [hx, hy] = problem.constraints.shape(i).half_extents();
-    hx.min(hy)
-}
-
-/// Distance from `p` to the segment from `a` to `b`, in the plane.
-fn segment_distance(a: &Pose, b: &Pose, p: &Pose) -> f64 {
-    let (dx, dy) = (b.x - a.x, b.y - a.y);
-    let len2 = dx * dx + dy * dy;
-    let t = if len2 > 0.0 {
-        (((p.x - a.x) * dx + (p.y - a.y) * dy) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a.x + t * dx - p.x).hypot(a.y + t * dy - p.y)
+    let constraints = &problem.constraints;
+    constraints.blocks_corridor(i, &config[i], &target[i], j, at, margin)
+        || constraints.objects_overlap(i, &target[i], j, at)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::planner::route::tests::problem;
-
-    #[test]
-    fn the_segment_distance_is_to_the_nearest_point() {
-        let (a, b) = (Pose::new(0.0, 0.0, 0.0), Pose::new(1.0, 0.0, 0.0));
-        assert!((segment_distance(&a, &b, &Pose::new(0.5, 0.3, 0.0)) - 0.3).abs() < 1e-12);
-        assert!((segment_distance(&a, &b, &Pose::new(1.3, 0.4, 0.0)) - 0.5).abs() < 1e-12);
-    }
 
     #[test]
     fn an_object_on_anothers_target_moves_first() {
@@ -117,11 +95,12 @@ mod tests {
         let target = [Pose::new(0.5, 0.3, 0.0), Pose::new(0.9, 0.3, 0.0)];
         let far = [0.3, 0.4];
         let order = routing_order(&p, &p.start.poses, &target, &[0, 1], &far);
-        assert_eq!(order, vec![1, 0]);
+        // a waits for b: not free until b has moved.
+        assert_eq!(order, vec![(1, true), (0, false)]);
         // Farther first is the tie-break when nothing is in the way.
         let apart = [Pose::new(0.2, 0.1, 0.0), Pose::new(0.5, 0.5, 0.0)];
         let order = routing_order(&p, &p.start.poses, &apart, &[0, 1], &[0.1, 0.2]);
-        assert_eq!(order, vec![1, 0]);
+        assert_eq!(order, vec![(1, true), (0, true)]);
     }
 
     #[test]
@@ -135,6 +114,18 @@ mod tests {
         let target = [Pose::new(0.9, 0.3, 0.0), Pose::new(0.5, 0.3, 0.0)];
         let far = [0.1, 0.9];
         let order = routing_order(&p, &p.start.poses, &target, &[0, 1], &far);
-        assert_eq!(order, vec![0, 1]);
+        assert_eq!(order, vec![(0, true), (1, false)]);
+    }
+
+    #[test]
+    fn a_cycle_is_broken_at_an_object_that_is_not_free() {
+        // Each sits on the other's target: a swap, which needs a buffer.
+        let p = problem(
+            vec![Pose::new(0.3, 0.3, 0.0), Pose::new(0.6, 0.3, 0.0)],
+            false,
+        );
+        let target = [Pose::new(0.6, 0.3, 0.0), Pose::new(0.3, 0.3, 0.0)];
+        let order = routing_order(&p, &p.start.poses, &target, &[0, 1], &[0.3, 0.3]);
+        assert_eq!(order, vec![(0, false), (1, false)]);
     }
 }

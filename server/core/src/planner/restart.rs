@@ -5,7 +5,7 @@
 //! of interchangeable objects are reassigned so that each object has the least way to go.
 
 use crate::metric::planar_distance;
-use crate::planner::direct_gd::project;
+use crate::planner::direct_gd::{DescentSettings, descend, project};
 use crate::pose::{Pose, wrap_angle};
 use crate::problem::Problem;
 use rand::{Rng, RngCore};
@@ -13,6 +13,37 @@ use std::f64::consts::PI;
 
 /// Random poses tried when one object is relocated to the best of them.
 const RELOCATION_TRIES: usize = 64;
+
+/// Basin hopping from the minimum `base`: `hops` times, [`perturb`] the best minimum so far and
+/// descend again, keeping the cheaper; returns the best (`base` when nothing beats it). Run
+/// before the first connect, so that the first plan heads for a good minimum rather than the
+/// one nearest the start (TSet 6's plates at mid-edges rather than in the corners).
+pub fn basin_hop(
+    problem: &Problem,
+    base: Vec<Pose>,
+    hops: usize,
+    settings: &DescentSettings,
+    rng: &mut dyn RngCore,
+    stop: &dyn Fn() -> bool,
+) -> Vec<Pose> {
+    let mut best_cost = problem.objective.cost(&base);
+    let mut best = base;
+    for _ in 0..hops {
+        if stop() {
+            break;
+        }
+        let Some(seed) = perturb(problem, &best, settings.margin, rng) else {
+            continue;
+        };
+        let found = descend(problem, &seed, settings, stop);
+        let cost = problem.objective.cost(&found);
+        if cost < best_cost - 1e-9 {
+            best = found;
+            best_cost = cost;
+        }
+    }
+    best
+}
 
 /// `base` with one or two objects moved to random poses on the table — or, half the time, one
 /// object moved to the cheapest free pose of [`RELOCATION_TRIES`] random ones (a plate stuck
@@ -164,6 +195,26 @@ mod tests {
             let apart = planar_distance(&b, &p.start.poses[0]);
             assert!(apart > 0.6, "seed {seed}: only {apart:.2} m apart");
         }
+    }
+
+    #[test]
+    fn basin_hopping_leaves_the_minimum_nearest_the_start() {
+        // Spread of two disks: descending from side by side ends at the mid-edges (0.9 m apart);
+        // opposite corners are farther apart.
+        let p = problem(
+            vec![Pose::new(0.45, 0.3, 0.0), Pose::new(0.55, 0.3, 0.0)],
+            false,
+        );
+        let settings = DescentSettings::default();
+        let base = descend(&p, &p.start.poses, &settings, &|| false);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let hopped = basin_hop(&p, base.clone(), 16, &settings, &mut rng, &|| false);
+        assert!(p.constraints.is_valid(&hopped));
+        let (before, after) = (p.objective.cost(&base), p.objective.cost(&hopped));
+        assert!(after < before - 0.05, "{before:.3} -> {after:.3}");
+        // No hops: the base itself.
+        let none = basin_hop(&p, base.clone(), 0, &settings, &mut rng, &|| false);
+        assert_eq!(none, base);
     }
 
     #[test]

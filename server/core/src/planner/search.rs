@@ -15,6 +15,9 @@ use rand::{Rng, RngCore};
 use std::f64::consts::PI;
 use std::time::Instant;
 
+/// Basin-hopping restarts, per object, before the first connect ([`restart::basin_hop`]).
+const HOPS_PER_OBJECT: usize = 4;
+
 /// Tree nodes between two extractions of the best plan outside DIRECTGD rounds.
 const EXTRACT_EVERY: usize = 64;
 
@@ -25,7 +28,7 @@ pub(crate) struct Search<'a> {
     pub(crate) options: &'a Options,
     termination: &'a Termination,
     observer: &'a dyn Observer,
-    rng: &'a mut dyn RngCore,
+    pub(crate) rng: &'a mut dyn RngCore,
     started: Instant,
     best: usize,
     stop: Option<StopReason>,
@@ -177,6 +180,8 @@ impl<'a> Search<'a> {
             // descent's minimum must then beat.
             self.descend_with_pushes(0);
             self.refresh_kept();
+            // The greedy plan goes out now, before the basin hopping below.
+            self.maybe_emit();
         }
         let leaf = self.gd_leaf();
         let restart =
@@ -189,9 +194,20 @@ impl<'a> Search<'a> {
         };
         let seed = seed.unwrap_or_else(|| self.tree.config(leaf).to_vec());
         let termination = self.termination;
-        let found = direct_gd::descend(self.problem, &seed, &self.options.descent, &|| {
+        let mut found = direct_gd::descend(self.problem, &seed, &self.options.descent, &|| {
             termination.out_of_time()
         });
+        if self.iterations == 0 {
+            let hops = HOPS_PER_OBJECT * self.problem.objects();
+            found = restart::basin_hop(
+                self.problem,
+                found,
+                hops,
+                &self.options.descent,
+                self.rng,
+                &|| termination.out_of_time(),
+            );
+        }
         // The same minimum, in the orientations and object assignment nearest the start: the
         // RRT's samples and connects head for it, and a box turned half a turn from where it
         // started is the same footprint but many pushes away.
