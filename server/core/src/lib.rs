@@ -11,6 +11,7 @@
 //! the observer of anytime results are passed in.
 
 pub mod action_model;
+pub mod assignment;
 pub mod constraints;
 pub mod fraction;
 pub mod kept_target;

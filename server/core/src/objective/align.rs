@@ -40,6 +40,10 @@ impl Term for Align {
             grad[3 * i + 2] += scale * sign * (m / super::SMOOTHING).min(1.0);
         }
     }
+
+    fn objects(&self) -> &[usize] {
+        &self.objects
+    }
 }
 
 #[cfg(test)]

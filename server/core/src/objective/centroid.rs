@@ -38,6 +38,10 @@ impl Term for Centroid {
             grad[3 * i + 1] += scale * dy / (d * n);
         }
     }
+
+    fn objects(&self) -> &[usize] {
+        &self.objects
+    }
 }
 
 #[cfg(test)]

@@ -32,6 +32,10 @@ impl Term for Distance {
             grad[3 * i + 1] += scale * dy / d;
         }
     }
+
+    fn objects(&self) -> &[usize] {
+        &self.objects
+    }
 }
 
 #[cfg(test)]

@@ -34,6 +34,8 @@ pub trait Term: Send + Sync + std::fmt::Debug {
     /// Adds `scale` × ∂cost/∂(x, y, θ) of every object into `grad` (three entries per object),
     /// smoothed within [`SMOOTHING`] of kinks.
     fn add_gradient(&self, poses: &[Pose], scale: f64, grad: &mut [f64]);
+    /// The objects the term selected.
+    fn objects(&self) -> &[usize];
 }
 
 /// The families of terms.
@@ -116,6 +118,15 @@ impl Objective {
             .iter()
             .map(|t| t.weight * t.term.cost(poses))
             .sum()
+    }
+
+    /// True when objects `i` and `j` are selected by the same terms: every term is symmetric
+    /// in its selection, so swapping their poses leaves the cost as it is.
+    pub fn interchangeable(&self, i: usize, j: usize) -> bool {
+        self.terms.iter().all(|t| {
+            let objects = t.term.objects();
+            objects.contains(&i) == objects.contains(&j)
+        })
     }
 
     /// The weighted cost of each term, in request order, with its kind.
@@ -202,6 +213,24 @@ mod tests {
             target: None,
             period: None,
         }
+    }
+
+    #[test]
+    fn objects_are_interchangeable_only_when_the_same_terms_select_them() {
+        let by_class =
+            Objective::new(&scene(), &[spec(TermKind::Spread, "class:plate", 1.0)]).unwrap();
+        assert!(by_class.interchangeable(0, 1));
+        assert!(!by_class.interchangeable(0, 2));
+        // A term naming one plate by id tells the two apart.
+        let named = Objective::new(
+            &scene(),
+            &[
+                spec(TermKind::Spread, "class:plate", 1.0),
+                spec(TermKind::Distance, "id:a", 1.0),
+            ],
+        )
+        .unwrap();
+        assert!(!named.interchangeable(0, 1));
     }
 
     #[test]

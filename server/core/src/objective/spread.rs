@@ -37,6 +37,10 @@ impl Term for Spread {
             }
         }
     }
+
+    fn objects(&self) -> &[usize] {
+        &self.objects
+    }
 }
 
 #[cfg(test)]

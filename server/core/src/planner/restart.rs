@@ -115,35 +115,72 @@ pub fn random_pose(problem: &Problem, i: usize, rng: &mut dyn RngCore) -> Pose {
 
 /// `target` made cheaper to reach from `from` at the same cost: a disk keeps its own
 /// orientation (it is symmetric), a box takes the one of its two identical half-turns nearer
-/// its own, and objects of one class and shape swap targets when that shortens their way.
+/// its own, and interchangeable objects — same class and shape, selected by the same terms,
+/// so that permuting their targets leaves the cost as it is — take the slots that an
+/// assignment solve ([`crate::assignment::assign`]) finds cheapest in estimated pushes.
 pub fn assign(problem: &Problem, from: &[Pose], target: &[Pose]) -> Vec<Pose> {
     let cost = problem.objective.cost(target);
-    let mut out = target.to_vec();
-    for (i, t) in out.iter_mut().enumerate() {
-        *t = nearest_equivalent(problem, i, &from[i], t);
-    }
-    let objects = &problem.scene.objects;
-    for i in 0..out.len() {
-        for j in i + 1..out.len() {
-            if objects[i].class != objects[j].class || objects[i].shape != objects[j].shape {
-                continue;
-            }
-            let now = planar_distance(&from[i], &out[i]) + planar_distance(&from[j], &out[j]);
-            let swapped = planar_distance(&from[i], &out[j]) + planar_distance(&from[j], &out[i]);
-            if swapped < now - 1e-9 {
-                let mut trial = out.clone();
-                trial[i] = nearest_equivalent(problem, i, &from[i], &out[j]);
-                trial[j] = nearest_equivalent(problem, j, &from[j], &out[i]);
-                if problem.objective.cost(&trial) <= cost + 1e-12 {
-                    out = trial;
-                }
-            }
+    let mut out: Vec<Pose> = (0..target.len())
+        .map(|i| nearest_equivalent(problem, i, &from[i], &target[i]))
+        .collect();
+    for group in interchangeable_groups(problem) {
+        let matrix: Vec<Vec<f64>> = group
+            .iter()
+            .map(|&a| {
+                group
+                    .iter()
+                    .map(|&b| pushes_between(problem, a, &from[a], &target[b]))
+                    .collect()
+            })
+            .collect();
+        let slots = crate::assignment::assign(&matrix);
+        let mut trial = out.clone();
+        for (k, &a) in group.iter().enumerate() {
+            trial[a] = nearest_equivalent(problem, a, &from[a], &target[group[slots[k]]]);
+        }
+        if problem.objective.cost(&trial) <= cost + 1e-9 {
+            out = trial;
         }
     }
-    if problem.objective.cost(&out) <= cost + 1e-12 {
+    if problem.objective.cost(&out) <= cost + 1e-9 {
         out
     } else {
         target.to_vec()
+    }
+}
+
+/// The groups (of two or more) of interchangeable movable objects: same class, same shape,
+/// selected by the same terms.
+fn interchangeable_groups(problem: &Problem) -> Vec<Vec<usize>> {
+    let objects = &problem.scene.objects;
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    for i in 0..objects.len() {
+        let same = |g: &Vec<usize>| {
+            let r = g[0];
+            objects[r].class == objects[i].class
+                && objects[r].shape == objects[i].shape
+                && problem.objective.interchangeable(r, i)
+        };
+        match groups.iter_mut().find(|g| same(g)) {
+            Some(g) => g.push(i),
+            None => groups.push(vec![i]),
+        }
+    }
+    groups.retain(|g| g.len() > 1);
+    groups
+}
+
+/// The pushes object `i` needs at least from `from` to (the nearest equivalent of) `to`: the
+/// larger of distance over its longest push and, where its orientation matters, turn over its
+/// largest turn.
+fn pushes_between(problem: &Problem, i: usize, from: &Pose, to: &Pose) -> f64 {
+    let model = &problem.models[i];
+    let to = nearest_equivalent(problem, i, from, to);
+    let moves = planar_distance(from, &to) / model.max_translation().max(1e-9);
+    if problem.scene.objects[i].shape.is_rotationally_symmetric() {
+        moves
+    } else {
+        moves.max(wrap_angle(to.theta - from.theta).abs() / model.max_turn().max(1e-9))
     }
 }
 
