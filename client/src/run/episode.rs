@@ -45,6 +45,9 @@ pub(super) struct Episode<'a> {
     steps: Vec<StepRecord>,
     plans: Vec<PlanRecord>,
     recoveries: usize,
+    /// A short repair that missed the kept target, held while it is asked again escalated:
+    /// the cheaper of the two is adopted.
+    missed: Option<Plan>,
     /// True while the remaining plan is a recovery push, to be executed from an invalid state.
     recovering: bool,
     /// The best observed cost and the push count when it was reached.
@@ -99,6 +102,7 @@ impl<'a> Episode<'a> {
             steps: Vec::new(),
             plans: Vec::new(),
             recoveries: 0,
+            missed: None,
             recovering: false,
             best: (initial_cost, 0),
             polish_from: None,
@@ -251,8 +255,14 @@ impl<'a> Episode<'a> {
         }
         let short = !matches!(why, Why::First | Why::Straighten | Why::Escalated);
         if short && !self.reaches_target(&plan) && self.settings.escalate {
+            self.missed = Some(plan);
             return Box::pin(self.replan(Why::Escalated)).await;
         }
+        let plan = match self.missed.take() {
+            // A longer search from a new seed can do worse than the short one.
+            Some(short) if why == Why::Escalated && short.cost < plan.cost => short,
+            _ => plan,
+        };
         if why == Why::Straighten && !self.reaches_target(&plan) {
             // Straight routes did not reach the target: the first plan, which does, stays.
             return Ok(None);

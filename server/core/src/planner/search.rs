@@ -197,7 +197,9 @@ impl<'a> Search<'a> {
         let mut found = direct_gd::descend(self.problem, &seed, &self.options.descent, &|| {
             termination.out_of_time()
         });
-        if self.iterations == 0 {
+        if self.iterations == 0 && self.problem.kept_target.is_none() {
+            // A repair has its target; a first plan looks for a better minimum than the
+            // nearest before it connects.
             let hops = HOPS_PER_OBJECT * self.problem.objects();
             found = restart::basin_hop(
                 self.problem,
