@@ -22,7 +22,7 @@ use crate::primitive::Primitive;
 use crate::tree::Action;
 
 /// Random poses drawn when looking for a buffer for one object.
-const BUFFER_SAMPLES: usize = 48;
+const BUFFER_SAMPLES: usize = 96;
 /// Buffer poses (the least detours) a route is searched to before giving up on an object.
 const BUFFER_ROUTES: usize = 3;
 /// Room a buffer leaves beside the pending objects' ways (m): a buffer that only just clears
@@ -161,7 +161,7 @@ impl Search<'_> {
                 if self.should_stop() {
                     return None;
                 }
-                for spot in self.buffer_spots(&config, target, order, j) {
+                for spot in self.buffer_spots(&config, target, order, i, j) {
                     if let Route::Reached(path) = self.route_object(at, j, &spot) {
                         buffered[j] = true;
                         return Some((self.add_path(at, path), j));
@@ -172,39 +172,44 @@ impl Search<'_> {
         None
     }
 
-    /// Up to [`BUFFER_ROUTES`] free poses for object `j`, least detour (from where it is, to
-    /// the buffer, on to its target) first: clear of every object, off every pending object's
-    /// target and straight way there. `j` keeps its orientation (turning costs pushes).
+    /// Up to [`BUFFER_ROUTES`] free poses for object `j`, which blocks object `i`: clear of
+    /// every object and off `i`'s target and way; among those, the fewest other pending
+    /// objects' targets and ways sat in first (a crowded table may leave no spot off all of
+    /// them), then the least detour (from where `j` is, to the buffer, on to its target). `j`
+    /// keeps its orientation (turning costs pushes).
     fn buffer_spots(
         &mut self,
         config: &[Pose],
         target: &[Pose],
         pending: &[usize],
+        i: usize,
         j: usize,
     ) -> Vec<Pose> {
-        let mut spots: Vec<(f64, Pose)> = Vec::new();
+        let mut spots: Vec<(usize, f64, Pose)> = Vec::new();
         for _ in 0..BUFFER_SAMPLES {
             let mut p = random_pose(self.problem, j, self.rng);
             p.theta = config[j].theta;
             let constraints = &self.problem.constraints;
-            if !constraints.on_table(j, &p) || !constraints.object_clear(j, &p, config) {
+            let in_the_way =
+                |k: usize| sits_in_the_way(self.problem, k, config, target, &p, j, BUFFER_MARGIN);
+            if !constraints.on_table(j, &p)
+                || !constraints.object_clear(j, &p, config)
+                || in_the_way(i)
+            {
                 continue;
             }
-            let in_the_way = pending
+            let blocks = pending
                 .iter()
-                .filter(|&&k| k != j)
-                .any(|&k| sits_in_the_way(self.problem, k, config, target, &p, j, BUFFER_MARGIN));
-            if in_the_way {
-                continue;
-            }
+                .filter(|&&k| k != j && k != i && in_the_way(k))
+                .count();
             let detour = planar_distance(&config[j], &p) + planar_distance(&p, &target[j]);
-            spots.push((detour, p));
+            spots.push((blocks, detour, p));
         }
-        spots.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+        spots.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
         spots
             .into_iter()
             .take(BUFFER_ROUTES)
-            .map(|(_, p)| p)
+            .map(|(_, _, p)| p)
             .collect()
     }
 
