@@ -47,6 +47,10 @@ enum Command {
         /// Parallel trees.
         #[arg(long, default_value_t = 1)]
         workers: u32,
+        /// Clearance pushes keep from edges and other objects, m (default: the server's; the
+        /// closed loop asks for 0.015).
+        #[arg(long)]
+        clearance: Option<f64>,
         /// Model file (default: the scenario's reference models).
         #[arg(long)]
         models: Option<PathBuf>,
@@ -159,6 +163,7 @@ async fn main() -> anyhow::Result<()> {
             seed,
             no_gd,
             workers,
+            clearance,
             models,
             out,
         } => {
@@ -170,6 +175,7 @@ async fn main() -> anyhow::Result<()> {
                 seed,
                 no_gd,
                 workers,
+                clearance,
                 ..Default::default()
             };
             let _embedded;
