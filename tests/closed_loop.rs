@@ -51,9 +51,12 @@ async fn learn_plan_execute_replan_on_tset3() {
     );
     assert!(learned.pushes >= 3 * 6 * 3);
     let push_x = &learned.models.objects["plate-1"]["push+x"];
+    // The bridge pushes 5 cm; a plate slides most of it, straight (the reference model: 4.5 cm).
     assert!(
-        push_x.mean[0] > 0.02,
-        "push+x moves a plate along +x: {:?}",
+        (0.04..0.06).contains(&push_x.mean[0])
+            && push_x.mean[1].abs() < 0.01
+            && push_x.mean[2].abs() < 0.1,
+        "push+x moves a plate about 5 cm along +x: {:?}",
         push_x.mean
     );
 
@@ -83,6 +86,27 @@ async fn learn_plan_execute_replan_on_tset3() {
     .unwrap();
     let m = &record.summary;
     assert!(m.pushes > 0 && !record.plans.is_empty());
+    assert_eq!(m.pushes, record.steps.len(), "every push is recorded");
+    assert_eq!(
+        m.replans,
+        record.plans.len() - 1,
+        "every replan is recorded"
+    );
+    assert!(m.replans >= 1, "at least the straighten repair");
+    for p in &record.plans[2..] {
+        assert!(
+            [
+                "drift",
+                "blocked",
+                "plan ended",
+                "invalid state",
+                "escalated"
+            ]
+            .contains(&p.why.as_str()),
+            "a replan says why: {}",
+            p.why
+        );
+    }
     assert!(
         m.final_cost < m.initial_cost,
         "the loop never ends worse than it started: {} -> {}",
@@ -140,17 +164,26 @@ async fn learn_plan_execute_replan_on_tset3() {
     }
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
-    for key in [
-        "pushes",
-        "replans",
-        "initial_cost",
-        "final_cost",
-        "final_observed_poses",
-        "steps",
-        "models",
-    ] {
-        assert!(json.get(key).is_some(), "run.json has {key}");
+    // run.json is the record, value for value.
+    assert_eq!(json["pushes"], m.pushes);
+    assert_eq!(json["replans"], m.replans);
+    assert_eq!(
+        json["steps"].as_array().map(Vec::len),
+        Some(record.steps.len())
+    );
+    assert_eq!(
+        json["plans"].as_array().map(Vec::len),
+        Some(record.plans.len())
+    );
+    assert!((json["final_cost"].as_f64().unwrap() - m.final_cost).abs() < 1e-12);
+    for o in &s.objects {
+        assert!(
+            json["final_observed_poses"].get(&o.id).is_some(),
+            "run.json has the final pose of {}",
+            o.id
+        );
     }
+    assert!(html.contains("<svg"), "the report draws the table");
     std::fs::remove_dir_all(&dir).unwrap();
 
     async fn evaluate(

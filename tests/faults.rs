@@ -222,8 +222,6 @@ async fn a_plan_is_retried_when_the_planner_goes_away_mid_stream() {
         p.accepted.load(Ordering::SeqCst) >= 2,
         "the client reconnected"
     );
-    assert!(
-        started.elapsed() > Duration::from_millis(1500),
-        "the plan started over"
-    );
+    // The retried plan is a whole new one: it ran to its budget, not to the cut.
+    assert_eq!(file.reason, "BUDGET", "the plan started over");
 }

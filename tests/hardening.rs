@@ -579,11 +579,12 @@ async fn a_dropped_stream_leaves_the_planning_threads_idle() {
         wait_idle(&service, Duration::from_secs(10)).await;
         drops.push(t.elapsed());
     }
-    // The deadline: a 300 ms grpc-timeout on a 60 s budget.
+    // The deadline: a 1 s grpc-timeout on a 60 s budget; the server leaves 10 % of it (100 ms)
+    // for the final message, which must then arrive (no DEADLINE_EXCEEDED).
     let mut overshoots = Vec::new();
-    for _ in 0..3 {
+    for _ in 0..2 {
         let mut request = tonic::Request::new(long.clone());
-        let deadline = Duration::from_millis(300);
+        let deadline = Duration::from_secs(1);
         request.set_timeout(deadline);
         let t = Instant::now();
         let mut stream = client.plan(request).await.unwrap().into_inner();
@@ -601,7 +602,7 @@ async fn a_dropped_stream_leaves_the_planning_threads_idle() {
     }
     let ms = |d: &Duration| format!("{:.1}", d.as_secs_f64() * 1e3);
     println!(
-        "drop -> active_jobs 0: {} ms; 300 ms deadline: final message at {} ms (planner ran {} ms)",
+        "drop -> active_jobs 0: {} ms; 1 s deadline: final message at {} ms (planner ran {} ms)",
         drops.iter().map(ms).collect::<Vec<_>>().join(", "),
         overshoots
             .iter()

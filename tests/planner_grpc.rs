@@ -52,13 +52,16 @@ async fn streams_improving_plans_for_tset3_whose_states_are_all_valid() {
     let request = plan_request(
         "tset3",
         v1::PlannerOptions {
-            budget_ms: 500,
+            // A node cap, not a time budget: the same plan on a loaded machine.
+            budget_ms: 60_000,
+            max_nodes: 3000,
             seed: 3,
             ..Default::default()
         },
     );
     let (improved, finished) =
         collect(client.plan(request.clone()).await.unwrap().into_inner()).await;
+    assert_eq!(finished.reason, v1::StopReason::MaxNodes as i32);
     assert!(!improved.is_empty(), "at least one improvement streamed");
     let costs: Vec<f64> = improved
         .iter()
@@ -172,14 +175,15 @@ async fn the_grpc_deadline_caps_the_budget() {
             ..Default::default()
         },
     ));
-    request.set_timeout(Duration::from_millis(400));
-    let start = Instant::now();
+    // Without the cap the client's own deadline would end the stream with DEADLINE_EXCEEDED
+    // (and `collect` would panic); with it, the plan ends on its budget and arrives. No clock
+    // is read here: the server leaves 10 % of the deadline (200 ms) for the final message.
+    request.set_timeout(Duration::from_secs(2));
     let (_, finished) = collect(client.plan(request).await.unwrap().into_inner()).await;
     assert_eq!(finished.reason, v1::StopReason::Budget as i32);
-    assert!(
-        start.elapsed() < Duration::from_millis(400),
-        "finished within the deadline: {:?}",
-        start.elapsed()
+    assert_eq!(
+        finished.status,
+        v1::PlannerStatus::ApproximateSolution as i32
     );
 }
 

@@ -211,7 +211,7 @@ async fn worlds_are_independent_and_reproducible() {
         seed: 11,
         ..Default::default()
     };
-    let mut outcomes = Vec::new();
+    let mut worlds = Vec::new();
     for _ in 0..2 {
         let w = c
             .create_world(v1::CreateWorldRequest {
@@ -222,16 +222,29 @@ async fn worlds_are_independent_and_reproducible() {
             .unwrap()
             .into_inner()
             .world_id;
-        let out = c
-            .apply_primitive(push(&w, "a", v1::Primitive::PushNegY))
+        worlds.push(w);
+    }
+    assert_ne!(worlds[0], worlds[1], "each world has its own id");
+    // Interleaved: the first world is pushed twice before the second is touched, so a shared
+    // body set or noise stream would show in the second world's first push.
+    let mut apply = async |w: &str| {
+        c.apply_primitive(push(w, "a", v1::Primitive::PushNegY))
             .await
             .unwrap()
-            .into_inner();
-        outcomes.push((w, out.displacement, out.observation));
-    }
-    assert_ne!(outcomes[0].0, outcomes[1].0, "each world has its own id");
-    assert_eq!(outcomes[0].1, outcomes[1].1, "same seed, same outcome");
-    assert_eq!(outcomes[0].2, outcomes[1].2);
+            .into_inner()
+    };
+    let first = apply(&worlds[0]).await;
+    let second = apply(&worlds[0]).await;
+    let other = apply(&worlds[1]).await;
+    assert_eq!(
+        first.displacement, other.displacement,
+        "same seed, same outcome"
+    );
+    assert_eq!(first.observation, other.observation);
+    assert_ne!(
+        second.observation, other.observation,
+        "the first world moved on alone"
+    );
 }
 
 #[tokio::test]
