@@ -38,7 +38,8 @@ impl Latency {
 }
 
 /// Times [`REQUESTS`] requests for `s` (20 ms budget each, seeds 1…) against the planner at
-/// `url`; a request whose stream ends without an improved plan is left out.
+/// `url`, one at a time, each read to its end; a request whose stream ends without an improved
+/// plan is left out.
 pub async fn first_plan_latency(url: &str, s: &Scenario) -> anyhow::Result<Latency> {
     let mut client = connect_with(url, &ClientSecurity::default()).await?;
     let mut request = crate::bench::request_of(s)?;
@@ -51,13 +52,15 @@ pub async fn first_plan_latency(url: &str, s: &Scenario) -> anyhow::Result<Laten
         });
         let sent = Instant::now();
         let mut stream = client.plan(request.clone()).await?.into_inner();
+        let mut first = None;
+        // Read to the end: a stream dropped after its first plan leaves its job running out
+        // its budget, and back-to-back requests would then find every planning slot busy.
         while let Some(u) = stream.message().await? {
             if let Some(v1::plan_update::Update::Improved(_)) = u.update {
-                first_plan.push(sent.elapsed());
-                break;
+                first.get_or_insert_with(|| sent.elapsed());
             }
         }
-        drop(stream);
+        first_plan.extend(first);
     }
     first_plan.sort();
     Ok(Latency {
