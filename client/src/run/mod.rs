@@ -92,7 +92,7 @@ impl Default for RunSettings {
             push_budget: 400,
             drift_position: 0.02,
             drift_angle: 0.25,
-            max_off_path: 1.0,
+            max_off_path: 1.5,
             tolerance: 0.025,
             min_gain: 0.25,
             max_plans: 25,
