@@ -15,9 +15,12 @@ use std::f64::consts::PI;
 const RELOCATION_TRIES: usize = 64;
 
 /// Basin hopping from the minimum `base`: `hops` times, [`perturb`] the best minimum so far and
-/// descend again, keeping the cheaper; returns the best (`base` when nothing beats it). Run
-/// before the first connect, so that the first plan heads for a good minimum rather than the
-/// one nearest the start (TSet 6's plates at mid-edges rather than in the corners).
+/// descend again. Of the minima found, those within [`NEAR_EQUAL`] of the cheapest (as a share
+/// of its gain over the start) are ranked by how cheaply they are reached from the start — the
+/// pushes [`assign`] estimates — and the cheapest to reach is returned: TSet 6's platters may
+/// sit anywhere along a segment at equal cost, and where they sit decides what must move
+/// out of their way. Run before the first connect, so that the first plan heads for a good
+/// minimum rather than the one nearest the start (plates at mid-edges rather than corners).
 pub fn basin_hop(
     problem: &Problem,
     base: Vec<Pose>,
@@ -27,6 +30,7 @@ pub fn basin_hop(
     stop: &dyn Fn() -> bool,
 ) -> Vec<Pose> {
     let mut best_cost = problem.objective.cost(&base);
+    let mut minima = vec![(best_cost, base.clone())];
     let mut best = base;
     for _ in 0..hops {
         if stop() {
@@ -37,12 +41,32 @@ pub fn basin_hop(
         };
         let found = descend(problem, &seed, settings, stop);
         let cost = problem.objective.cost(&found);
+        minima.push((cost, found.clone()));
         if cost < best_cost - 1e-9 {
             best = found;
             best_cost = cost;
         }
     }
-    best
+    let start = &problem.start.poses;
+    let near = NEAR_EQUAL * (problem.objective.cost(start) - best_cost).max(0.0);
+    minima
+        .into_iter()
+        .filter(|(c, _)| *c <= best_cost + near)
+        .map(|(_, m)| (reach(problem, start, &m), m))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map_or(best, |(_, m)| m)
+}
+
+/// How far above the cheapest minimum (as a share of its gain over the start) a minimum still
+/// counts as equal in cost, to be ranked by how cheaply it is reached.
+const NEAR_EQUAL: f64 = 0.01;
+
+/// The pushes an arrangement needs at least from `from`, objects assigned as [`assign`] does.
+fn reach(problem: &Problem, from: &[Pose], target: &[Pose]) -> f64 {
+    let assigned = assign(problem, from, target);
+    (0..from.len())
+        .map(|i| pushes_between(problem, i, &from[i], &assigned[i]))
+        .sum()
 }
 
 /// `base` with one or two objects moved to random poses on the table — or, half the time, one
@@ -252,6 +276,22 @@ mod tests {
         // No hops: the base itself.
         let none = basin_hop(&p, base.clone(), 0, &settings, &mut rng, &|| false);
         assert_eq!(none, base);
+    }
+
+    #[test]
+    fn reach_counts_pushes_after_assignment() {
+        let p = problem(
+            vec![Pose::new(0.2, 0.3, 0.0), Pose::new(0.8, 0.3, 0.0)],
+            false,
+        );
+        let start = p.start.poses.clone();
+        assert_eq!(reach(&p, &start, &start), 0.0);
+        // The fixture's longest push is 4 cm: 0.1 m each is 2.5 pushes each.
+        let near = [Pose::new(0.1, 0.3, 0.0), Pose::new(0.9, 0.3, 0.0)];
+        assert!((reach(&p, &start, &near) - 5.0).abs() < 1e-9);
+        // The same slots listed the other way round cost the same: the disks are assigned.
+        let swapped = [near[1], near[0]];
+        assert!((reach(&p, &start, &swapped) - 5.0).abs() < 1e-9);
     }
 
     #[test]
