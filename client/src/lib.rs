@@ -3,6 +3,7 @@
 
 pub mod bench;
 pub mod embedded;
+pub mod generate;
 pub mod latency;
 pub mod learn;
 pub mod loop_bench;

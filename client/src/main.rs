@@ -135,6 +135,25 @@ enum Command {
         #[arg(long)]
         report: Option<PathBuf>,
     },
+    /// Writes a seeded table-setting layout (plates and platters as in tset6, valid starts only)
+    /// and adds its reference (start cost, best minimum found) to a reference file for bench.
+    Generate {
+        /// Movable objects (two plates to a platter), at least 3.
+        #[arg(long)]
+        objects: usize,
+        /// Share of the table the footprints cover, in (0, 0.5].
+        #[arg(long)]
+        coverage: f64,
+        /// Seed of the layout.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Where to write the scenario.
+        #[arg(long)]
+        out: PathBuf,
+        /// The reference file the layout's entry is added to (created if missing).
+        #[arg(long, default_value = "generated-reference.json")]
+        reference: PathBuf,
+    },
 }
 
 #[tokio::main]
@@ -348,6 +367,20 @@ async fn main() -> anyhow::Result<()> {
             };
             bench_planner(scenarios, &refs, &reference, &settings).await?;
         }
+        Command::Generate {
+            objects,
+            coverage,
+            seed,
+            out,
+            reference,
+        } => {
+            let layout = taskspace_client::generate::Layout {
+                objects,
+                coverage,
+                seed,
+            };
+            taskspace_client::generate::write(&layout, &out, &reference)?;
+        }
     }
     Ok(())
 }
@@ -361,7 +394,7 @@ struct PlannerBench {
 }
 
 /// `taskspace bench`: the paper's Fig. 9 columns per scenario, with and without DIRECTGD, then
-/// the first plan's client-side latency over loopback gRPC.
+/// the first plan's client-side latency over loopback gRPC on the first scenario.
 async fn bench_planner(
     scenarios: Vec<PathBuf>,
     refs: &std::collections::BTreeMap<String, scenario::Reference>,
@@ -380,8 +413,8 @@ async fn bench_planner(
         scenarios
     };
     let mut rows = Vec::new();
-    for file in files {
-        let s = scenario::Scenario::load(&file)?;
+    for file in &files {
+        let s = scenario::Scenario::load(file)?;
         let r = refs
             .get(&s.name)
             .with_context(|| format!("{} has no entry in {}", s.name, reference.display()))?;
@@ -406,9 +439,13 @@ async fn bench_planner(
         }
     }
     print!("{}", bench::format_rows(&rows));
+    // The latency probe runs on the first scenario benched (tset3 by default).
+    let Some(first) = files.first() else {
+        return Ok(());
+    };
     let planner = embedded::start_planner(taskspace_server::Limits::default()).await?;
-    let tset3 = scenario::Scenario::load(std::path::Path::new("scenarios/tset3.json"))?;
-    let latency = taskspace_client::latency::first_plan_latency(&planner.url, &tset3).await?;
+    let probe = scenario::Scenario::load(first)?;
+    let latency = taskspace_client::latency::first_plan_latency(&planner.url, &probe).await?;
     println!("{}", latency.format());
     Ok(())
 }
