@@ -6,7 +6,8 @@
 # Each runs for SECONDS (default 60), one after another, from a corpus seeded with the shipped
 # scenarios (fuzz/corpus/TARGET, kept between runs), and the script prints per target
 # "TARGET: N executions, M crashes in S s" and a total. A crash leaves its input in
-# fuzz/artifacts/TARGET/ and the script exits 1.
+# fuzz/artifacts/TARGET/ and the script exits 1; once fixed, it goes to fuzz/regressions/TARGET/,
+# which every run replays first.
 #
 # Usage: scripts/fuzz.sh [SECONDS] [TARGET...]
 #   FUZZ_SMOKE=1  CI smoke: skip cleanly (exit 0) where cargo-fuzz or a toolchain that accepts
@@ -60,7 +61,10 @@ for t in "${targets[@]}"; do
     log=$(mktemp)
     started=$(date +%s)
     status=0
-    (cd fuzz && cargo fuzz run "${flags[@]}" "$t" "$corpus" -- \
+    # Inputs that once crashed or hung (fuzz/regressions/TARGET, kept in git) run first, as seeds.
+    regressions=()
+    [ -d "fuzz/regressions/$t" ] && regressions=("$PWD/fuzz/regressions/$t")
+    (cd fuzz && cargo fuzz run "${flags[@]}" "$t" "$corpus" "${regressions[@]}" -- \
         -max_total_time="$seconds" -timeout=20 -rss_limit_mb=3072 -print_final_stats=1 \
         >"$log" 2>&1) || status=$?
     took=$(($(date +%s) - started))

@@ -86,7 +86,9 @@ fuzz_target!(
                     return;
                 }
                 let first = scene.objects.iter().find(|o| o.movable).map(|o| o.id.clone());
-                let Ok(mut world) = World::new(scene, settings) else {
+                // Settling is bounded as the server bounds it (the first crash this target
+                // found: 38 s of settling for plates on a 2.5 cm table).
+                let Ok(mut world) = World::new_within(scene, settings, &bound()) else {
                     return;
                 };
                 if let Some(id) = first {

@@ -153,7 +153,8 @@ impl BridgeService {
         Ok(())
     }
 
-    /// The bound of one push: the server's simulated-time limit, the client's deadline, the
+    /// The bound of one push (and of a new or reset world's settling, which ignores the
+    /// simulated-time limit): the server's simulated-time limit, the client's deadline, the
     /// handler's cancel flag and the server's shutdown flag.
     fn bound<T>(&self, request: &Request<T>, cancel: &CancelOnDrop) -> StepBound {
         StepBound {
@@ -209,6 +210,10 @@ impl v1::bridge_server::Bridge for BridgeService {
         &self,
         request: Request<v1::CreateWorldRequest>,
     ) -> Result<Response<v1::CreateWorldResponse>, Status> {
+        // The settling runs within the client's deadline and stops if it goes away (the guard
+        // lives in the handler's future).
+        let cancel = CancelOnDrop(Arc::new(AtomicBool::new(false)));
+        let bound = self.bound(&request, &cancel);
         let msg = request.into_inner();
         let span = info_span!(
             "create_world",
@@ -222,8 +227,9 @@ impl v1::bridge_server::Bridge for BridgeService {
             if self.worlds.lock().map_or(0, |w| w.len()) >= self.max_worlds {
                 return Err(SimRequestError::TooManyWorlds(self.max_worlds));
             }
+            let _cancel = cancel;
             let (world, observation) = tokio::task::spawn_blocking(move || {
-                World::new(scene, settings).map(|mut w| {
+                World::new_within(scene, settings, &bound).map(|mut w| {
                     let o = w.observe();
                     (w, o)
                 })
@@ -257,9 +263,12 @@ impl v1::bridge_server::Bridge for BridgeService {
         &self,
         request: Request<v1::ResetWorldRequest>,
     ) -> Result<Response<v1::Observation>, Status> {
+        let cancel = CancelOnDrop(Arc::new(AtomicBool::new(false)));
+        let bound = self.bound(&request, &cancel);
         let msg = request.into_inner();
         let span = info_span!("reset_world", world_id = %conv_clip(&msg.world_id));
         async move {
+            let _cancel = cancel;
             self.check_size(msg.scene.as_ref())?;
             let ResetWorld {
                 world_id,
@@ -268,7 +277,7 @@ impl v1::bridge_server::Bridge for BridgeService {
             } = ResetWorld::try_from(&msg)?;
             let world = self.world(&world_id)?;
             let o = with_world(world, move |w| {
-                w.reset(scene, seed)?;
+                w.reset_within(scene, seed, &bound)?;
                 Ok(w.observe())
             })
             .await?;

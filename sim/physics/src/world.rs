@@ -236,6 +236,17 @@ fn convex_prism(pts: &[Vector]) -> Option<ColliderBuilder> {
 impl World {
     /// Builds a world from a scene: validates both, puts every object at rest on the table.
     pub fn new(scene: SceneSpec, settings: WorldSettings) -> Result<Self> {
+        Self::new_within(scene, settings, &StepBound::default())
+    }
+
+    /// [`World::new`], settling within `bound`'s deadline, cancel and shutdown flags (its
+    /// simulated-time limit is for pushes): objects started inside each other or off a sliver
+    /// of a table can make each settling step cost seconds of CPU.
+    pub fn new_within(
+        scene: SceneSpec,
+        settings: WorldSettings,
+        bound: &StepBound,
+    ) -> Result<Self> {
         scene.validate()?;
         settings.validate()?;
         let mut physics = PhysicsWorld::new();
@@ -386,7 +397,11 @@ impl World {
             sim_time: 0.0,
         };
         // Let the objects find their contacts with the table, then put them to sleep.
-        world.settle(&StepBound::default(), 0.0)?;
+        let settling = StepBound {
+            max_sim_s: None,
+            ..bound.clone()
+        };
+        world.settle(&settling, 0.0)?;
         world.sim_time = 0.0;
         Ok(world)
     }
@@ -394,12 +409,23 @@ impl World {
     /// Rebuilds the world from its scene as created (or from `scene`), with the camera reseeded
     /// (with `seed` if given, else the world's seed). Simulated time restarts at 0.
     pub fn reset(&mut self, scene: Option<SceneSpec>, seed: Option<u64>) -> Result<()> {
+        self.reset_within(scene, seed, &StepBound::default())
+    }
+
+    /// [`World::reset`], settling within `bound` (see [`World::new_within`]); the world is
+    /// left as it was when it fails.
+    pub fn reset_within(
+        &mut self,
+        scene: Option<SceneSpec>,
+        seed: Option<u64>,
+        bound: &StepBound,
+    ) -> Result<()> {
         let mut settings = self.settings;
         if let Some(s) = seed {
             settings.seed = s;
         }
         let scene = scene.unwrap_or_else(|| self.scene.clone());
-        *self = World::new(scene, settings)?;
+        *self = World::new_within(scene, settings, bound)?;
         Ok(())
     }
 
@@ -1058,5 +1084,53 @@ mod tests {
         ));
         // The world still pushes afterwards.
         w.apply_primitive("a", Primitive::PushPosX, None).unwrap();
+    }
+
+    #[test]
+    fn settling_a_new_or_reset_world_stops_when_told() {
+        // A fuzzed CreateWorld -- plates on a 2.5 cm wide table and a 7.7e-9 m platter -- settled
+        // for 38 s of CPU before World::new returned; its settling now honours the bound.
+        let scene = SceneSpec {
+            table: table(),
+            objects: vec![boxed("a", 0.5, 0.5, 0.0)],
+        };
+        let cancelled = StepBound {
+            cancel: Some(Arc::new(AtomicBool::new(true))),
+            ..StepBound::default()
+        };
+        let Err(e) = World::new_within(scene.clone(), WorldSettings::default(), &cancelled) else {
+            panic!("a cancelled settling still built the world");
+        };
+        assert!(matches!(
+            e,
+            PhysicsError::Interrupted {
+                why: Interruption::Cancelled,
+                ..
+            }
+        ));
+        // A world's push-time limit does not apply to its settling.
+        let pushes_only = StepBound {
+            max_sim_s: Some(0.0),
+            ..StepBound::default()
+        };
+        let mut w = World::new_within(scene, WorldSettings::default(), &pushes_only).unwrap();
+        let before = w.observe();
+        let late = StepBound {
+            deadline: Some(Instant::now()),
+            ..StepBound::default()
+        };
+        let e = w.reset_within(None, Some(9), &late).unwrap_err();
+        assert!(matches!(
+            e,
+            PhysicsError::Interrupted {
+                why: Interruption::Deadline,
+                ..
+            }
+        ));
+        assert_eq!(
+            w.observe(),
+            before,
+            "a failed reset leaves the world as it was"
+        );
     }
 }
