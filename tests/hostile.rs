@@ -616,3 +616,105 @@ async fn push_distance_is_reported_by_its_own_path() {
     };
     assert_invalid(c.create_world(r).await, "settings.push_distance");
 }
+
+/// A codec that sends and receives message bytes as they are, for requests no generated stub
+/// would write.
+#[derive(Clone, Copy, Default)]
+struct RawCodec;
+
+struct RawBytes;
+
+impl tonic::codec::Encoder for RawBytes {
+    type Item = Vec<u8>;
+    type Error = tonic::Status;
+    fn encode(
+        &mut self,
+        item: Vec<u8>,
+        dst: &mut tonic::codec::EncodeBuf<'_>,
+    ) -> Result<(), tonic::Status> {
+        bytes::BufMut::put_slice(dst, &item);
+        Ok(())
+    }
+}
+
+impl tonic::codec::Decoder for RawBytes {
+    type Item = Vec<u8>;
+    type Error = tonic::Status;
+    fn decode(
+        &mut self,
+        src: &mut tonic::codec::DecodeBuf<'_>,
+    ) -> Result<Option<Vec<u8>>, tonic::Status> {
+        let n = bytes::Buf::remaining(src);
+        Ok(Some(bytes::Buf::copy_to_bytes(src, n).to_vec()))
+    }
+}
+
+impl tonic::codec::Codec for RawCodec {
+    type Encode = Vec<u8>;
+    type Decode = Vec<u8>;
+    type Encoder = RawBytes;
+    type Decoder = RawBytes;
+    fn encoder(&mut self) -> RawBytes {
+        RawBytes
+    }
+    fn decoder(&mut self) -> RawBytes {
+        RawBytes
+    }
+}
+
+// Undecodable protobuf over the wire: a field tag of 0 and a length running past the end.
+// tonic refuses it before any handler with INTERNAL "failed to decode Protobuf message"
+// (not INVALID_ARGUMENT: the codec, not the service, answers); what matters is that both
+// servers say so and go on.
+#[tokio::test]
+async fn undecodable_messages_are_refused_and_the_servers_go_on() {
+    let (planner, mut pc) = planner().await;
+    let sim = start_sim_with(Default::default(), Default::default()).await;
+    for (url, method) in [
+        (&planner.url, "/taskspace.v1.Planner/Evaluate"),
+        (&planner.url, "/taskspace.v1.Planner/Plan"),
+        (&sim.url, "/taskspace.v1.Bridge/CreateWorld"),
+    ] {
+        let channel = Channel::from_shared(url.clone())
+            .unwrap()
+            .connect()
+            .await
+            .unwrap();
+        let mut grpc = tonic::client::Grpc::new(channel);
+        for garbage in [vec![0x00, 0x01], vec![0x0a, 0xff, 0x01, 0x02]] {
+            grpc.ready().await.unwrap();
+            let path = tonic::codegen::http::uri::PathAndQuery::from_static(method);
+            let status = grpc
+                .unary(tonic::Request::new(garbage.clone()), path, RawCodec)
+                .await
+                .expect_err("garbage is refused");
+            assert_eq!(
+                status.code(),
+                Code::Internal,
+                "{method} {garbage:?}: {status:?}"
+            );
+            assert!(
+                status.message().contains("decode"),
+                "{method}: says it could not decode: {}",
+                status.message()
+            );
+        }
+    }
+    // Both still serve real requests.
+    let eval = pc
+        .evaluate(v1::EvaluateRequest {
+            scene: plan_request("tset3", Default::default()).scene,
+            objective: plan_request("tset3", Default::default()).objective,
+        })
+        .await
+        .expect("the planner still answers");
+    assert!(eval.into_inner().cost.is_finite());
+    let mut bc = BridgeClient::connect(sim.url.clone()).await.unwrap();
+    let e = bc
+        .observe(v1::ObserveRequest {
+            world_id: "world-none".into(),
+        })
+        .await
+        .unwrap_err();
+    assert_eq!(e.code(), Code::NotFound, "the bridge still answers: {e:?}");
+}

@@ -357,3 +357,41 @@ async fn bad_input_is_refused_naming_the_field() {
     let e = c.apply_primitive(over).await.unwrap_err();
     assert_eq!(e.code(), Code::FailedPrecondition);
 }
+
+#[tokio::test]
+async fn a_push_of_distance_d_moves_the_object_about_d() {
+    // The loop executes a step of fraction f as a push of f × the push distance, and the plan
+    // predicts mean × f: that holds only if the bridge moves an object about as far as told.
+    let server = start_sim().await;
+    let mut c = client(&server.url).await;
+    let mut moved = Vec::new();
+    for d in [0.01, 0.025, 0.05] {
+        let w = c
+            .create_world(v1::CreateWorldRequest {
+                scene: Some(scene(vec![boxed("a", 0.4, 0.4, 0.0, true)])),
+                settings: Some(v1::SimSettings {
+                    seed: 2,
+                    ..Default::default()
+                }),
+            })
+            .await
+            .unwrap()
+            .into_inner()
+            .world_id;
+        let out = c
+            .apply_primitive(v1::ApplyPrimitiveRequest {
+                distance: Some(d),
+                ..push(&w, "a", v1::Primitive::PushPosX)
+            })
+            .await
+            .unwrap()
+            .into_inner();
+        let dx = out.displacement.expect("displacement").dx;
+        assert!(
+            (dx - d).abs() < 0.2 * d + 0.002,
+            "a {d} m push moved the box {dx} m"
+        );
+        moved.push(dx);
+    }
+    assert!(moved.windows(2).all(|w| w[1] > w[0]), "{moved:?}");
+}
