@@ -1,10 +1,42 @@
-//! Planar geometry of footprints: outlines, their convex decomposition (ear clipping followed
-//! by Hertel–Mehlhorn merging), bounding boxes, and the support points ("feet") that spread an
-//! object's weight evenly over its footprint.
+//! Planar geometry of footprints — the bottom of the crate, importing none of it: the
+//! [`Shape`] of a footprint, headings, outlines and their convex decomposition (ear clipping
+//! followed by Hertel–Mehlhorn merging), bounding boxes, and the support points ("feet") that
+//! spread an object's weight evenly over its footprint.
 
-use crate::scene::Shape;
+use serde::{Deserialize, Serialize};
 
 const EPS: f64 = 1e-12;
+
+/// The footprint of an object, in its own frame, centred on its origin.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Shape {
+    /// A disk (simulated as an upright cylinder).
+    Disk {
+        /// Radius, meters.
+        radius: f64,
+    },
+    /// A rectangle (simulated as a box); `length` along the object's x axis.
+    Box {
+        /// Extent along the object's own x axis, meters.
+        length: f64,
+        /// Extent along the object's own y axis, meters.
+        width: f64,
+    },
+    /// A polygon outline (simulated as a prism); concave outlines are decomposed into convex
+    /// pieces. Either orientation is accepted; a closing point equal to the first is dropped.
+    Polygon {
+        /// The outline's vertices, meters.
+        points: Vec<[f64; 2]>,
+    },
+}
+
+/// Heading `a` wrapped into `(-pi, pi]`.
+pub fn wrap_angle(a: f64) -> f64 {
+    let t = std::f64::consts::TAU;
+    let w = a - t * (a / t).round();
+    if w <= -std::f64::consts::PI { w + t } else { w }
+}
 
 fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])

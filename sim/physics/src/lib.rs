@@ -4,6 +4,7 @@
 //!
 //! Pure and synchronous: no async runtime, no RPC. Deterministic for a given seed.
 
+pub mod calibration;
 pub mod error;
 pub mod geometry;
 pub mod mit;

@@ -9,15 +9,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{PhysicsError, Result};
 use crate::geometry::Outline;
-use crate::observe::wrap_angle;
+use crate::geometry::wrap_angle;
 use crate::scene::{ObjectSpec, Pose2, SceneSpec, Shape, Table, WorldSettings};
 use crate::tip_path::{TipPath, TipWaypoint};
 use crate::world::World;
 
-/// Tip–object Coulomb friction calibrated on `data/mit-push/abs-train.json` (steel on steel).
-pub const CALIBRATED_TIP_FRICTION: f64 = 0.15;
-/// Object–surface Coulomb friction calibrated on `data/mit-push/abs-train.json` (steel on ABS).
-pub const CALIBRATED_SURFACE_FRICTION: f64 = 0.2;
+pub use crate::calibration::{CALIBRATED_SURFACE_FRICTION, CALIBRATED_TIP_FRICTION};
 /// Density used to derive an object's thickness from its mass and outline (steel), kg/m³.
 pub const STEEL_DENSITY: f64 = 7850.0;
 

@@ -5,14 +5,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::geometry::wrap_angle;
 use crate::scene::Pose2;
-
-/// Wraps an angle into `(-pi, pi]`.
-pub fn wrap_angle(a: f64) -> f64 {
-    let t = std::f64::consts::TAU;
-    let w = a - t * (a / t).round();
-    if w <= -std::f64::consts::PI { w + t } else { w }
-}
 
 /// A displacement `(dx, dy, dtheta)` in the object's own frame at the start of a push.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]

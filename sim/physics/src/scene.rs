@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{PhysicsError, Result};
+pub use crate::geometry::Shape;
 
 /// A planar pose of an object's origin in the table frame (meters, radians counter-clockwise).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -34,30 +35,6 @@ impl Pose2 {
         let (s, c) = self.theta.sin_cos();
         [c * v[0] - s * v[1], s * v[0] + c * v[1]]
     }
-}
-
-/// The footprint of an object, in its own frame, centred on its origin.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Shape {
-    /// A disk (simulated as an upright cylinder).
-    Disk {
-        /// Radius, meters.
-        radius: f64,
-    },
-    /// A rectangle (simulated as a box); `length` along the object's x axis.
-    Box {
-        /// Extent along the object's own x axis, meters.
-        length: f64,
-        /// Extent along the object's own y axis, meters.
-        width: f64,
-    },
-    /// A polygon outline (simulated as a prism); concave outlines are decomposed into convex
-    /// pieces. Either orientation is accepted; a closing point equal to the first is dropped.
-    Polygon {
-        /// The outline's vertices, meters.
-        points: Vec<[f64; 2]>,
-    },
 }
 
 /// The table's rectangle; its top surface is at height 0.
@@ -317,7 +294,7 @@ impl Default for WorldSettings {
             position_noise: 0.0,
             angle_noise: 0.0,
             seed: 0,
-            tip_friction: crate::mit::CALIBRATED_TIP_FRICTION,
+            tip_friction: crate::calibration::CALIBRATED_TIP_FRICTION,
             object_friction: 0.3,
             dt: 1.0 / 60.0,
         }

@@ -11,7 +11,8 @@ use rapier3d::prelude::*;
 
 use crate::error::{Interruption, PhysicsError, Result};
 use crate::geometry::Outline;
-use crate::observe::{Camera, Displacement, Observation, ObservedObject, wrap_angle};
+use crate::geometry::wrap_angle;
+use crate::observe::{Camera, Displacement, Observation, ObservedObject};
 use crate::primitive::Primitive;
 use crate::scene::{ObjectSpec, Pose2, SceneSpec, Shape, WorldSettings};
 use crate::tip_path::TipPath;
