@@ -7,6 +7,7 @@
 
 pub mod deadline;
 pub mod limits;
+pub mod message_size;
 pub mod observer;
 pub mod service;
 

@@ -55,7 +55,7 @@ impl Observer for StreamObserver<'_> {
             elapsed_s: stats.elapsed.as_secs_f64(),
         });
         // An improvement too large to stream is skipped (the final message says what).
-        let Ok(update) = crate::service::fit(v1::PlanUpdate {
+        let Ok(update) = crate::message_size::fit(v1::PlanUpdate {
             update: Some(update),
         }) else {
             return;

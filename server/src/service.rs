@@ -3,6 +3,7 @@
 
 use crate::deadline::request_timeout;
 use crate::limits::Limits;
+use crate::message_size::fit;
 use crate::observer::{StopOnDrop, StreamObserver, reliability_of};
 use std::pin::Pin;
 use std::sync::Arc;
@@ -316,27 +317,6 @@ fn internal_panic(id: u64, what: &str, panic: &(dyn std::any::Any + Send)) -> to
     .into()
 }
 
-/// Largest message this server streams: gRPC clients refuse more than 4 MiB by default.
-pub const MAX_STREAMED_BYTES: usize = 4 * 1024 * 1024 - 1024;
-
-/// The update, or `RESOURCE_EXHAUSTED` if it would encode to more than
-/// [`MAX_STREAMED_BYTES`] (no accepted request reaches it: ids are bounded and violations
-/// listed up to `MAX_VIOLATIONS`; this is the backstop).
-pub(crate) fn fit(update: v1::PlanUpdate) -> Result<v1::PlanUpdate, tonic::Status> {
-    let n = prost::Message::encoded_len(&update);
-    if n > MAX_STREAMED_BYTES {
-        warn!(
-            bytes = n,
-            "an update would exceed the streamed message limit"
-        );
-        return Err(ApiError::Exhausted(format!(
-            "the plan would encode to {n} bytes, more than the {MAX_STREAMED_BYTES} a client accepts; ask for fewer nodes or shorter ids"
-        ))
-        .into());
-    }
-    Ok(update)
-}
-
 fn finished(job: &PlanJob, outcome: &Outcome) -> v1::PlanUpdate {
     let scene = &job.problem.scene;
     v1::PlanUpdate {
@@ -452,26 +432,5 @@ mod tests {
             taskspace_core::plan_parallel,
         );
         assert!(outcome.is_ok());
-    }
-
-    #[test]
-    fn an_oversized_update_is_refused_not_streamed() {
-        let big = v1::PlanUpdate {
-            update: Some(v1::plan_update::Update::Improved(v1::PlanImproved {
-                plan: Some(v1::Plan {
-                    final_poses: (0..20_000)
-                        .map(|i| v1::ObjectPose {
-                            id: format!("{i:0>256}"),
-                            pose: None,
-                        })
-                        .collect(),
-                    ..Default::default()
-                }),
-                nodes: 0,
-                elapsed_s: 0.0,
-            })),
-        };
-        assert_eq!(fit(big).unwrap_err().code(), tonic::Code::ResourceExhausted);
-        assert!(fit(v1::PlanUpdate::default()).is_ok());
     }
 }
