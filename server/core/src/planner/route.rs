@@ -53,6 +53,25 @@ struct Goal {
 }
 
 impl Goal {
+    /// The goal of object `i` at `pose`, its tolerances scaled by the object's model.
+    fn new(
+        problem: &Problem,
+        i: usize,
+        pose: &Pose,
+        counts_turn: bool,
+        settings: &RouteSettings,
+    ) -> Goal {
+        let model = &problem.models[i];
+        Goal {
+            pose: *pose,
+            step: model.max_translation().max(1e-9),
+            turn: model.max_turn().max(1e-9),
+            counts_turn,
+            position_tolerance: settings.position_tolerance * model.max_translation(),
+            turn_tolerance: settings.turn_tolerance * model.max_turn(),
+        }
+    }
+
     /// Pushes still needed at least: the larger of distance over the longest push and turn
     /// over the largest turn.
     fn heuristic(&self, p: &Pose) -> f64 {
@@ -130,14 +149,7 @@ pub fn route(
     settings: &RouteSettings,
 ) -> Route {
     let model = &problem.models[i];
-    let goal = Goal {
-        pose: *goal,
-        step: model.max_translation().max(1e-9),
-        turn: model.max_turn().max(1e-9),
-        counts_turn,
-        position_tolerance: settings.position_tolerance * model.max_translation(),
-        turn_tolerance: settings.turn_tolerance * model.max_turn(),
-    };
+    let goal = Goal::new(problem, i, goal, counts_turn, settings);
     let blocked = !problem.constraints.object_clear(i, &goal.pose, config);
     let max_expansions = if blocked {
         settings.max_expansions / 4
