@@ -14,7 +14,7 @@ use crate::geometry::Outline;
 use crate::geometry::wrap_angle;
 use crate::observe::{Camera, Displacement, Observation, ObservedObject};
 use crate::primitive::Primitive;
-use crate::scene::{ObjectSpec, Pose2, SceneSpec, Shape, WorldSettings};
+use crate::scene::{ObjectSpec, Pose2, SceneSpec, Shape, Table, WorldSettings};
 use crate::tip_path::TipPath;
 
 /// Thickness of the table slab, meters (its top is at height 0).
@@ -250,139 +250,17 @@ impl World {
     ) -> Result<Self> {
         scene.validate()?;
         settings.validate()?;
-        let mut physics = PhysicsWorld::new();
-        physics.gravity = Vector::new(0.0, 0.0, len(-9.81));
-        let p = &mut physics.integration_parameters;
-        p.dt = settings.dt as Real;
-        // Typical objects are 10 cm across: tolerances (contact slop, prediction) scale with it.
-        p.length_unit = len(0.1);
-        p.friction_model = FrictionModel::Coulomb;
-        p.contact_clustering = false;
-        p.num_solver_iterations = 4;
-
-        // Table and floor.
+        let mut physics = new_physics(&settings);
+        add_ground(&mut physics, &scene.table);
+        let bodies = scene
+            .objects
+            .iter()
+            .enumerate()
+            .map(|(i, spec)| add_object(&mut physics, i, spec, &settings))
+            .collect::<Result<Vec<_>>>()?;
         let t = scene.table;
-        let (cx, cy) = ((t.x_min + t.x_max) / 2.0, (t.y_min + t.y_max) / 2.0);
-        let (hx, hy) = ((t.x_max - t.x_min) / 2.0, (t.y_max - t.y_min) / 2.0);
-        let table = physics.insert_body(RigidBodyBuilder::fixed().translation(v3(
-            cx,
-            cy,
-            -TABLE_THICKNESS / 2.0,
-        )));
-        let ground = |b: ColliderBuilder| {
-            b.friction(0.0)
-                .friction_combine_rule(CoefficientCombineRule::Max)
-                .collision_groups(InteractionGroups::new(
-                    G_TABLE,
-                    G_FEET | G_BODY,
-                    InteractionTestMode::And,
-                ))
-        };
-        physics.insert_collider(
-            ground(ColliderBuilder::cuboid(
-                len(hx),
-                len(hy),
-                len(TABLE_THICKNESS / 2.0),
-            )),
-            Some(table),
-        );
-        let floor = physics.insert_body(RigidBodyBuilder::fixed().translation(v3(
-            cx,
-            cy,
-            -FLOOR_DEPTH - 0.05,
-        )));
-        physics.insert_collider(
-            ground(ColliderBuilder::cuboid(
-                len(hx + 3.0),
-                len(hy + 3.0),
-                len(0.05),
-            )),
-            Some(floor),
-        );
-
-        // Objects.
-        let mut bodies = Vec::with_capacity(scene.objects.len());
-        for (i, spec) in scene.objects.iter().enumerate() {
-            let height = spec.height_or_default();
-            let prisms =
-                prism_colliders(spec, height).map_err(|e| prefix(e, &format!("objects[{i}]")))?;
-            let pose = spec.pose;
-            let builder = if spec.movable {
-                RigidBodyBuilder::dynamic().ccd_enabled(false)
-            } else {
-                RigidBodyBuilder::fixed()
-            };
-            let handle = physics.insert_body(
-                builder
-                    .translation(v3(pose.x, pose.y, height / 2.0))
-                    .rotation(rot(0.0, 0.0, pose.theta))
-                    .user_data(i as u128),
-            );
-            let groups = if spec.movable {
-                InteractionGroups::new(
-                    G_BODY,
-                    G_TABLE | G_BODY | G_OBSTACLE | G_TIP,
-                    InteractionTestMode::And,
-                )
-            } else {
-                InteractionGroups::new(G_OBSTACLE, G_BODY, InteractionTestMode::And)
-            };
-            for c in prisms {
-                physics.insert_collider(
-                    c.friction(settings.object_friction as Real)
-                        .friction_combine_rule(CoefficientCombineRule::Max)
-                        .collision_groups(groups),
-                    Some(handle),
-                );
-            }
-            if spec.movable {
-                let outline = Outline::of_shape(&spec.shape)
-                    .map_err(|r| PhysicsError::invalid(format!("objects[{i}].shape"), r))?;
-                for foot in outline.support_points(FEET_PER_OBJECT) {
-                    physics.insert_collider(
-                        ColliderBuilder::ball(len(FOOT_RADIUS))
-                            .translation(v3(foot[0], foot[1], -height / 2.0 + FOOT_RADIUS))
-                            .density(0.0)
-                            .friction(spec.friction as Real)
-                            .friction_combine_rule(CoefficientCombineRule::Max)
-                            .collision_groups(InteractionGroups::new(
-                                G_FEET,
-                                G_TABLE,
-                                InteractionTestMode::And,
-                            )),
-                        Some(handle),
-                    );
-                }
-                if let Some(b) = physics.bodies.get_mut(handle) {
-                    let a = b.activation_mut();
-                    a.normalized_linear_threshold = 0.002;
-                    a.angular_threshold = 0.01;
-                    a.time_until_sleep = 0.2;
-                }
-            }
-            bodies.push(Body { handle, height });
-        }
-
-        // The tip: a kinematic ball, parked high above the table with its collider off.
-        let tip = physics.insert_body(
-            RigidBodyBuilder::kinematic_position_based()
-                .translation(v3(cx, cy, PARK_HEIGHT))
-                .ccd_enabled(false),
-        );
-        let tip_collider = physics.insert_collider(
-            ColliderBuilder::ball(len(settings.pusher_radius))
-                .density(0.0)
-                .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
-                .collision_groups(InteractionGroups::new(
-                    G_TIP,
-                    G_BODY,
-                    InteractionTestMode::And,
-                )),
-            Some(tip),
-        );
-        if let Some(c) = physics.colliders.get_mut(tip_collider) {
-            c.set_enabled(false);
-        }
+        let centre = [(t.x_min + t.x_max) / 2.0, (t.y_min + t.y_max) / 2.0];
+        let (tip, tip_collider) = add_tip(&mut physics, &settings, centre);
 
         let mut world = Self {
             camera: Camera::new(settings.position_noise, settings.angle_noise, settings.seed),
@@ -741,6 +619,154 @@ impl World {
         }
         Ok(())
     }
+}
+
+/// A physics world with the integration settings of `settings` (gravity, step, Coulomb
+/// friction; tolerances scaled to objects about 10 cm across).
+fn new_physics(settings: &WorldSettings) -> PhysicsWorld {
+    let mut physics = PhysicsWorld::new();
+    physics.gravity = Vector::new(0.0, 0.0, len(-9.81));
+    let p = &mut physics.integration_parameters;
+    p.dt = settings.dt as Real;
+    // Typical objects are 10 cm across: tolerances (contact slop, prediction) scale with it.
+    p.length_unit = len(0.1);
+    p.friction_model = FrictionModel::Coulomb;
+    p.contact_clustering = false;
+    p.num_solver_iterations = 4;
+    physics
+}
+
+/// The table (its top at height 0) and a floor below it for what falls off.
+fn add_ground(physics: &mut PhysicsWorld, t: &Table) {
+    let (cx, cy) = ((t.x_min + t.x_max) / 2.0, (t.y_min + t.y_max) / 2.0);
+    let (hx, hy) = ((t.x_max - t.x_min) / 2.0, (t.y_max - t.y_min) / 2.0);
+    let table = physics.insert_body(RigidBodyBuilder::fixed().translation(v3(
+        cx,
+        cy,
+        -TABLE_THICKNESS / 2.0,
+    )));
+    let ground = |b: ColliderBuilder| {
+        b.friction(0.0)
+            .friction_combine_rule(CoefficientCombineRule::Max)
+            .collision_groups(InteractionGroups::new(
+                G_TABLE,
+                G_FEET | G_BODY,
+                InteractionTestMode::And,
+            ))
+    };
+    physics.insert_collider(
+        ground(ColliderBuilder::cuboid(
+            len(hx),
+            len(hy),
+            len(TABLE_THICKNESS / 2.0),
+        )),
+        Some(table),
+    );
+    let floor =
+        physics.insert_body(RigidBodyBuilder::fixed().translation(v3(cx, cy, -FLOOR_DEPTH - 0.05)));
+    physics.insert_collider(
+        ground(ColliderBuilder::cuboid(
+            len(hx + 3.0),
+            len(hy + 3.0),
+            len(0.05),
+        )),
+        Some(floor),
+    );
+}
+
+/// Object `i` of the scene: its prisms, and for a movable one the feet that spread its weight
+/// over its footprint, with the sleep thresholds of a resting object.
+fn add_object(
+    physics: &mut PhysicsWorld,
+    i: usize,
+    spec: &ObjectSpec,
+    settings: &WorldSettings,
+) -> Result<Body> {
+    let height = spec.height_or_default();
+    let prisms = prism_colliders(spec, height).map_err(|e| prefix(e, &format!("objects[{i}]")))?;
+    let pose = spec.pose;
+    let builder = if spec.movable {
+        RigidBodyBuilder::dynamic().ccd_enabled(false)
+    } else {
+        RigidBodyBuilder::fixed()
+    };
+    let handle = physics.insert_body(
+        builder
+            .translation(v3(pose.x, pose.y, height / 2.0))
+            .rotation(rot(0.0, 0.0, pose.theta))
+            .user_data(i as u128),
+    );
+    let groups = if spec.movable {
+        InteractionGroups::new(
+            G_BODY,
+            G_TABLE | G_BODY | G_OBSTACLE | G_TIP,
+            InteractionTestMode::And,
+        )
+    } else {
+        InteractionGroups::new(G_OBSTACLE, G_BODY, InteractionTestMode::And)
+    };
+    for c in prisms {
+        physics.insert_collider(
+            c.friction(settings.object_friction as Real)
+                .friction_combine_rule(CoefficientCombineRule::Max)
+                .collision_groups(groups),
+            Some(handle),
+        );
+    }
+    if spec.movable {
+        let outline = Outline::of_shape(&spec.shape)
+            .map_err(|r| PhysicsError::invalid(format!("objects[{i}].shape"), r))?;
+        for foot in outline.support_points(FEET_PER_OBJECT) {
+            physics.insert_collider(
+                ColliderBuilder::ball(len(FOOT_RADIUS))
+                    .translation(v3(foot[0], foot[1], -height / 2.0 + FOOT_RADIUS))
+                    .density(0.0)
+                    .friction(spec.friction as Real)
+                    .friction_combine_rule(CoefficientCombineRule::Max)
+                    .collision_groups(InteractionGroups::new(
+                        G_FEET,
+                        G_TABLE,
+                        InteractionTestMode::And,
+                    )),
+                Some(handle),
+            );
+        }
+        if let Some(b) = physics.bodies.get_mut(handle) {
+            let a = b.activation_mut();
+            a.normalized_linear_threshold = 0.002;
+            a.angular_threshold = 0.01;
+            a.time_until_sleep = 0.2;
+        }
+    }
+    Ok(Body { handle, height })
+}
+
+/// The tip: a kinematic ball, parked high above the table's centre with its collider off.
+fn add_tip(
+    physics: &mut PhysicsWorld,
+    settings: &WorldSettings,
+    [cx, cy]: [f64; 2],
+) -> (RigidBodyHandle, ColliderHandle) {
+    let tip = physics.insert_body(
+        RigidBodyBuilder::kinematic_position_based()
+            .translation(v3(cx, cy, PARK_HEIGHT))
+            .ccd_enabled(false),
+    );
+    let tip_collider = physics.insert_collider(
+        ColliderBuilder::ball(len(settings.pusher_radius))
+            .density(0.0)
+            .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
+            .collision_groups(InteractionGroups::new(
+                G_TIP,
+                G_BODY,
+                InteractionTestMode::And,
+            )),
+        Some(tip),
+    );
+    if let Some(c) = physics.colliders.get_mut(tip_collider) {
+        c.set_enabled(false);
+    }
+    (tip, tip_collider)
 }
 
 fn prefix(e: PhysicsError, path: &str) -> PhysicsError {
