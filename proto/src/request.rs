@@ -173,14 +173,7 @@ fn options_from(o: &v1::PlannerOptions) -> Result<(Options, f64, Limits), FieldE
         options.min_fraction = min_fraction_from(f)?;
     }
     if let Some(e) = epsilon {
-        let e = finite("options.epsilon", e)?;
-        if !(0.0..=1.0).contains(&e) {
-            return Err(FieldError::new(
-                "options.epsilon",
-                format!("must lie in [0, 1], got {e}"),
-            ));
-        }
-        options.epsilon = e;
+        options.epsilon = epsilon_from(e)?;
     }
     if let Some(w) = rho_position_weight {
         options.position_weight = non_negative("options.rho_position_weight", w)?;
@@ -206,32 +199,13 @@ fn options_from(o: &v1::PlannerOptions) -> Result<(Options, f64, Limits), FieldE
     if let Some(ms) = progress_interval_ms {
         options.progress_interval = Duration::from_millis(ms.max(1) as u64);
     }
-    let pusher_radius = match pusher_radius {
-        Some(r) => {
-            let r = non_negative("options.pusher_radius", r)?;
-            if r > 0.25 {
-                return Err(FieldError::new(
-                    "options.pusher_radius",
-                    format!("must be at most 0.25 m, got {r}"),
-                ));
-            }
-            r
-        }
-        None => DEFAULT_PUSHER_RADIUS,
-    };
-    let clearance = match clearance {
-        Some(c) => {
-            let c = non_negative("options.clearance", c)?;
-            if c > 0.1 {
-                return Err(FieldError::new(
-                    "options.clearance",
-                    format!("must be at most 0.1 m, got {c}"),
-                ));
-            }
-            c
-        }
-        None => DEFAULT_CLEARANCE,
-    };
+    let pusher_radius = length_at_most(
+        "options.pusher_radius",
+        pusher_radius,
+        0.25,
+        DEFAULT_PUSHER_RADIUS,
+    )?;
+    let clearance = length_at_most("options.clearance", clearance, 0.1, DEFAULT_CLEARANCE)?;
     // DIRECTGD's minima keep a little more room than pushes need, so they can be reached.
     options.descent.margin = options.descent.margin.max(clearance + 0.002);
     let target_cost = target_cost
@@ -252,6 +226,38 @@ fn options_from(o: &v1::PlannerOptions) -> Result<(Options, f64, Limits), FieldE
         target_cost,
     };
     Ok((options, pusher_radius, limits))
+}
+
+/// `options.epsilon`: finite, in [0, 1].
+fn epsilon_from(e: f64) -> Result<f64, FieldError> {
+    let e = finite("options.epsilon", e)?;
+    if !(0.0..=1.0).contains(&e) {
+        return Err(FieldError::new(
+            "options.epsilon",
+            format!("must lie in [0, 1], got {e}"),
+        ));
+    }
+    Ok(e)
+}
+
+/// A length option: `default` when unset, else non-negative and at most `max` meters.
+fn length_at_most(
+    field: &str,
+    value: Option<f64>,
+    max: f64,
+    default: f64,
+) -> Result<f64, FieldError> {
+    let Some(v) = value else {
+        return Ok(default);
+    };
+    let v = non_negative(field, v)?;
+    if v > max {
+        return Err(FieldError::new(
+            field,
+            format!("must be at most {max} m, got {v}"),
+        ));
+    }
+    Ok(v)
 }
 
 /// `options.min_fraction`: finite, in (0, 1].
