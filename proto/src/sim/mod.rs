@@ -167,62 +167,13 @@ pub fn scene_from(msg: &v1::Scene) -> Result<phys::SceneSpec> {
     let mut seen = std::collections::HashSet::new();
     for (k, o) in objects.iter().enumerate() {
         let path = format!("scene.objects[{k}]");
-        let v1::Object {
-            id,
-            class_name,
-            shape,
-            pose,
-            movable,
-            physics,
-        } = o;
-        if id.is_empty() {
-            return Err(invalid(format!("{path}.id"), "must not be empty"));
-        }
-        bounded_id(format!("{path}.id"), id)?;
-        bounded_id(format!("{path}.class_name"), class_name)?;
-        if !seen.insert(id.as_str()) {
+        if !o.id.is_empty() && !seen.insert(o.id.as_str()) {
             return Err(invalid(
                 format!("{path}.id"),
-                format!("duplicate id {:?}", clip(id)),
+                format!("duplicate id {:?}", clip(&o.id)),
             ));
         }
-        let shape = shape_from(
-            &format!("{path}.shape"),
-            required(format!("{path}.shape"), shape.as_ref())?,
-        )?;
-        let pose = pose_from(
-            &format!("{path}.pose"),
-            required(format!("{path}.pose"), pose.as_ref())?,
-        )?;
-        let (mass, friction) = match physics {
-            Some(v1::Physics { mass, friction }) => (
-                if *movable {
-                    within(
-                        format!("{path}.physics.mass"),
-                        positive(format!("{path}.physics.mass"), *mass)?,
-                        MAX_MASS,
-                    )?
-                } else {
-                    finite(format!("{path}.physics.mass"), *mass)?
-                },
-                within(
-                    format!("{path}.physics.friction"),
-                    non_negative(format!("{path}.physics.friction"), *friction)?,
-                    MAX_FRICTION,
-                )?,
-            ),
-            None => (phys::scene::DEFAULT_MASS, phys::scene::DEFAULT_FRICTION),
-        };
-        specs.push(phys::ObjectSpec {
-            id: id.clone(),
-            class: class_name.clone(),
-            shape,
-            pose,
-            movable: *movable,
-            mass,
-            friction,
-            height: None,
-        });
+        specs.push(object_from(&path, o)?);
     }
     let scene = phys::SceneSpec {
         table,
@@ -230,6 +181,64 @@ pub fn scene_from(msg: &v1::Scene) -> Result<phys::SceneSpec> {
     };
     scene.validate().map_err(|e| rooted(e, "scene."))?;
     Ok(scene)
+}
+
+/// One object from the wire (paths under `path`); ids are checked for duplicates by the caller.
+fn object_from(path: &str, o: &v1::Object) -> Result<phys::ObjectSpec> {
+    let v1::Object {
+        id,
+        class_name,
+        shape,
+        pose,
+        movable,
+        physics,
+    } = o;
+    if id.is_empty() {
+        return Err(invalid(format!("{path}.id"), "must not be empty"));
+    }
+    bounded_id(format!("{path}.id"), id)?;
+    bounded_id(format!("{path}.class_name"), class_name)?;
+    let shape = shape_from(
+        &format!("{path}.shape"),
+        required(format!("{path}.shape"), shape.as_ref())?,
+    )?;
+    let pose = pose_from(
+        &format!("{path}.pose"),
+        required(format!("{path}.pose"), pose.as_ref())?,
+    )?;
+    let (mass, friction) = physics_from(path, physics.as_ref(), *movable)?;
+    Ok(phys::ObjectSpec {
+        id: id.clone(),
+        class: class_name.clone(),
+        shape,
+        pose,
+        movable: *movable,
+        mass,
+        friction,
+        height: None,
+    })
+}
+
+/// An object's mass (positive and bounded when it moves) and friction, or the defaults.
+fn physics_from(path: &str, physics: Option<&v1::Physics>, movable: bool) -> Result<(f64, f64)> {
+    let Some(v1::Physics { mass, friction }) = physics else {
+        return Ok((phys::scene::DEFAULT_MASS, phys::scene::DEFAULT_FRICTION));
+    };
+    let mass = if movable {
+        within(
+            format!("{path}.physics.mass"),
+            positive(format!("{path}.physics.mass"), *mass)?,
+            MAX_MASS,
+        )?
+    } else {
+        finite(format!("{path}.physics.mass"), *mass)?
+    };
+    let friction = within(
+        format!("{path}.physics.friction"),
+        non_negative(format!("{path}.physics.friction"), *friction)?,
+        MAX_FRICTION,
+    )?;
+    Ok((mass, friction))
 }
 
 /// World settings from the wire (absent: all defaults), validated (paths `settings.…`).
@@ -254,16 +263,7 @@ pub fn settings_from(msg: Option<&v1::SimSettings>) -> Result<phys::WorldSetting
             None => d.pusher_radius,
         },
         push_distance: match push_distance {
-            Some(v) => {
-                let v = positive("settings.push_distance", *v)?;
-                if v > 1.0 {
-                    return Err(invalid(
-                        "settings.push_distance",
-                        format!("must be at most 1 m, got {v}"),
-                    ));
-                }
-                v
-            }
+            Some(v) => push_distance_from(*v)?,
             None => d.push_distance,
         },
         push_speed: match push_speed {
@@ -281,22 +281,12 @@ pub fn settings_from(msg: Option<&v1::SimSettings>) -> Result<phys::WorldSetting
             std::f64::consts::PI,
         )?,
         seed: *seed,
-        tip_friction: match tip_friction {
-            Some(v) => within(
-                "settings.tip_friction",
-                non_negative("settings.tip_friction", *v)?,
-                MAX_FRICTION,
-            )?,
-            None => d.tip_friction,
-        },
-        object_friction: match object_friction {
-            Some(v) => within(
-                "settings.object_friction",
-                non_negative("settings.object_friction", *v)?,
-                MAX_FRICTION,
-            )?,
-            None => d.object_friction,
-        },
+        tip_friction: friction_or("settings.tip_friction", *tip_friction, d.tip_friction)?,
+        object_friction: friction_or(
+            "settings.object_friction",
+            *object_friction,
+            d.object_friction,
+        )?,
         dt: d.dt,
     };
     s.validate().map_err(|e| rooted(e, ""))?;
@@ -317,6 +307,26 @@ pub fn settings_from(msg: Option<&v1::SimSettings>) -> Result<phys::WorldSetting
         ));
     }
     Ok(s)
+}
+
+/// A friction coefficient: `default` when unset, else in [0, MAX_FRICTION].
+fn friction_or(field: &str, value: Option<f64>, default: f64) -> Result<f64> {
+    match value {
+        Some(v) => Ok(within(field, non_negative(field, v)?, MAX_FRICTION)?),
+        None => Ok(default),
+    }
+}
+
+/// `settings.push_distance`: positive, at most 1 m.
+fn push_distance_from(v: f64) -> Result<f64> {
+    let v = positive("settings.push_distance", v)?;
+    if v > 1.0 {
+        return Err(invalid(
+            "settings.push_distance",
+            format!("must be at most 1 m, got {v}"),
+        ));
+    }
+    Ok(v)
 }
 
 /// A primitive from the wire (`PRIMITIVE_UNSPECIFIED` and unknown values are invalid).
