@@ -26,134 +26,154 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Plans pushes for a scenario on a planner service (embedded by default) and writes PLAN.json.
-    Plan {
-        /// The scenario (tabletop-scenario/1).
-        scenario: PathBuf,
-        /// Planner URL; without it a planner is started in-process on a loopback port.
-        #[arg(long)]
-        server: Option<String>,
-        /// Time budget, ms.
-        #[arg(long, default_value_t = 2000)]
-        budget_ms: u64,
-        /// Node cap (0: the server's default).
-        #[arg(long, default_value_t = 0)]
-        max_nodes: u64,
-        /// Seed of the planner's RNG.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Turn the gradient-descent heuristic off.
-        #[arg(long)]
-        no_gd: bool,
-        /// Parallel trees.
-        #[arg(long, default_value_t = 1)]
-        workers: u32,
-        /// Clearance pushes keep from edges and other objects, m (default: the server's; the
-        /// closed loop asks for 0.015).
-        #[arg(long)]
-        clearance: Option<f64>,
-        /// Model file (default: the scenario's reference models).
-        #[arg(long)]
-        models: Option<PathBuf>,
-        /// Where to write the plan.
-        #[arg(long, default_value = "plan.json")]
-        out: PathBuf,
-    },
+    Plan(PlanCommand),
     /// LEARN_MODEL (Fig. 2): pushes every movable object with every primitive on the bridge
     /// until each model's mean is known; saves every sample as it arrives and resumes from them.
-    Learn {
-        /// The scenario.
-        scenario: PathBuf,
-        /// Bridge URL; without it a sim is started in-process on a loopback port.
-        #[arg(long)]
-        sim: Option<String>,
-        /// Where to write the models (the sample log goes beside it, MODELS.samples.jsonl).
-        #[arg(long, default_value = "models.json")]
-        out: PathBuf,
-        #[command(flatten)]
-        learning: LearnArgs,
-    },
+    Learn(LearnCommand),
     /// The closed loop: learn (or load --models), plan, execute on the bridge, replan on drift;
     /// prints a summary and writes a report.
-    Run {
-        /// The scenario.
-        scenario: PathBuf,
-        /// Planner URL; without it a planner is started in-process.
-        #[arg(long)]
-        planner: Option<String>,
-        /// Bridge URL; without it a sim is started in-process.
-        #[arg(long)]
-        sim: Option<String>,
-        /// Budget of each (re)plan, ms.
-        #[arg(long, default_value_t = 2000)]
-        budget_ms: u64,
-        /// Most pushes executed.
-        #[arg(long, default_value_t = 400)]
-        push_budget: usize,
-        /// Replan when an object is this far from its prediction (m).
-        #[arg(long, default_value_t = 0.02)]
-        drift: f64,
-        /// Models to use instead of learning.
-        #[arg(long)]
-        models: Option<PathBuf>,
-        /// Where to keep learned models and their samples (default: DIR/models.json with --report, else models.json).
-        #[arg(long)]
-        models_out: Option<PathBuf>,
-        /// Write index.html and run.json here.
-        #[arg(long)]
-        report: Option<PathBuf>,
-        /// Seed of the planner (and, offset, of the bridge's noise).
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        #[command(flatten)]
-        learning: LearnArgs,
-    },
+    Run(RunCommand),
     /// Prints the paper's Fig. 9 columns for the shipped scenarios (a benchmark, not a test).
-    Bench {
-        /// Scenario files (default: every scenario in scenarios/).
-        scenarios: Vec<PathBuf>,
-        /// Seeds per scenario and setting.
-        #[arg(long, default_value_t = 7)]
-        seeds: u64,
-        /// Budget per run, ms.
-        #[arg(long, default_value_t = 2000)]
-        budget_ms: u64,
-        /// The reference optima.
-        #[arg(long, default_value = "scenarios/reference.json")]
-        reference: PathBuf,
-        /// Skip the runs without gradient descent.
-        #[arg(long)]
-        gd_only: bool,
-        /// Print rows as JSON lines too.
-        #[arg(long)]
-        json: bool,
-        /// Bench the whole closed loop (learn, plan, execute, repair on the embedded planner
-        /// and sim) on seeded jittered starts instead of the planner alone; default scenarios
-        /// tset3, clean, obst, tset6.
-        #[arg(long = "loop")]
-        closed_loop: bool,
-        /// With --loop: write each run's report (index.html, run.json) to DIR/SCENARIO-SEED/.
-        #[arg(long)]
-        report: Option<PathBuf>,
-    },
+    Bench(BenchCommand),
     /// Writes a seeded table-setting layout (plates and platters as in tset6, valid starts only)
     /// and adds its reference (start cost, best minimum found) to a reference file for bench.
-    Generate {
-        /// Movable objects (two plates to a platter), at least 3.
-        #[arg(long)]
-        objects: usize,
-        /// Share of the table the footprints cover, in (0, 0.5].
-        #[arg(long)]
-        coverage: f64,
-        /// Seed of the layout.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Where to write the scenario.
-        #[arg(long)]
-        out: PathBuf,
-        /// The reference file the layout's entry is added to (created if missing).
-        #[arg(long, default_value = "generated-reference.json")]
-        reference: PathBuf,
-    },
+    Generate(GenerateCommand),
+}
+
+/// The arguments of `taskspace plan`.
+#[derive(clap::Args)]
+struct PlanCommand {
+    /// The scenario (tabletop-scenario/1).
+    scenario: PathBuf,
+    /// Planner URL; without it a planner is started in-process on a loopback port.
+    #[arg(long)]
+    server: Option<String>,
+    /// Time budget, ms.
+    #[arg(long, default_value_t = 2000)]
+    budget_ms: u64,
+    /// Node cap (0: the server's default).
+    #[arg(long, default_value_t = 0)]
+    max_nodes: u64,
+    /// Seed of the planner's RNG.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Turn the gradient-descent heuristic off.
+    #[arg(long)]
+    no_gd: bool,
+    /// Parallel trees.
+    #[arg(long, default_value_t = 1)]
+    workers: u32,
+    /// Clearance pushes keep from edges and other objects, m (default: the server's; the
+    /// closed loop asks for 0.015).
+    #[arg(long)]
+    clearance: Option<f64>,
+    /// Model file (default: the scenario's reference models).
+    #[arg(long)]
+    models: Option<PathBuf>,
+    /// Where to write the plan.
+    #[arg(long, default_value = "plan.json")]
+    out: PathBuf,
+}
+
+/// The arguments of `taskspace learn`.
+#[derive(clap::Args)]
+struct LearnCommand {
+    /// The scenario.
+    scenario: PathBuf,
+    /// Bridge URL; without it a sim is started in-process on a loopback port.
+    #[arg(long)]
+    sim: Option<String>,
+    /// Where to write the models (the sample log goes beside it, MODELS.samples.jsonl).
+    #[arg(long, default_value = "models.json")]
+    out: PathBuf,
+    #[command(flatten)]
+    learning: LearnArgs,
+}
+
+/// The arguments of `taskspace run`.
+#[derive(clap::Args)]
+struct RunCommand {
+    /// The scenario.
+    scenario: PathBuf,
+    /// Planner URL; without it a planner is started in-process.
+    #[arg(long)]
+    planner: Option<String>,
+    /// Bridge URL; without it a sim is started in-process.
+    #[arg(long)]
+    sim: Option<String>,
+    /// Budget of each (re)plan, ms.
+    #[arg(long, default_value_t = 2000)]
+    budget_ms: u64,
+    /// Most pushes executed.
+    #[arg(long, default_value_t = 400)]
+    push_budget: usize,
+    /// Replan when an object is this far from its prediction (m).
+    #[arg(long, default_value_t = 0.02)]
+    drift: f64,
+    /// Models to use instead of learning.
+    #[arg(long)]
+    models: Option<PathBuf>,
+    /// Where to keep learned models and their samples (default: DIR/models.json with --report, else models.json).
+    #[arg(long)]
+    models_out: Option<PathBuf>,
+    /// Write index.html and run.json here.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Seed of the planner (and, offset, of the bridge's noise).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[command(flatten)]
+    learning: LearnArgs,
+}
+
+/// The arguments of `taskspace bench`.
+#[derive(clap::Args)]
+struct BenchCommand {
+    /// Scenario files (default: every scenario in scenarios/).
+    scenarios: Vec<PathBuf>,
+    /// Seeds per scenario and setting.
+    #[arg(long, default_value_t = 7)]
+    seeds: u64,
+    /// Budget per run, ms.
+    #[arg(long, default_value_t = 2000)]
+    budget_ms: u64,
+    /// The reference optima.
+    #[arg(long, default_value = "scenarios/reference.json")]
+    reference: PathBuf,
+    /// Skip the runs without gradient descent.
+    #[arg(long)]
+    gd_only: bool,
+    /// Print rows as JSON lines too.
+    #[arg(long)]
+    json: bool,
+    /// Bench the whole closed loop (learn, plan, execute, repair on the embedded planner
+    /// and sim) on seeded jittered starts instead of the planner alone; default scenarios
+    /// tset3, clean, obst, tset6.
+    #[arg(long = "loop")]
+    closed_loop: bool,
+    /// With --loop: write each run's report (index.html, run.json) to DIR/SCENARIO-SEED/.
+    #[arg(long)]
+    report: Option<PathBuf>,
+}
+
+/// The arguments of `taskspace generate`.
+#[derive(clap::Args)]
+struct GenerateCommand {
+    /// Movable objects (two plates to a platter), at least 3.
+    #[arg(long)]
+    objects: usize,
+    /// Share of the table the footprints cover, in (0, 0.5].
+    #[arg(long)]
+    coverage: f64,
+    /// Seed of the layout.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Where to write the scenario.
+    #[arg(long)]
+    out: PathBuf,
+    /// The reference file the layout's entry is added to (created if missing).
+    #[arg(long, default_value = "generated-reference.json")]
+    reference: PathBuf,
 }
 
 #[tokio::main]
@@ -174,214 +194,229 @@ async fn main() -> anyhow::Result<()> {
         },
     };
     match cli.command {
-        Command::Plan {
-            scenario,
-            server,
-            budget_ms,
-            max_nodes,
-            seed,
-            no_gd,
-            workers,
-            clearance,
-            models,
-            out,
-        } => {
-            let s = scenario::Scenario::load(&scenario)?;
-            let models = plan::models_for(&s, models.as_deref())?;
-            let settings = plan::PlanSettings {
-                budget_ms,
-                max_nodes,
-                seed,
-                no_gd,
-                workers,
-                clearance,
-                ..Default::default()
-            };
-            let _embedded;
-            let url = match server {
-                Some(url) => url,
-                None => {
-                    _embedded =
-                        embedded::start_planner(taskspace_server::Limits::default()).await?;
-                    _embedded.url.clone()
-                }
-            };
-            let mut client = plan::connect_with(&url, &security)
-                .await
-                .with_context(|| format!("connecting to the planner at {url}"))?;
-            let bar = plan::spinner(&format!("planning {}", s.name));
-            let file = plan::stream_plan(
-                &mut client,
-                &s.name,
-                plan::request(&s, models, None, &settings),
-                Some(&bar),
-            )
-            .await?;
-            bar.finish_and_clear();
-            std::fs::write(&out, serde_json::to_string_pretty(&file)?)?;
-            println!(
-                "{}: {} ({}), {} pushes, cost {:.4} -> {:.4}, {} nodes in {:.3} s; wrote {}",
-                file.scenario,
-                file.status,
-                file.reason,
-                file.steps.len(),
-                file.initial_cost,
-                file.cost,
-                file.nodes,
-                file.seconds,
-                out.display()
-            );
-        }
-        Command::Learn {
-            scenario,
-            sim,
-            out,
-            learning,
-        } => {
-            let s = scenario::Scenario::load(&scenario)?;
-            let _embedded;
-            let url = match sim {
-                Some(url) => url,
-                None => {
-                    _embedded = embedded::start_sim().await?;
-                    _embedded.url.clone()
-                }
-            };
-            let mut bridge = connect_bridge(&url, &security).await?;
-            let settings = learning.settings(1);
-            let (models, _, _) = learn_and_save(&mut bridge, &s, &settings, &out).await?;
-            println!("wrote {}", out.display());
-            let push_distance = settings
-                .sim
-                .push_distance
-                .unwrap_or(run::DEFAULT_PUSH_DISTANCE);
-            let check = learn::fraction_check::check_fractions(
-                &mut bridge,
-                &s,
-                &models,
-                &settings,
-                push_distance,
-            )
-            .await?;
-            println!("{}", check.summary());
-        }
-        Command::Run {
-            scenario,
-            planner,
-            sim,
-            budget_ms,
-            push_budget,
-            drift,
-            models,
-            models_out,
-            report,
-            seed,
-            learning,
-        } => {
-            let s = scenario::Scenario::load(&scenario)?;
-            let (_p, _s);
-            let planner_url = match planner {
-                Some(url) => url,
-                None => {
-                    _p = embedded::start_planner(taskspace_server::Limits::default()).await?;
-                    _p.url.clone()
-                }
-            };
-            let sim_url = match sim {
-                Some(url) => url,
-                None => {
-                    _s = embedded::start_sim().await?;
-                    _s.url.clone()
-                }
-            };
-            let mut services = run::Services {
-                planner: plan::connect_with(&planner_url, &security)
-                    .await
-                    .with_context(|| format!("connecting to the planner at {planner_url}"))?,
-                bridge: connect_bridge(&sim_url, &security).await?,
-            };
-            let (models, learn_pushes, learn_seconds) = match models {
-                Some(p) => (scenario::ModelsFile::load(&p)?, 0, 0.0),
-                None => {
-                    let out = models_out.unwrap_or_else(|| {
-                        report
-                            .as_ref()
-                            .map_or(PathBuf::from("models.json"), |d| d.join("models.json"))
-                    });
-                    learn_and_save(
-                        &mut services.bridge,
-                        &s,
-                        &learning.settings(seed.wrapping_add(1)),
-                        &out,
-                    )
-                    .await?
-                }
-            };
-            let settings = run::RunSettings {
-                plan: plan::PlanSettings {
-                    budget_ms,
-                    seed,
-                    ..run::RunSettings::default().plan
-                },
-                push_budget,
-                drift_position: drift,
-                sim: learning.sim_settings(seed.wrapping_add(2)),
-                ..Default::default()
-            };
-            let bar = plan::spinner("running");
-            let record = run::run_loop(
-                &mut services,
-                &s,
-                &models,
-                &settings,
-                (learn_pushes, learn_seconds),
-                Some(&bar),
-            )
-            .await?;
-            bar.finish_and_clear();
-            print!("{}", run::format_summary(&record.summary));
-            if let Some(dir) = report {
-                report::write(&dir, &s, &record)?;
-                println!("report: {}", dir.join("index.html").display());
-            }
-        }
-        Command::Bench {
-            scenarios,
-            seeds,
-            budget_ms,
-            reference,
-            gd_only,
-            json,
-            closed_loop,
-            report,
-        } => {
-            let refs = scenario::load_references(&reference)?;
-            if closed_loop {
-                return bench_closed_loop(scenarios, seeds, &refs, json, report.as_deref()).await;
-            }
-            let settings = PlannerBench {
-                seeds,
-                budget: Duration::from_millis(budget_ms),
-                gd_only,
-                json,
-            };
-            bench_planner(scenarios, &refs, &reference, &settings).await?;
-        }
-        Command::Generate {
-            objects,
-            coverage,
-            seed,
-            out,
-            reference,
-        } => {
-            let layout = taskspace_client::generate::Layout {
-                objects,
-                coverage,
-                seed,
-            };
-            taskspace_client::generate::write(&layout, &out, &reference)?;
-        }
+        Command::Plan(args) => exec_plan(args, &security).await,
+        Command::Learn(args) => exec_learn(args, &security).await,
+        Command::Run(args) => exec_run(args, &security).await,
+        Command::Bench(args) => exec_bench(args).await,
+        Command::Generate(args) => exec_generate(args).await,
     }
+}
+
+/// A service's URL: `url` when given, else that of one `start` runs in-process on a loopback
+/// port, kept alive in `started` for as long as the caller holds it.
+async fn url_or_start(
+    url: Option<String>,
+    start: impl std::future::Future<Output = anyhow::Result<embedded::Embedded>>,
+    started: &mut Vec<embedded::Embedded>,
+) -> anyhow::Result<String> {
+    if let Some(url) = url {
+        return Ok(url);
+    }
+    let service = start.await?;
+    let url = service.url.clone();
+    started.push(service);
+    Ok(url)
+}
+
+/// The embedded planner with the server's default limits.
+async fn start_planner() -> anyhow::Result<embedded::Embedded> {
+    embedded::start_planner(taskspace_server::Limits::default()).await
+}
+
+/// `taskspace plan`.
+async fn exec_plan(args: PlanCommand, security: &plan::ClientSecurity) -> anyhow::Result<()> {
+    let PlanCommand {
+        scenario,
+        server,
+        budget_ms,
+        max_nodes,
+        seed,
+        no_gd,
+        workers,
+        clearance,
+        models,
+        out,
+    } = args;
+    let s = scenario::Scenario::load(&scenario)?;
+    let models = plan::models_for(&s, models.as_deref())?;
+    let settings = plan::PlanSettings {
+        budget_ms,
+        max_nodes,
+        seed,
+        no_gd,
+        workers,
+        clearance,
+        ..Default::default()
+    };
+    let mut started = Vec::new();
+    let url = url_or_start(server, start_planner(), &mut started).await?;
+    let mut client = plan::connect_with(&url, security)
+        .await
+        .with_context(|| format!("connecting to the planner at {url}"))?;
+    let bar = plan::spinner(&format!("planning {}", s.name));
+    let file = plan::stream_plan(
+        &mut client,
+        &s.name,
+        plan::request(&s, models, None, &settings),
+        Some(&bar),
+    )
+    .await?;
+    bar.finish_and_clear();
+    std::fs::write(&out, serde_json::to_string_pretty(&file)?)?;
+    println!(
+        "{}: {} ({}), {} pushes, cost {:.4} -> {:.4}, {} nodes in {:.3} s; wrote {}",
+        file.scenario,
+        file.status,
+        file.reason,
+        file.steps.len(),
+        file.initial_cost,
+        file.cost,
+        file.nodes,
+        file.seconds,
+        out.display()
+    );
+    Ok(())
+}
+
+/// `taskspace learn`.
+async fn exec_learn(args: LearnCommand, security: &plan::ClientSecurity) -> anyhow::Result<()> {
+    let LearnCommand {
+        scenario,
+        sim,
+        out,
+        learning,
+    } = args;
+    let s = scenario::Scenario::load(&scenario)?;
+    let mut started = Vec::new();
+    let url = url_or_start(sim, embedded::start_sim(), &mut started).await?;
+    let mut bridge = connect_bridge(&url, security).await?;
+    let settings = learning.settings(1);
+    let (models, _, _) = learn_and_save(&mut bridge, &s, &settings, &out).await?;
+    println!("wrote {}", out.display());
+    let push_distance = settings
+        .sim
+        .push_distance
+        .unwrap_or(run::DEFAULT_PUSH_DISTANCE);
+    let check =
+        learn::fraction_check::check_fractions(&mut bridge, &s, &models, &settings, push_distance)
+            .await?;
+    println!("{}", check.summary());
+    Ok(())
+}
+
+/// `taskspace run`.
+async fn exec_run(args: RunCommand, security: &plan::ClientSecurity) -> anyhow::Result<()> {
+    let RunCommand {
+        scenario,
+        planner,
+        sim,
+        budget_ms,
+        push_budget,
+        drift,
+        models,
+        models_out,
+        report,
+        seed,
+        learning,
+    } = args;
+    let s = scenario::Scenario::load(&scenario)?;
+    let mut started = Vec::new();
+    let planner_url = url_or_start(planner, start_planner(), &mut started).await?;
+    let sim_url = url_or_start(sim, embedded::start_sim(), &mut started).await?;
+    let mut services = run::Services {
+        planner: plan::connect_with(&planner_url, security)
+            .await
+            .with_context(|| format!("connecting to the planner at {planner_url}"))?,
+        bridge: connect_bridge(&sim_url, security).await?,
+    };
+    let (models, learn_pushes, learn_seconds) = match models {
+        Some(p) => (scenario::ModelsFile::load(&p)?, 0, 0.0),
+        None => {
+            let out = models_out.unwrap_or_else(|| {
+                report
+                    .as_ref()
+                    .map_or(PathBuf::from("models.json"), |d| d.join("models.json"))
+            });
+            learn_and_save(
+                &mut services.bridge,
+                &s,
+                &learning.settings(seed.wrapping_add(1)),
+                &out,
+            )
+            .await?
+        }
+    };
+    let settings = run::RunSettings {
+        plan: plan::PlanSettings {
+            budget_ms,
+            seed,
+            ..run::RunSettings::default().plan
+        },
+        push_budget,
+        drift_position: drift,
+        sim: learning.sim_settings(seed.wrapping_add(2)),
+        ..Default::default()
+    };
+    let bar = plan::spinner("running");
+    let record = run::run_loop(
+        &mut services,
+        &s,
+        &models,
+        &settings,
+        (learn_pushes, learn_seconds),
+        Some(&bar),
+    )
+    .await?;
+    bar.finish_and_clear();
+    print!("{}", run::format_summary(&record.summary));
+    if let Some(dir) = report {
+        report::write(&dir, &s, &record)?;
+        println!("report: {}", dir.join("index.html").display());
+    }
+    Ok(())
+}
+
+/// `taskspace bench`.
+async fn exec_bench(args: BenchCommand) -> anyhow::Result<()> {
+    let BenchCommand {
+        scenarios,
+        seeds,
+        budget_ms,
+        reference,
+        gd_only,
+        json,
+        closed_loop,
+        report,
+    } = args;
+    let refs = scenario::load_references(&reference)?;
+    if closed_loop {
+        return bench_closed_loop(scenarios, seeds, &refs, json, report.as_deref()).await;
+    }
+    let settings = PlannerBench {
+        seeds,
+        budget: Duration::from_millis(budget_ms),
+        gd_only,
+        json,
+    };
+    bench_planner(scenarios, &refs, &reference, &settings).await?;
+    Ok(())
+}
+
+/// `taskspace generate`.
+async fn exec_generate(args: GenerateCommand) -> anyhow::Result<()> {
+    let GenerateCommand {
+        objects,
+        coverage,
+        seed,
+        out,
+        reference,
+    } = args;
+    let layout = taskspace_client::generate::Layout {
+        objects,
+        coverage,
+        seed,
+    };
+    taskspace_client::generate::write(&layout, &out, &reference)?;
     Ok(())
 }
 
