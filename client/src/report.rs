@@ -72,7 +72,7 @@ td,th{{padding:.15rem .5rem;border-bottom:1px solid #eee;text-align:right}} th:f
         "<h2>Cost over pushes: observed (solid), planned (dashed), replans marked with why</h2>\n";
     out += &cost_svg(r);
     out += "<h2>Learned models: mean displacement per push, bars ±1.96σ (95 % of pushes)</h2>\n";
-    out += &models_svg(s, r);
+    out += &models_svg(r);
     out += &plans_table(r);
     out += "</body></html>\n";
     out
@@ -285,11 +285,32 @@ fn cost_svg(r: &RunRecord) -> String {
     out + "</svg>\n"
 }
 
-fn models_svg(s: &Scenario, r: &RunRecord) -> String {
-    let mut rows: Vec<(
-        String,
-        &std::collections::BTreeMap<String, crate::scenario::GaussianSpec>,
-    )> = r
+/// A model's Gaussian per primitive, by name.
+type ModelTable = std::collections::BTreeMap<String, crate::scenario::GaussianSpec>;
+
+/// The primitives, in the paper's order (Fig. 5), as the report's columns.
+const PRIMITIVES: [&str; 6] = ["push+x", "push-x", "push+y", "push-y", "rot+", "rot-"];
+
+/// The three components of a displacement, with the unit each is drawn in.
+const COMPONENTS: [(&str, f64); 3] = [
+    ("dx mm", 1e3),
+    ("dy mm", 1e3),
+    ("dθ deg", 180.0 / std::f64::consts::PI),
+];
+
+/// Colours of the three components' bars.
+const COMPONENT_COLOURS: [&str; 3] = ["#1f77b4", "#2ca02c", "#ff7f0e"];
+
+/// Standard deviation of component `k` of `g` (from its covariance, else its std).
+fn std_of(g: &crate::scenario::GaussianSpec, k: usize) -> f64 {
+    g.covariance
+        .map_or(g.std.map_or(0.0, |s| s[k]), |c| c[k][k].max(0.0).sqrt())
+}
+
+/// The models as bars — one row per object (then per class), one column per primitive, a bar
+/// per component with its 95 % interval, one scale per component across all models.
+fn models_svg(r: &RunRecord) -> String {
+    let mut rows: Vec<(String, &ModelTable)> = r
         .models
         .objects
         .iter()
@@ -301,29 +322,17 @@ fn models_svg(s: &Scenario, r: &RunRecord) -> String {
             .iter()
             .map(|(k, v)| (format!("class {k}"), v)),
     );
-    let prims = ["push+x", "push-x", "push+y", "push-y", "rot+", "rot-"];
-    let comps = [
-        ("dx mm", 1e3),
-        ("dy mm", 1e3),
-        ("dθ deg", 180.0 / std::f64::consts::PI),
-    ];
     let (cw, ch, label) = (125.0, 74.0, 110.0);
-    let (w, h) = (label + cw * 6.0, 30.0 + ch * rows.len() as f64 * 1.0 + 10.0);
-    // One scale per component across all models.
+    let (w, h) = (label + cw * 6.0, 30.0 + ch * rows.len() as f64 + 10.0);
     let mut maxes = [1e-9f64; 3];
-    for (_, t) in &rows {
-        for g in t.values() {
-            for (k, (_, u)) in comps.iter().enumerate() {
-                let sd = g
-                    .covariance
-                    .map_or(g.std.map_or(0.0, |s| s[k]), |c| c[k][k].max(0.0).sqrt());
-                maxes[k] = maxes[k].max((g.mean[k].abs() + 1.96 * sd) * u);
-            }
+    for g in rows.iter().flat_map(|(_, t)| t.values()) {
+        for (k, (_, u)) in COMPONENTS.iter().enumerate() {
+            maxes[k] = maxes[k].max((g.mean[k].abs() + 1.96 * std_of(g, k)) * u);
         }
     }
     let mut out =
         format!("<svg viewBox=\"0 0 {w} {h}\" width=\"100%\" role=\"img\" aria-label=\"models\">");
-    for (j, p) in prims.iter().enumerate() {
+    for (j, p) in PRIMITIVES.iter().enumerate() {
         let _ = write!(
             out,
             "<text x=\"{:.1}\" y=\"18\" font-size=\"12\" text-anchor=\"middle\" font-weight=\"600\">{p}</text>",
@@ -331,8 +340,7 @@ fn models_svg(s: &Scenario, r: &RunRecord) -> String {
         );
     }
     for (i, (name, table)) in rows.iter().enumerate() {
-        let y0 = 30.0 + ch * i as f64;
-        let mid = y0 + ch / 2.0;
+        let mid = 30.0 + ch * i as f64 + ch / 2.0;
         let n = table.values().map(|g| g.samples).max().unwrap_or(0);
         let _ = write!(
             out,
@@ -340,8 +348,7 @@ fn models_svg(s: &Scenario, r: &RunRecord) -> String {
             esc(name),
             mid + 13.0
         );
-        let _ = s;
-        for (j, p) in prims.iter().enumerate() {
+        for (j, p) in PRIMITIVES.iter().enumerate() {
             let Some(g) = table.get(*p) else { continue };
             let x0 = label + cw * j as f64;
             let _ = write!(
@@ -350,32 +357,14 @@ fn models_svg(s: &Scenario, r: &RunRecord) -> String {
                 x0 + 6.0,
                 x0 + cw - 6.0
             );
-            for (k, (cname, unit)) in comps.iter().enumerate() {
-                let sd = g
-                    .covariance
-                    .map_or(g.std.map_or(0.0, |s| s[k]), |c| c[k][k].max(0.0).sqrt());
-                let scale = (ch / 2.0 - 8.0) / maxes[k];
-                let v = g.mean[k] * unit;
-                let bx = x0 + 14.0 + k as f64 * 36.0;
-                let (top, bottom) = if v >= 0.0 {
-                    (mid - v * scale, mid)
-                } else {
-                    (mid, mid - v * scale)
+            for (k, max) in maxes.iter().enumerate() {
+                let scale = (ch / 2.0 - 8.0) / max;
+                let bar = Bar {
+                    x: x0 + 14.0 + k as f64 * 36.0,
+                    mid,
+                    scale,
                 };
-                let color = ["#1f77b4", "#2ca02c", "#ff7f0e"][k];
-                let (e1, e2) = (
-                    mid - (v + 1.96 * sd * unit) * scale,
-                    mid - (v - 1.96 * sd * unit) * scale,
-                );
-                let _ = write!(
-                    out,
-                    "<rect x=\"{bx:.1}\" y=\"{top:.1}\" width=\"22\" height=\"{:.1}\" fill=\"{color}\" fill-opacity=\"0.75\"><title>{} {p} {cname}: {v:.2} ± {:.2}</title></rect><line x1=\"{:.1}\" y1=\"{e1:.1}\" x2=\"{:.1}\" y2=\"{e2:.1}\" stroke=\"#222\"/>",
-                    (bottom - top).max(0.5),
-                    esc(name),
-                    1.96 * sd * unit,
-                    bx + 11.0,
-                    bx + 11.0
-                );
+                bar.draw(&mut out, g, k, &format!("{} {p}", esc(name)));
             }
         }
     }
@@ -385,6 +374,39 @@ fn models_svg(s: &Scenario, r: &RunRecord) -> String {
         maxes[0], maxes[1], maxes[2]
     );
     out
+}
+
+/// Where one component's bar goes: its left edge, the row's zero line and the scale (px per
+/// unit).
+struct Bar {
+    x: f64,
+    mid: f64,
+    scale: f64,
+}
+
+impl Bar {
+    /// The bar of component `k` of `g` — its mean, with the 95 % interval as a whisker —
+    /// titled `what`.
+    fn draw(&self, out: &mut String, g: &crate::scenario::GaussianSpec, k: usize, what: &str) {
+        let (cname, unit) = COMPONENTS[k];
+        let (mid, scale, bx) = (self.mid, self.scale, self.x);
+        let v = g.mean[k] * unit;
+        let half = 1.96 * std_of(g, k) * unit;
+        let (top, bottom) = if v >= 0.0 {
+            (mid - v * scale, mid)
+        } else {
+            (mid, mid - v * scale)
+        };
+        let color = COMPONENT_COLOURS[k];
+        let (e1, e2) = (mid - (v + half) * scale, mid - (v - half) * scale);
+        let _ = write!(
+            out,
+            "<rect x=\"{bx:.1}\" y=\"{top:.1}\" width=\"22\" height=\"{:.1}\" fill=\"{color}\" fill-opacity=\"0.75\"><title>{what} {cname}: {v:.2} ± {half:.2}</title></rect><line x1=\"{:.1}\" y1=\"{e1:.1}\" x2=\"{:.1}\" y2=\"{e2:.1}\" stroke=\"#222\"/>",
+            (bottom - top).max(0.5),
+            bx + 11.0,
+            bx + 11.0
+        );
+    }
 }
 
 fn plans_table(r: &RunRecord) -> String {
