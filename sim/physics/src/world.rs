@@ -258,6 +258,7 @@ impl World {
             .enumerate()
             .map(|(i, spec)| add_object(&mut physics, i, spec, &settings))
             .collect::<Result<Vec<_>>>()?;
+        check_apart(&physics, &scene, &bodies)?;
         let t = scene.table;
         let centre = [(t.x_min + t.x_max) / 2.0, (t.y_min + t.y_max) / 2.0];
         let (tip, tip_collider) = add_tip(&mut physics, &settings, centre);
@@ -741,6 +742,62 @@ fn add_object(
     Ok(Body { handle, height })
 }
 
+/// Deepest overlap two objects may start with (m): touching is fine, one inside another is not.
+const MAX_START_OVERLAP: f64 = 0.001;
+
+/// Refuses a scene where a movable object starts inside another object or an obstacle: the
+/// contact solver would fling them apart, and with many convex pieces stacked in one place
+/// every physics step costs seconds (the bridge fuzzer found 4–5 s per step), so a deadline
+/// checked between steps could not bound the call. A real robot's table has no such state.
+fn check_apart(physics: &PhysicsWorld, scene: &SceneSpec, bodies: &[Body]) -> Result<()> {
+    let pieces = |b: &Body| -> Vec<&Collider> {
+        physics.bodies[b.handle]
+            .colliders()
+            .iter()
+            .filter_map(|&c| physics.colliders.get(c))
+            .filter(|c| !c.collision_groups().memberships.contains(G_FEET))
+            .collect()
+    };
+    let all: Vec<Vec<&Collider>> = bodies.iter().map(pieces).collect();
+    for j in 0..bodies.len() {
+        for i in 0..j {
+            if !(scene.objects[i].movable || scene.objects[j].movable) {
+                continue;
+            }
+            if overlap(&all[i], &all[j]) {
+                return Err(PhysicsError::invalid(
+                    format!("objects[{j}].pose"),
+                    format!(
+                        "starts inside objects[{i}] ({:?}); objects must start apart",
+                        scene.objects[i].id
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// True when some piece of `a` penetrates some piece of `b` deeper than [`MAX_START_OVERLAP`].
+fn overlap(a: &[&Collider], b: &[&Collider]) -> bool {
+    a.iter().any(|ca| {
+        b.iter().any(|cb| {
+            let (aa, ab) = (ca.compute_aabb(), cb.compute_aabb());
+            aa.intersects(&ab)
+                && rapier3d::parry::query::contact(
+                    ca.position(),
+                    ca.shape(),
+                    cb.position(),
+                    cb.shape(),
+                    0.0,
+                )
+                .ok()
+                .flatten()
+                .is_some_and(|c| (c.dist as f64) < -len(MAX_START_OVERLAP) as f64)
+        })
+    })
+}
+
 /// The tip: a kinematic ball, parked high above the table's centre with its collider off.
 fn add_tip(
     physics: &mut PhysicsWorld,
@@ -1159,5 +1216,24 @@ mod tests {
             before,
             "a failed reset leaves the world as it was"
         );
+    }
+
+    #[test]
+    fn objects_must_start_apart() {
+        // 12 cm boxes 10 cm apart overlap by 2 cm; 12.05 cm apart they do not.
+        let inside = SceneSpec {
+            table: table(),
+            objects: vec![boxed("a", 0.4, 0.5, 0.0), boxed("b", 0.5, 0.5, 0.0)],
+        };
+        let Err(e) = World::new(inside, WorldSettings::default()) else {
+            panic!("overlapping objects were accepted");
+        };
+        assert!(e.to_string().starts_with("objects[1].pose"), "{e}");
+        assert!(e.to_string().contains("\"a\""), "{e}");
+        let apart = SceneSpec {
+            table: table(),
+            objects: vec![boxed("a", 0.4, 0.5, 0.0), boxed("b", 0.5205, 0.5, 0.0)],
+        };
+        World::new(apart, WorldSettings::default()).expect("objects just apart are fine");
     }
 }
