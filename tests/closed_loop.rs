@@ -60,6 +60,50 @@ async fn learn_plan_execute_replan_on_tset3() {
         push_x.mean
     );
 
+    // The learned model predicts a fresh push within its stated spread (5 sigma + 3 mm / 0.05 rad
+    // for the camera noise and the few samples).
+    let world = services
+        .bridge
+        .create_world(v1::CreateWorldRequest {
+            scene: Some(s.scene(None)),
+            settings: Some(v1::SimSettings { seed: 77, ..noise }),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .world_id;
+    let fresh = services
+        .bridge
+        .apply_primitive(v1::ApplyPrimitiveRequest {
+            world_id: world,
+            object_id: "plate-1".into(),
+            primitive: v1::Primitive::PushPosX as i32,
+            distance: None,
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .displacement
+        .expect("a displacement");
+    let sd = |k: usize| {
+        push_x
+            .covariance
+            .map_or(push_x.std.map_or(0.0, |s| s[k]), |c| {
+                c[k][k].max(0.0).sqrt()
+            })
+    };
+    for (k, (got, slack)) in [(fresh.dx, 0.003), (fresh.dy, 0.003), (fresh.dtheta, 0.05)]
+        .into_iter()
+        .enumerate()
+    {
+        assert!(
+            (got - push_x.mean[k]).abs() <= 5.0 * sd(k) + slack,
+            "component {k}: pushed {got}, the model says {} ± {}",
+            push_x.mean[k],
+            sd(k)
+        );
+    }
+
     let run = RunSettings {
         // A node cap rather than a time budget: the same seeds give the same run on any machine.
         plan: PlanSettings {
