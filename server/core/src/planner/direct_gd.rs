@@ -160,3 +160,68 @@ pub fn project(problem: &Problem, poses: &mut [Pose], margin: f64) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::route::tests::problem;
+
+    #[test]
+    fn descends_to_a_valid_cheaper_minimum_clear_of_the_edges() {
+        // Spread of two 5 cm disks side by side on a 1 x 0.6 table: they move apart to the
+        // table's far sides, `margin` from the edges.
+        let p = problem(
+            vec![Pose::new(0.45, 0.3, 0.0), Pose::new(0.55, 0.3, 0.0)],
+            false,
+        );
+        let settings = DescentSettings::default();
+        let x = descend(&p, &p.start.poses, &settings, &|| false);
+        assert!(p.constraints.is_valid(&x));
+        let (before, after) = (p.objective.cost(&p.start.poses), p.objective.cost(&x));
+        assert!(after < before - 0.5, "{before} -> {after}");
+        for q in &x {
+            let t = p.constraints.table();
+            let room = (q.x - t.x_min)
+                .min(t.x_max - q.x)
+                .min(q.y - t.y_min)
+                .min(t.y_max - q.y)
+                - 0.05;
+            assert!(
+                room >= settings.margin - 1e-6,
+                "{q:?} is {room} from an edge"
+            );
+        }
+        // A minimum stays put.
+        let again = descend(&p, &x, &settings, &|| false);
+        assert!((p.objective.cost(&again) - after).abs() < 1e-3);
+    }
+
+    #[test]
+    fn a_stop_before_the_first_step_returns_the_start() {
+        let p = problem(
+            vec![Pose::new(0.45, 0.3, 0.0), Pose::new(0.55, 0.3, 0.0)],
+            false,
+        );
+        let x = descend(&p, &p.start.poses, &DescentSettings::default(), &|| true);
+        assert_eq!(x, p.start.poses);
+    }
+
+    #[test]
+    fn projection_separates_overlaps_and_pulls_onto_the_table() {
+        let p = problem(
+            vec![Pose::new(0.5, 0.3, 0.0), Pose::new(0.52, 0.3, 0.0)],
+            false,
+        );
+        let mut poses = vec![Pose::new(0.5, 0.3, 0.0), Pose::new(0.52, 0.3, 0.0)];
+        project(&p, &mut poses, 0.01);
+        assert!(p.constraints.is_valid(&poses), "{poses:?}");
+        let mut off = vec![Pose::new(-0.2, 0.3, 0.0), Pose::new(0.8, 0.3, 0.0)];
+        project(&p, &mut off, 0.01);
+        assert!(p.constraints.is_valid(&off), "{off:?}");
+        assert!(
+            (off[0].x - 0.06).abs() < 1e-6,
+            "pulled on with its margin: {:?}",
+            off[0]
+        );
+    }
+}

@@ -230,3 +230,69 @@ fn opposite(p: Primitive) -> Primitive {
         Primitive::RotNeg => Primitive::RotPos,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::route::tests::problem;
+
+    fn spread_pair() -> Problem {
+        problem(
+            vec![Pose::new(0.4, 0.3, 0.0), Pose::new(0.6, 0.3, 0.0)],
+            false,
+        )
+    }
+
+    #[test]
+    fn a_wandering_plan_comes_back_shorter_valid_and_no_costlier() {
+        let p = spread_pair();
+        use Primitive::*;
+        // Disk a goes left, but wanders: right and back, up and back, between the useful pushes.
+        let a = |prim| Action::whole(0, prim);
+        let actions = vec![
+            a(PushNegX),
+            a(PushPosX),
+            a(PushNegX),
+            a(PushPosY),
+            a(PushNegX),
+            a(PushNegY),
+            a(PushNegX),
+            a(PushNegX),
+        ];
+        let plan = Plan::replay(&p, &actions).expect("a valid plan");
+        let short = shortcut(&p, plan.clone(), &|| false);
+        assert!(
+            short.len() < plan.len(),
+            "{} -> {} pushes",
+            plan.len(),
+            short.len()
+        );
+        assert!(
+            short.cost <= plan.cost + 1e-9,
+            "{} -> {}",
+            plan.cost,
+            short.cost
+        );
+        // Replayed independently, every step is valid and predicted as the plan says.
+        let again = Plan::replay(&p, &short.actions()).expect("every step valid");
+        assert!((again.cost - short.cost).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_straight_plan_is_left_as_it_is() {
+        let p = spread_pair();
+        let actions = vec![Action::whole(0, Primitive::PushNegX); 4];
+        let plan = Plan::replay(&p, &actions).unwrap();
+        let short = shortcut(&p, plan.clone(), &|| false);
+        assert_eq!(short.len(), plan.len());
+        assert!((short.cost - plan.cost).abs() < 1e-12);
+    }
+
+    #[test]
+    fn opposite_primitives_pair_up() {
+        for p in Primitive::ALL {
+            assert_eq!(opposite(opposite(p)), p);
+            assert_ne!(opposite(p), p);
+        }
+    }
+}
