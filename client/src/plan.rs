@@ -413,3 +413,43 @@ pub async fn connect_bridge(
     let conn = channel(url, security).await?;
     Ok(BridgeClient::new(conn).max_decoding_message_size(64 * 1024 * 1024))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[tokio::test]
+    async fn backoff_doubles_to_its_cap_and_runs_out() {
+        let mut b = Backoff::new(Duration::from_millis(1), Duration::from_millis(4), 4);
+        let mut waits = Vec::new();
+        while {
+            waits.push(b.next);
+            b.wait().await
+        } {}
+        // Slept 1, 2, 4, 4 ms; the fifth call finds no retry left.
+        let ms: Vec<u128> = waits.iter().map(Duration::as_millis).collect();
+        assert_eq!(ms, vec![1, 2, 4, 4, 4]);
+        assert!(!b.wait().await, "still none left");
+    }
+
+    #[test]
+    fn only_transient_failures_are_retried() {
+        for code in [
+            tonic::Code::Unavailable,
+            tonic::Code::Unknown,
+            tonic::Code::Cancelled,
+            tonic::Code::ResourceExhausted,
+        ] {
+            assert!(retryable(&tonic::Status::new(code, "")), "{code:?}");
+        }
+        for code in [
+            tonic::Code::InvalidArgument,
+            tonic::Code::FailedPrecondition,
+            tonic::Code::Unauthenticated,
+            tonic::Code::Internal,
+            tonic::Code::DeadlineExceeded,
+        ] {
+            assert!(!retryable(&tonic::Status::new(code, "")), "{code:?}");
+        }
+    }
+}

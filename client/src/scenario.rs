@@ -360,3 +360,76 @@ pub fn load_references(path: &Path) -> Result<BTreeMap<String, Reference>, Scena
     })?;
     serde_json::from_str(&text).map_err(|source| ScenarioError::Json { path: p, source })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shipped() -> Vec<std::path::PathBuf> {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+        let mut files: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "json"))
+            .filter(|p| p.file_name().is_some_and(|n| n != "reference.json"))
+            .collect();
+        files.sort();
+        files
+    }
+
+    #[test]
+    fn every_shipped_scenario_reads_with_its_reference_and_models() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
+        let refs = load_references(&dir.join("reference.json")).unwrap();
+        let files = shipped();
+        assert_eq!(files.len(), 6, "{files:?}");
+        for f in files {
+            let s = Scenario::load(&f).unwrap();
+            let r = &refs[&s.name];
+            assert!(
+                r.c_opt <= r.c_init,
+                "{}: the optimum is no costlier",
+                s.name
+            );
+            let models = s.reference_models().unwrap();
+            assert!(!models.is_empty(), "{}: reference models", s.name);
+            // The wire scene keeps every object, with its pose.
+            let scene = s.scene(None);
+            assert_eq!(scene.objects.len(), s.objects.len());
+            assert_eq!(scene.objects[0].pose.unwrap().x, s.objects[0].pose.x);
+        }
+    }
+
+    #[test]
+    fn a_file_of_another_format_or_broken_json_is_refused_by_name() {
+        let text = std::fs::read_to_string(&shipped()[0]).unwrap();
+        let other = text.replace("tabletop-scenario/1", "tabletop-scenario/2");
+        let e = Scenario::from_json(&other, "x.json")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("x.json") && e.contains("tabletop-scenario/2"),
+            "{e}"
+        );
+        let e = Scenario::from_json("{", "y.json").unwrap_err().to_string();
+        assert!(e.contains("y.json"), "{e}");
+    }
+
+    #[test]
+    fn poses_given_by_id_replace_the_file_s() {
+        let s = Scenario::load(&shipped()[0]).unwrap();
+        let id = s.objects[0].id.clone();
+        let moved = BTreeMap::from([(
+            id,
+            PoseSpec {
+                x: 0.123,
+                y: 0.456,
+                theta: 0.5,
+            },
+        )]);
+        let scene = s.scene(Some(&moved));
+        let p = scene.objects[0].pose.unwrap();
+        assert_eq!((p.x, p.y, p.theta), (0.123, 0.456, 0.5));
+        assert_eq!(scene.objects[1].pose.unwrap().x, s.objects[1].pose.x);
+    }
+}
