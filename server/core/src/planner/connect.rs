@@ -51,3 +51,63 @@ impl Search<'_> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::metric::planar_distance;
+    use crate::planner::route::tests::problem;
+    use crate::planner::search::Search;
+    use crate::pose::Pose;
+    use crate::termination::Termination;
+    use crate::{Options, Silent};
+    use rand::SeedableRng;
+
+    fn search_on(
+        p: &crate::Problem,
+        f: impl FnOnce(&mut Search) -> usize,
+    ) -> (Vec<Pose>, Vec<crate::Action>) {
+        let options = Options::default();
+        let termination = Termination::MaxNodes(100_000);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let mut search = Search::new(p, &options, &termination, &mut rng, &Silent);
+        let end = f(&mut search);
+        (
+            search.tree.config(end).to_vec(),
+            search.tree.actions_to(end),
+        )
+    }
+
+    #[test]
+    fn connect_reaches_a_free_target_and_every_push_is_valid() {
+        let p = problem(
+            vec![Pose::new(0.3, 0.3, 0.0), Pose::new(0.7, 0.3, 0.0)],
+            false,
+        );
+        let target = [Pose::new(0.1, 0.1, 0.0), Pose::new(0.9, 0.5, 0.0)];
+        let (end, actions) = search_on(&p, |s| s.connect(0, &target));
+        for (i, t) in target.iter().enumerate() {
+            assert!(
+                planar_distance(&end[i], t) < 2e-3,
+                "object {i} at {:?}",
+                end[i]
+            );
+        }
+        let plan = crate::Plan::replay(&p, &actions).expect("every push valid along its motion");
+        assert_eq!(plan.len(), actions.len());
+    }
+
+    #[test]
+    fn the_greedy_tail_stops_where_no_push_comes_closer() {
+        // b's target is where a sits, and a stays: b gets as near as it can, no nearer.
+        let p = problem(
+            vec![Pose::new(0.3, 0.3, 0.0), Pose::new(0.7, 0.3, 0.0)],
+            false,
+        );
+        let target = [Pose::new(0.3, 0.3, 0.0), Pose::new(0.3, 0.3, 0.0)];
+        let (end, _) = search_on(&p, |s| s.connect(0, &target));
+        assert!(p.constraints.is_valid(&end));
+        assert!(planar_distance(&end[0], &target[0]) < 1e-9, "a stays");
+        let gap = planar_distance(&end[1], &end[0]);
+        assert!((0.1..0.2).contains(&gap), "b stops beside a: {gap}");
+    }
+}
