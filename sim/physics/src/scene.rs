@@ -127,9 +127,39 @@ fn check_positive(field: &str, v: f64) -> Result<()> {
     }
 }
 
+/// Least size of a footprint (a disk's radius, a box's side, a polygon's extent), meters:
+/// slivers thinner than this — the fuzzer sent 6e-322 m, a subnormal — make every physics step
+/// crawl through degenerate contacts and bounding volumes.
+pub const MIN_SIZE: f64 = 0.001;
+
+fn check_size(field: &str, v: f64) -> Result<()> {
+    check_positive(field, v)?;
+    if v < MIN_SIZE {
+        return Err(PhysicsError::invalid(
+            field,
+            format!("must be at least {MIN_SIZE} m, got {v}"),
+        ));
+    }
+    Ok(())
+}
+
+/// The extent of a polygon's points along x and along y.
+fn extents(points: &[[f64; 2]]) -> [f64; 2] {
+    let span = |k: usize| {
+        let (lo, hi) = points
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| {
+                (lo.min(q[k]), hi.max(q[k]))
+            });
+        hi - lo
+    };
+    [span(0), span(1)]
+}
+
 impl SceneSpec {
-    /// Checks every field: finite numbers, positive sizes and masses, non-negative friction,
-    /// unique non-empty ids, a non-empty table, polygons with at least 3 distinct vertices.
+    /// Checks every field: finite numbers, sizes of at least [`MIN_SIZE`], positive masses,
+    /// non-negative friction, unique non-empty ids, a non-empty table, polygons with at least 3
+    /// distinct vertices.
     pub fn validate(&self) -> Result<()> {
         let t = &self.table;
         for (name, v) in [
@@ -171,12 +201,10 @@ impl SceneSpec {
             check_finite(&format!("{p}.pose.y"), o.pose.y)?;
             check_finite(&format!("{p}.pose.theta"), o.pose.theta)?;
             match &o.shape {
-                Shape::Disk { radius } => {
-                    check_positive(&format!("{p}.shape.disk.radius"), *radius)?
-                }
+                Shape::Disk { radius } => check_size(&format!("{p}.shape.disk.radius"), *radius)?,
                 Shape::Box { length, width } => {
-                    check_positive(&format!("{p}.shape.box.length"), *length)?;
-                    check_positive(&format!("{p}.shape.box.width"), *width)?;
+                    check_size(&format!("{p}.shape.box.length"), *length)?;
+                    check_size(&format!("{p}.shape.box.width"), *width)?;
                 }
                 Shape::Polygon { points } => {
                     for (k, q) in points.iter().enumerate() {
@@ -186,6 +214,8 @@ impl SceneSpec {
                     crate::geometry::Outline::new(points).map_err(|reason| {
                         PhysicsError::invalid(format!("{p}.shape.polygon.points"), reason)
                     })?;
+                    let [wx, wy] = extents(points);
+                    check_size(&format!("{p}.shape.polygon.points"), wx.min(wy))?;
                 }
             }
             if o.movable {
@@ -379,6 +409,28 @@ mod tests {
         assert_eq!(
             e.to_string(),
             "objects[0].shape.box.length: must be positive, got -1"
+        );
+        // A sliver (the fuzzer's 6.37e-322 m, a subnormal) is refused, not simulated.
+        scene.objects[0].shape = Shape::Box {
+            length: 6.37e-322,
+            width: 0.12,
+        };
+        assert!(
+            scene
+                .validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("objects[0].shape.box.length: must be at least 0.001 m"),
+        );
+        scene.objects[0].shape = Shape::Polygon {
+            points: vec![[0.0, 0.0], [0.1, 0.0], [0.1, 1e-9], [0.0, 1e-9]],
+        };
+        assert!(
+            scene
+                .validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("objects[0].shape.polygon.points: must be at least"),
         );
         scene.objects[0].shape = Shape::Box {
             length: 0.1,
