@@ -13,7 +13,7 @@ use rand::{Rng, SeedableRng};
 use std::f64::consts::PI;
 use std::path::Path;
 use taskspace_core::planner::direct_gd::{DescentSettings, descend};
-use taskspace_core::planner::restart::perturb;
+use taskspace_core::planner::restart::hop;
 
 /// The scenario the classes, models and objective are taken from.
 const TEMPLATE: &str = include_str!("../../scenarios/tset6.json");
@@ -227,19 +227,13 @@ fn reference_of(s: &Scenario) -> anyhow::Result<Reference> {
     let problem = &job.problem;
     let c_init = problem.objective.cost(&problem.start.poses);
     let settings = DescentSettings::default();
-    let mut best = descend(problem, &problem.start.poses, &settings, &|| false);
-    let mut c_opt = problem.objective.cost(&best);
+    let start = descend(problem, &problem.start.poses, &settings, &|| false);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    for _ in 0..HOPS_PER_OBJECT * problem.objects() {
-        let Some(seed) = perturb(problem, &best, settings.margin, &mut rng) else {
-            continue;
-        };
-        let found = descend(problem, &seed, &settings, &|| false);
-        let cost = problem.objective.cost(&found);
-        if cost < c_opt {
-            (best, c_opt) = (found, cost);
-        }
-    }
+    let hops = HOPS_PER_OBJECT * problem.objects();
+    let c_opt = hop(problem, start, hops, &settings, &mut rng, &|| false)
+        .iter()
+        .map(|m| m.0)
+        .fold(f64::INFINITY, f64::min);
     Ok(Reference { c_init, c_opt })
 }
 

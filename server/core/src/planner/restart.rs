@@ -29,6 +29,29 @@ pub fn basin_hop(
     rng: &mut dyn RngCore,
     stop: &dyn Fn() -> bool,
 ) -> Vec<Pose> {
+    let minima = hop(problem, base, hops, settings, rng, stop);
+    let best_cost = minima.iter().map(|m| m.0).fold(f64::INFINITY, f64::min);
+    let start = &problem.start.poses;
+    let near = NEAR_EQUAL * (problem.objective.cost(start) - best_cost).max(0.0);
+    minima
+        .into_iter()
+        .filter(|(c, _)| *c <= best_cost + near)
+        .map(|(_, m)| (reach(problem, start, &m), m))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, m)| m)
+        .expect("the base is among the minima")
+}
+
+/// The minima basin hopping visits from the minimum `base`, each with its cost, `base` first:
+/// `hops` times, [`perturb`] the cheapest minimum so far and descend again.
+pub fn hop(
+    problem: &Problem,
+    base: Vec<Pose>,
+    hops: usize,
+    settings: &DescentSettings,
+    rng: &mut dyn RngCore,
+    stop: &dyn Fn() -> bool,
+) -> Vec<(f64, Vec<Pose>)> {
     let mut best_cost = problem.objective.cost(&base);
     let mut minima = vec![(best_cost, base.clone())];
     let mut best = base;
@@ -47,14 +70,7 @@ pub fn basin_hop(
             best_cost = cost;
         }
     }
-    let start = &problem.start.poses;
-    let near = NEAR_EQUAL * (problem.objective.cost(start) - best_cost).max(0.0);
     minima
-        .into_iter()
-        .filter(|(c, _)| *c <= best_cost + near)
-        .map(|(_, m)| (reach(problem, start, &m), m))
-        .min_by(|a, b| a.0.total_cmp(&b.0))
-        .map_or(best, |(_, m)| m)
 }
 
 /// How far above the cheapest minimum (as a share of its gain over the start) a minimum still
