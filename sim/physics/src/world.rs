@@ -750,21 +750,14 @@ const MAX_START_OVERLAP: f64 = 0.001;
 /// every physics step costs seconds (the bridge fuzzer found 4–5 s per step), so a deadline
 /// checked between steps could not bound the call. A real robot's table has no such state.
 fn check_apart(physics: &PhysicsWorld, scene: &SceneSpec, bodies: &[Body]) -> Result<()> {
-    let pieces = |b: &Body| -> Vec<&Collider> {
-        physics.bodies[b.handle]
-            .colliders()
-            .iter()
-            .filter_map(|&c| physics.colliders.get(c))
-            .filter(|c| !c.collision_groups().memberships.contains(G_FEET))
-            .collect()
-    };
-    let all: Vec<Vec<&Collider>> = bodies.iter().map(pieces).collect();
+    // Bounding boxes once per piece and per object: pairs of objects apart cost one box test.
+    let all: Vec<Pieces> = bodies.iter().map(|b| Pieces::of(physics, b)).collect();
     for j in 0..bodies.len() {
         for i in 0..j {
             if !(scene.objects[i].movable || scene.objects[j].movable) {
                 continue;
             }
-            if overlap(&all[i], &all[j]) {
+            if all[i].overlap(&all[j]) {
                 return Err(PhysicsError::invalid(
                     format!("objects[{j}].pose"),
                     format!(
@@ -778,24 +771,48 @@ fn check_apart(physics: &PhysicsWorld, scene: &SceneSpec, bodies: &[Body]) -> Re
     Ok(())
 }
 
-/// True when some piece of `a` penetrates some piece of `b` deeper than [`MAX_START_OVERLAP`].
-fn overlap(a: &[&Collider], b: &[&Collider]) -> bool {
-    a.iter().any(|ca| {
-        b.iter().any(|cb| {
-            let (aa, ab) = (ca.compute_aabb(), cb.compute_aabb());
-            aa.intersects(&ab)
-                && rapier3d::parry::query::contact(
-                    ca.position(),
-                    ca.shape(),
-                    cb.position(),
-                    cb.shape(),
-                    0.0,
-                )
-                .ok()
-                .flatten()
-                .is_some_and(|c| (c.dist as f64) < -len(MAX_START_OVERLAP) as f64)
-        })
-    })
+/// An object's pieces (its feet aside), each with its bounding box, and the box of them all.
+struct Pieces<'a> {
+    bounds: Option<Aabb>,
+    pieces: Vec<(&'a Collider, Aabb)>,
+}
+
+impl<'a> Pieces<'a> {
+    fn of(physics: &'a PhysicsWorld, b: &Body) -> Pieces<'a> {
+        let pieces: Vec<(&Collider, Aabb)> = physics.bodies[b.handle]
+            .colliders()
+            .iter()
+            .filter_map(|&c| physics.colliders.get(c))
+            .filter(|c| !c.collision_groups().memberships.contains(G_FEET))
+            .map(|c| (c, c.compute_aabb()))
+            .collect();
+        let bounds = pieces.iter().map(|p| p.1).reduce(|a, b| a.merged(&b));
+        Pieces { bounds, pieces }
+    }
+
+    /// True when some piece of `self` penetrates some piece of `other` deeper than
+    /// [`MAX_START_OVERLAP`].
+    fn overlap(&self, other: &Pieces) -> bool {
+        let (Some(a), Some(b)) = (self.bounds, other.bounds) else {
+            return false;
+        };
+        a.intersects(&b)
+            && self.pieces.iter().any(|(ca, aa)| {
+                other.pieces.iter().any(|(cb, ab)| {
+                    aa.intersects(ab)
+                        && rapier3d::parry::query::contact(
+                            ca.position(),
+                            ca.shape(),
+                            cb.position(),
+                            cb.shape(),
+                            0.0,
+                        )
+                        .ok()
+                        .flatten()
+                        .is_some_and(|c| (c.dist as f64) < -len(MAX_START_OVERLAP) as f64)
+                })
+            })
+    }
 }
 
 /// The tip: a kinematic ball, parked high above the table's centre with its collider off.
