@@ -115,12 +115,28 @@ fn endpoint(url: &str, security: &ClientSecurity) -> anyhow::Result<Endpoint> {
 
 /// Whether a failed call may succeed if retried after a pause: the server is down or
 /// restarting (`UNAVAILABLE`, a broken connection as `UNKNOWN`/`CANCELLED`) or busy
-/// (`RESOURCE_EXHAUSTED`). Everything else is the request's fault and is not retried.
+/// (`RESOURCE_EXHAUSTED`), or the connection itself failed under the call — a server shutting
+/// down gracefully sends HTTP/2 `GOAWAY`, which tonic reports as `INTERNAL "h2 protocol
+/// error"` with the transport error as its source. Everything else is the request's fault and
+/// is not retried.
 pub fn retryable(status: &tonic::Status) -> bool {
     matches!(
         status.code(),
         Code::Unavailable | Code::Unknown | Code::Cancelled | Code::ResourceExhausted
-    )
+    ) || broke_in_transport(status)
+}
+
+/// Whether the status's cause chain holds a transport (connection) error rather than an
+/// answer from the server.
+fn broke_in_transport(status: &tonic::Status) -> bool {
+    let mut cause = std::error::Error::source(status);
+    while let Some(e) = cause {
+        if e.is::<tonic::transport::Error>() {
+            return true;
+        }
+        cause = e.source();
+    }
+    false
 }
 
 /// Exponential backoff with a bounded number of attempts.
@@ -451,5 +467,19 @@ mod tests {
         ] {
             assert!(!retryable(&tonic::Status::new(code, "")), "{code:?}");
         }
+    }
+
+    #[tokio::test]
+    async fn a_connection_that_broke_under_the_call_is_retried_whatever_its_code() {
+        // What a server's graceful shutdown looks like to a call in flight: INTERNAL "h2
+        // protocol error" caused by a transport error.
+        let refused = Endpoint::from_static("http://127.0.0.1:1")
+            .connect()
+            .await
+            .expect_err("nothing listens on port 1");
+        let mut status = tonic::Status::internal("h2 protocol error: http2 error");
+        status.set_source(std::sync::Arc::new(refused));
+        assert!(retryable(&status));
+        assert!(!retryable(&tonic::Status::internal("h2 protocol error")));
     }
 }
