@@ -86,7 +86,18 @@ impl Pose {
 
 /// An angle wrapped to [−π, π).
 pub fn wrap_angle(a: f64) -> f64 {
-    (a + PI).rem_euclid(2.0 * PI) - PI
+    // Most angles the planner wraps are differences already within a turn or two: those skip
+    // the floating-point remainder, which is slow.
+    let range = -PI..PI;
+    if range.contains(&a) {
+        return a;
+    }
+    let once = if a < 0.0 { a + 2.0 * PI } else { a - 2.0 * PI };
+    if range.contains(&once) {
+        once
+    } else {
+        (a + PI).rem_euclid(2.0 * PI) - PI
+    }
 }
 
 #[cfg(test)]
@@ -131,5 +142,29 @@ mod tests {
         assert!(close(wrap_angle(3.0 * PI), -PI));
         assert!(close(wrap_angle(-0.5), -0.5));
         assert!(close(wrap_angle(2.0 * PI + 0.25), 0.25));
+    }
+
+    #[test]
+    fn the_quick_wrap_agrees_with_the_remainder_everywhere() {
+        let slow = |a: f64| (a + PI).rem_euclid(2.0 * PI) - PI;
+        let edges = [
+            PI,
+            -PI,
+            3.0 * PI,
+            -3.0 * PI,
+            PI.next_up(),
+            (-PI).next_down(),
+        ];
+        let sweep = (-4000..=4000).map(|k| f64::from(k) * 0.0079);
+        for a in edges.into_iter().chain(sweep) {
+            let w = wrap_angle(a);
+            assert!((-PI..PI).contains(&w), "{a} wraps to {w}");
+            let d = (w - slow(a)).abs();
+            assert!(
+                d < 1e-12 || (d - 2.0 * PI).abs() < 1e-12,
+                "{a}: {w} vs {}",
+                slow(a)
+            );
+        }
     }
 }

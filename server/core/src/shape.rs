@@ -58,10 +58,10 @@ impl Shape {
 
     /// The footprint's axis-aligned bounding box at `pose`: `[x_min, x_max, y_min, y_max]`.
     pub fn aabb(&self, pose: &Pose) -> [f64; 4] {
-        let (s, c) = pose.theta.sin_cos();
         let [hx, hy] = match self {
             Shape::Disk { radius } => [*radius, *radius],
             Shape::Box { length, width } => {
+                let (s, c) = pose.theta.sin_cos();
                 let (l, w) = (length / 2.0, width / 2.0);
                 [c.abs() * l + s.abs() * w, s.abs() * l + c.abs() * w]
             }
