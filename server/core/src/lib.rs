@@ -45,5 +45,5 @@ pub use scene::{Configuration, Object, Obstacle, Scene};
 pub use shape::Shape;
 pub use status::PlannerStatus;
 pub use table::Table;
-pub use termination::{Stall, StopFlag, StopReason, Termination};
+pub use termination::{Progress, Stall, StopFlag, StopReason, Termination};
 pub use tree::{Action, Tree};

@@ -43,6 +43,29 @@ impl StopFlag {
     }
 }
 
+/// Where a search stands, as its termination condition sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Progress {
+    /// Nodes in the tree.
+    pub nodes: usize,
+    /// The cost of the tree's best node.
+    pub best_cost: f64,
+    /// The cheapest minimum the search knows of (DIRECTGD's target, which a connect may yet
+    /// reach), or +∞ when it knows none.
+    pub known_minimum: f64,
+}
+
+impl Progress {
+    /// A search of `nodes` nodes whose best cost is `best_cost`, knowing no minimum.
+    pub fn at(nodes: usize, best_cost: f64) -> Self {
+        Progress {
+            nodes,
+            best_cost,
+            known_minimum: f64::INFINITY,
+        }
+    }
+}
+
 /// A termination condition: any of deadline, node cap, target cost and stop flag.
 #[derive(Clone, Debug)]
 pub enum Termination {
@@ -72,20 +95,17 @@ impl Termination {
         }
     }
 
-    /// Why to stop now, if at all, for a tree of `nodes` nodes whose best cost is `best_cost`.
-    /// Cancellation is reported before any other reason.
-    pub fn check(&self, nodes: usize, best_cost: f64) -> Option<StopReason> {
+    /// Why to stop now, if at all, for a search at `at`. Cancellation is reported before any
+    /// other reason.
+    pub fn check(&self, at: &Progress) -> Option<StopReason> {
         match self {
-            Termination::Deadline(at) => (Instant::now() >= *at).then_some(StopReason::Budget),
-            Termination::MaxNodes(n) => (nodes >= *n).then_some(StopReason::MaxNodes),
-            Termination::TargetCost(c) => (best_cost <= *c).then_some(StopReason::TargetCost),
+            Termination::Deadline(t) => (Instant::now() >= *t).then_some(StopReason::Budget),
+            Termination::MaxNodes(n) => (at.nodes >= *n).then_some(StopReason::MaxNodes),
+            Termination::TargetCost(c) => (at.best_cost <= *c).then_some(StopReason::TargetCost),
             Termination::Flag(f) => f.is_stopped().then_some(StopReason::Cancelled),
-            Termination::Stall(s) => s.check(best_cost).then_some(StopReason::Stalled),
+            Termination::Stall(s) => s.check(at).then_some(StopReason::Stalled),
             Termination::Any(all) => {
-                let reasons: Vec<_> = all
-                    .iter()
-                    .filter_map(|t| t.check(nodes, best_cost))
-                    .collect();
+                let reasons: Vec<_> = all.iter().filter_map(|t| t.check(at)).collect();
                 reasons
                     .iter()
                     .find(|r| **r == StopReason::Cancelled)
@@ -116,10 +136,19 @@ impl Termination {
     }
 }
 
+/// How much longer a stall takes while the search is behind a minimum it knows of.
+pub const BEHIND_PATIENCE: f64 = 3.0;
+
+/// A search is behind while its best cost is above the cheapest minimum it knows of by more
+/// than this share of the gain from its start to that minimum.
+pub const BEHIND_FRACTION: f64 = 0.03;
+
 /// A stall detector: the search has stalled once its best cost has not improved by a
-/// meaningful amount for `window`. An improvement is meaningful when it lowers the best cost by
-/// at least `min_fraction` of the gain made so far over the first cost seen (the start), and by
-/// more than 1e-9. Shared by clones, so parallel workers stall together on the global best.
+/// meaningful amount for `window` — [`BEHIND_PATIENCE`] times as long while it is behind a
+/// minimum it knows of (DIRECTGD found it; a connect may yet reach it, as connects do in jumps).
+/// An improvement is meaningful when it lowers the best cost by at least `min_fraction` of the
+/// gain made so far over the first cost seen (the start), and by more than 1e-9. Shared by
+/// clones, so parallel workers stall together on the global best.
 #[derive(Clone, Debug)]
 pub struct Stall {
     window: Duration,
@@ -148,16 +177,31 @@ impl Stall {
         }
     }
 
-    /// Records `best_cost`; true once no meaningful improvement came for the window.
-    pub fn check(&self, best_cost: f64) -> bool {
+    /// Records the search's best cost; true once no meaningful improvement came for the
+    /// window (longer while the search is behind).
+    pub fn check(&self, at: &Progress) -> bool {
+        self.check_at(at, Instant::now())
+    }
+
+    /// [`Self::check`] at the instant `now`.
+    fn check_at(&self, at: &Progress, now: Instant) -> bool {
+        let best_cost = at.best_cost;
         let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
         let initial = *s.initial.get_or_insert(best_cost);
         let needed = (self.min_fraction * (initial - s.best.min(initial))).max(1e-9);
         if best_cost < s.best - needed || s.best == f64::INFINITY {
             s.best = best_cost;
-            s.since = Instant::now();
+            s.since = now;
         }
-        s.since.elapsed() >= self.window
+        let minimum = at.known_minimum;
+        let behind = minimum.is_finite()
+            && best_cost - minimum > BEHIND_FRACTION * (initial - minimum).max(0.0);
+        let window = if behind {
+            self.window.mul_f64(BEHIND_PATIENCE)
+        } else {
+            self.window
+        };
+        now.saturating_duration_since(s.since) >= window
     }
 }
 
@@ -175,16 +219,22 @@ mod tests {
                 Instant::now() + Duration::from_secs(60),
             ))
             .or(Termination::Flag(flag.clone()));
-        assert_eq!(t.check(5, 0.0), None);
-        assert_eq!(t.check(10, 0.0), Some(StopReason::MaxNodes));
-        assert_eq!(t.check(5, -2.0), Some(StopReason::TargetCost));
+        assert_eq!(t.check(&Progress::at(5, 0.0)), None);
+        assert_eq!(t.check(&Progress::at(10, 0.0)), Some(StopReason::MaxNodes));
+        assert_eq!(
+            t.check(&Progress::at(5, -2.0)),
+            Some(StopReason::TargetCost)
+        );
         flag.stop();
-        assert_eq!(t.check(10, -2.0), Some(StopReason::Cancelled));
+        assert_eq!(
+            t.check(&Progress::at(10, -2.0)),
+            Some(StopReason::Cancelled)
+        );
         assert_eq!(t.target_cost(), Some(-1.0));
         assert!(t.out_of_time(), "the flag is set");
         assert!(!Termination::MaxNodes(0).out_of_time());
         assert_eq!(
-            Termination::Deadline(Instant::now()).check(0, 0.0),
+            Termination::Deadline(Instant::now()).check(&Progress::at(0, 0.0)),
             Some(StopReason::Budget)
         );
     }
@@ -192,10 +242,14 @@ mod tests {
     #[test]
     fn a_stall_needs_a_quiet_window_and_resets_on_real_gains() {
         let t = Termination::Stall(Stall::new(Duration::ZERO, 0.01));
-        assert_eq!(t.check(1, 1.0), Some(StopReason::Stalled), "a zero window");
+        assert_eq!(
+            t.check(&Progress::at(1, 1.0)),
+            Some(StopReason::Stalled),
+            "a zero window"
+        );
         let s = Stall::new(Duration::from_secs(3600), 0.01);
-        assert!(!s.check(1.0));
-        assert!(!s.check(0.5), "a gain resets the clock");
+        assert!(!s.check(&Progress::at(1, 1.0)));
+        assert!(!s.check(&Progress::at(1, 0.5)), "a gain resets the clock");
         assert!(
             !Termination::Stall(s).out_of_time(),
             "checked between steps only"
@@ -205,10 +259,37 @@ mod tests {
     #[test]
     fn tiny_gains_do_not_hold_off_a_stall() {
         let s = Stall::new(Duration::from_millis(1), 0.1);
-        assert!(!s.check(1.0));
-        assert!(!s.check(0.0), "gain 1.0 so far");
+        assert!(!s.check(&Progress::at(1, 1.0)));
+        assert!(!s.check(&Progress::at(1, 0.0)), "gain 1.0 so far");
         std::thread::sleep(Duration::from_millis(3));
         // 0.05 < 10 % of the gain of 1.0 made so far: not meaningful.
-        assert!(s.check(-0.05));
+        assert!(s.check(&Progress::at(1, -0.05)));
+    }
+
+    #[test]
+    fn a_search_behind_a_known_minimum_is_given_longer() {
+        let t0 = Instant::now();
+        let ms = |n| t0 + Duration::from_millis(n);
+        let s = Stall::new(Duration::from_millis(20), 0.01);
+        let behind = Progress {
+            known_minimum: -4.0,
+            ..Progress::at(1, 1.0)
+        };
+        assert!(!s.check_at(&behind, ms(0)));
+        // Past the window, but 5.0 above a minimum 5.0 below the start: not yet…
+        assert!(!s.check_at(&behind, ms(30)));
+        assert!(!s.check_at(&behind, ms(59)));
+        // …until three windows have passed.
+        assert!(s.check_at(&behind, ms(60)));
+        // Within 3 % of the minimum's gain the plain window holds.
+        let t = Stall::new(Duration::from_millis(20), 0.01);
+        let there = Progress {
+            best_cost: -3.9,
+            ..behind
+        };
+        assert!(!t.check_at(&behind, ms(0)));
+        assert!(!t.check_at(&there, ms(10)), "the gain resets the clock");
+        assert!(!t.check_at(&there, ms(29)));
+        assert!(t.check_at(&there, ms(30)));
     }
 }

@@ -9,7 +9,7 @@ use crate::planner::{Observer, Options, Stats};
 use crate::pose::Pose;
 use crate::primitive::Primitive;
 use crate::problem::Problem;
-use crate::termination::{StopReason, Termination};
+use crate::termination::{Progress, StopReason, Termination};
 use crate::tree::{Action, Tree};
 use rand::{Rng, RngCore};
 use std::f64::consts::PI;
@@ -161,7 +161,11 @@ impl<'a> Search<'a> {
             {
                 self.refresh_kept();
             }
-            self.stop = self.termination.check(self.tree.len(), node_cost);
+            self.stop = self.termination.check(&Progress {
+                nodes: self.tree.len(),
+                best_cost: node_cost,
+                known_minimum: self.gd_target_cost,
+            });
         }
         self.stop.is_some()
     }
