@@ -66,6 +66,15 @@ impl Search<'_> {
                 at = next;
                 continue;
             }
+            // A waiting object whose target walls off another pending object goes last: once
+            // there, the other cannot pass.
+            let config = self.tree.config(at);
+            let (open, walling): (Vec<usize>, Vec<usize>) = waiting.iter().partition(|&&i| {
+                !objects
+                    .iter()
+                    .any(|&k| k != i && self.walls_off(config, target, i, k))
+            });
+            let waiting: Vec<usize> = open.into_iter().chain(walling).collect();
             if let Some((next, i)) = self.route_first(at, target, &waiting) {
                 at = self.settle(next, i, &self.free_goal(next, i, &target[i]));
                 done[i] = true;
@@ -155,6 +164,7 @@ impl Search<'_> {
                     j != i
                         && !buffered[j]
                         && sits_in_the_way(self.problem, i, &config, target, &config[j], j, 0.0)
+                        && !self.walls_off(&config, target, i, j)
                 })
                 .collect();
             for j in blockers {
@@ -170,6 +180,17 @@ impl Search<'_> {
             }
         }
         None
+    }
+
+    /// True when object `i`, on its target, would lie across object `j`'s way to its own
+    /// target beyond where `j` is now: then `j` must arrive first, and moving `j` aside for
+    /// `i` only delays `j` behind a wall. (A target `j` sits on now is what a buffer is for.)
+    fn walls_off(&self, config: &[Pose], target: &[Pose], i: usize, j: usize) -> bool {
+        sits_in_the_way(self.problem, j, config, target, &target[i], i, 0.0)
+            && !self
+                .problem
+                .constraints
+                .objects_overlap(i, &target[i], j, &config[j])
     }
 
     /// Up to [`BUFFER_ROUTES`] free poses for object `j`, which blocks object `i`: clear of
