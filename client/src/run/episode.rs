@@ -15,6 +15,14 @@ use taskspace_proto::v1;
 /// Most recovery pushes in one run.
 const MAX_RECOVERIES: usize = 5;
 
+/// The loop stops as stalled, plan or no plan, when this many stall windows
+/// ([`RunSettings::stall_pushes`]) of pushes and [`LIVELOCK_PLANS`] plans passed without a new
+/// best observed cost: long plans may climb for a while, but not through plan after plan.
+const LIVELOCK_STALLS: usize = 5;
+
+/// See [`LIVELOCK_STALLS`].
+const LIVELOCK_PLANS: usize = 6;
+
 /// A target that moved this far (m) from the kept one is a different arrangement.
 const SWITCH_DISTANCE: f64 = 0.03;
 
@@ -50,8 +58,8 @@ pub(super) struct Episode<'a> {
     missed: Option<Plan>,
     /// True while the remaining plan is a recovery push, to be executed from an invalid state.
     recovering: bool,
-    /// The best observed cost and the push count when it was reached.
-    best: (f64, usize),
+    /// The best observed cost, and the push and plan counts when it was reached.
+    best: (f64, usize, usize),
     /// The push count when the remaining plan ran out and polishing began.
     polish_from: Option<usize>,
     plan_seconds: f64,
@@ -104,7 +112,7 @@ impl<'a> Episode<'a> {
             recoveries: 0,
             missed: None,
             recovering: false,
-            best: (initial_cost, 0),
+            best: (initial_cost, 0, 0),
             polish_from: None,
             plan_seconds: 0.0,
             execute_seconds: 0.0,
@@ -124,6 +132,11 @@ impl<'a> Episode<'a> {
         loop {
             if self.steps.len() >= self.settings.push_budget {
                 return Ok(Stop::PushBudget);
+            }
+            // Replans that keep the cost where it is — an object that cannot follow its route,
+            // repaired onto the same route again — are a livelock, not progress.
+            if self.livelocked() {
+                return Ok(Stop::Stalled);
             }
             if self.remaining.is_empty() {
                 let from = *self.polish_from.get_or_insert(self.steps.len());
@@ -153,6 +166,13 @@ impl<'a> Episode<'a> {
                 }
             }
         }
+    }
+
+    /// True when many pushes and plans in a row have not lowered the best observed cost.
+    fn livelocked(&self) -> bool {
+        let (_, at_push, at_plan) = self.best;
+        self.steps.len() >= at_push + LIVELOCK_STALLS * self.settings.stall_pushes
+            && self.plans.len() >= at_plan + LIVELOCK_PLANS
     }
 
     /// The tolerance on the target's cost.
@@ -316,10 +336,13 @@ impl<'a> Episode<'a> {
     fn adopt(&mut self, why: Why, plan: Plan) -> Option<Stop> {
         let now = self.judge.cost(&self.observed);
         let gain = now - plan.cost;
-        // Once a plan has run out, a repair that detours through disorder loses more to
-        // execution error on the way than it promises (mid-plan repairs may still go round).
+        // Once a plan has run out, a repair that detours through disorder and still misses the
+        // target loses more to execution error on the way than it promises (mid-plan repairs,
+        // and repairs that reach the target, may go round).
         let peak = plan.steps.iter().map(|s| s.cost).fold(now, f64::max);
-        let detour = why == Why::PlanEnded && peak > now + self.settings.detour * self.tolerance();
+        let detour = why == Why::PlanEnded
+            && !self.reaches_target(&plan)
+            && peak > now + self.settings.detour * self.tolerance();
         if plan.steps.is_empty() || gain < self.min_gain() || detour {
             return Some(if now <= self.target_cost + self.tolerance() {
                 Stop::Converged
@@ -407,7 +430,7 @@ impl<'a> Episode<'a> {
                 });
         let observed_cost = self.judge.cost(&self.observed);
         if observed_cost < self.best.0 - self.min_gain() {
-            self.best = (observed_cost, self.steps.len() + 1);
+            self.best = (observed_cost, self.steps.len() + 1, self.plans.len());
         }
         self.steps.push(StepRecord {
             plan: self.plans.len().saturating_sub(1),

@@ -9,7 +9,8 @@ pub enum Stop {
     Converged,
     /// No plan is predicted to lower the observed cost by more than the loop's threshold.
     NoGain,
-    /// The observed cost stopped improving: the last pushes only random-walked it.
+    /// The observed cost stopped improving: the last pushes only random-walked it (after the
+    /// plan ran out), or many pushes and repairs in a row left it where it was (a livelock).
     Stalled,
     /// The push budget ran out.
     PushBudget,
