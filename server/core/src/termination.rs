@@ -136,7 +136,8 @@ impl Termination {
     }
 }
 
-/// How much longer a stall takes while the search is behind a minimum it knows of.
+/// How much longer a stall takes while the search is behind a minimum it knows of — and how
+/// much shorter once it has reached it (what is left to find is another minimum).
 pub const BEHIND_PATIENCE: f64 = 3.0;
 
 /// A search is behind while its best cost is above the cheapest minimum it knows of by more
@@ -145,7 +146,8 @@ pub const BEHIND_FRACTION: f64 = 0.03;
 
 /// A stall detector: the search has stalled once its best cost has not improved by a
 /// meaningful amount for `window` — [`BEHIND_PATIENCE`] times as long while it is behind a
-/// minimum it knows of (DIRECTGD found it; a connect may yet reach it, as connects do in jumps).
+/// minimum it knows of (DIRECTGD found it; a connect may yet reach it, as connects do in jumps),
+/// and that many times shorter once it is there (only another minimum can beat it).
 /// An improvement is meaningful when it lowers the best cost by at least `min_fraction` of the
 /// gain made so far over the first cost seen (the start), and by more than 1e-9. Shared by
 /// clones, so parallel workers stall together on the global best.
@@ -194,12 +196,12 @@ impl Stall {
             s.since = now;
         }
         let minimum = at.known_minimum;
-        let behind = minimum.is_finite()
-            && best_cost - minimum > BEHIND_FRACTION * (initial - minimum).max(0.0);
-        let window = if behind {
+        let window = if !minimum.is_finite() {
+            self.window
+        } else if best_cost - minimum > BEHIND_FRACTION * (initial - minimum).max(0.0) {
             self.window.mul_f64(BEHIND_PATIENCE)
         } else {
-            self.window
+            self.window.div_f64(BEHIND_PATIENCE)
         };
         now.saturating_duration_since(s.since) >= window
     }
@@ -281,15 +283,20 @@ mod tests {
         assert!(!s.check_at(&behind, ms(59)));
         // …until three windows have passed.
         assert!(s.check_at(&behind, ms(60)));
-        // Within 3 % of the minimum's gain the plain window holds.
-        let t = Stall::new(Duration::from_millis(20), 0.01);
+        // Within 3 % of the minimum's gain the search is there: a third of the window.
+        let t = Stall::new(Duration::from_millis(30), 0.01);
         let there = Progress {
             best_cost: -3.9,
             ..behind
         };
         assert!(!t.check_at(&behind, ms(0)));
         assert!(!t.check_at(&there, ms(10)), "the gain resets the clock");
-        assert!(!t.check_at(&there, ms(29)));
-        assert!(t.check_at(&there, ms(30)));
+        assert!(!t.check_at(&there, ms(19)));
+        assert!(t.check_at(&there, ms(20)));
+        // Knowing no minimum, the plain window.
+        let u = Stall::new(Duration::from_millis(30), 0.01);
+        assert!(!u.check_at(&Progress::at(1, 1.0), ms(0)));
+        assert!(!u.check_at(&Progress::at(1, 1.0), ms(29)));
+        assert!(u.check_at(&Progress::at(1, 1.0), ms(30)));
     }
 }
