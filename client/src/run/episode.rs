@@ -46,9 +46,13 @@ pub(super) struct Episode<'a> {
     observed: BTreeMap<String, PoseSpec>,
     initial: BTreeMap<String, PoseSpec>,
     initial_cost: f64,
-    /// The kept target arrangement and its predicted cost.
+    /// The kept target arrangement and its predicted cost (the start, until a plan commits
+    /// the loop to a target).
     target: BTreeMap<String, PoseSpec>,
     target_cost: f64,
+    committed: bool,
+    /// The record (index into `plans`) of the plan being executed.
+    executing: usize,
     remaining: VecDeque<PlannedStep>,
     steps: Vec<StepRecord>,
     plans: Vec<PlanRecord>,
@@ -106,6 +110,8 @@ impl<'a> Episode<'a> {
             observed,
             initial_cost,
             target_cost: initial_cost,
+            committed: false,
+            executing: 0,
             remaining: VecDeque::new(),
             steps: Vec::new(),
             plans: Vec::new(),
@@ -212,6 +218,10 @@ impl<'a> Episode<'a> {
     /// After the plan: done within tolerance of the target; else a push of closed-loop descent
     /// on the observed state while one is predicted to gain enough; else a repair.
     fn polish(&self) -> Next {
+        if !self.committed {
+            // Recovery pushes mended an invalid start: now the first plan.
+            return Next::Replan(Why::First);
+        }
         let now = self.judge.cost(&self.observed);
         if now <= self.target_cost + self.tolerance() {
             return Next::Done;
@@ -271,6 +281,7 @@ impl<'a> Episode<'a> {
             seconds: t.elapsed().as_secs_f64(),
         });
         if plan.status == v1::PlannerStatus::InvalidStart {
+            self.executing = self.plans.len() - 1;
             return Ok(self.recover());
         }
         let short = !matches!(why, Why::First | Why::Straighten | Why::Escalated);
@@ -278,16 +289,27 @@ impl<'a> Episode<'a> {
             self.missed = Some(plan);
             return Box::pin(self.replan(Why::Escalated)).await;
         }
+        // The record of the plan adopted below: this one, or the short one before it.
+        let mut index = self.plans.len() - 1;
         let plan = match self.missed.take() {
             // A longer search from a new seed can do worse than the short one.
-            Some(short) if why == Why::Escalated && short.cost < plan.cost => short,
+            Some(short) if why == Why::Escalated && short.cost < plan.cost => {
+                index -= 1;
+                short
+            }
             _ => plan,
         };
-        if why == Why::Straighten && !self.reaches_target(&plan) {
-            // Straight routes did not reach the target: the first plan, which does, stays.
+        if why == Why::Straighten
+            && (!self.reaches_target(&plan) || plan.steps.len() >= self.remaining.len())
+        {
+            // Straight routes did not reach the target, or took no fewer pushes: the first
+            // plan stays.
             return Ok(None);
         }
         let stop = self.adopt(why, plan);
+        if stop.is_none() {
+            self.executing = index;
+        }
         if why == Why::First && stop.is_none() && self.settings.straighten {
             // The first plan chose the target; a repair from the same start routes every
             // object straight to it.
@@ -355,6 +377,7 @@ impl<'a> Episode<'a> {
             self.target = plan.target.clone();
             self.target_cost = plan.cost;
         }
+        self.committed = true;
         self.remaining = plan.steps.into();
         self.recovering = false;
         self.polish_from = None;
@@ -433,7 +456,7 @@ impl<'a> Episode<'a> {
             self.best = (observed_cost, self.steps.len() + 1, self.plans.len());
         }
         self.steps.push(StepRecord {
-            plan: self.plans.len().saturating_sub(1),
+            plan: self.executing,
             object: step.object.clone(),
             primitive: step.primitive.name().to_string(),
             fraction: step.fraction,
