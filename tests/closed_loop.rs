@@ -114,6 +114,8 @@ async fn learn_plan_execute_replan_on_tset3() {
         },
         repair_budget_ms: 20_000,
         repair_stall_ms: None,
+        // Not the default: this run also pins the straighten repair.
+        straighten: true,
         push_budget: 150,
         sim: noise,
         ..Default::default()

@@ -61,7 +61,9 @@ pub struct RunSettings {
     pub min_gain: f64,
     /// Whether repairs send the remaining pushes as a warm start.
     pub warm_start: bool,
-    /// Whether the first plan is followed by a repair from the same start toward its target.
+    /// Whether the first plan is followed by a repair from the same start toward its target,
+    /// adopted when it reaches the target in fewer pushes. Off by default: on 40 jittered
+    /// tset6 starts it saved no pushes (162 vs 160 median) and cost 3 points of planning share.
     pub straighten: bool,
     /// Whether a repair that does not reach the kept target is asked again with the first
     /// plan's budget before the loop settles for a costlier target.
@@ -97,7 +99,7 @@ impl Default for RunSettings {
             min_gain: 0.25,
             max_plans: 25,
             warm_start: true,
-            straighten: true,
+            straighten: false,
             escalate: true,
             stall_pushes: 12,
             detour: 2.0,
