@@ -1,0 +1,262 @@
+//! The closed loop's branches, each forced and pinned end to end on real servers: a push far
+//! from its prediction (drift), a run cut short by its push budget, a plan that runs out with
+//! no stall window (stalled), an invalid start mended by a recovery push, and an object pushed
+//! off the table. Every run must end with a complete record, whatever the branch.
+
+use taskspace_client::learn::{self, LearnSettings, stopping::StoppingRule};
+use taskspace_client::plan::{PlanSettings, connect, connect_bridge};
+use taskspace_client::run::{RunRecord, RunSettings, Services, run_loop};
+use taskspace_client::scenario::{ModelsFile, Scenario};
+use taskspace_proto::v1;
+use taskspace_tests::{Server, scenario, start_planner, start_sim};
+
+/// Real servers, the services connected to them, and models learned on the bridge.
+struct Bench {
+    _planner: Server,
+    _sim: Server,
+    services: Services,
+    models: ModelsFile,
+}
+
+/// The camera noise of every run here.
+fn noise() -> v1::SimSettings {
+    v1::SimSettings {
+        position_noise: 0.001,
+        angle_noise: 0.005,
+        seed: 11,
+        ..Default::default()
+    }
+}
+
+async fn bench(s: &Scenario) -> Bench {
+    let planner = start_planner(Default::default()).await;
+    let sim = start_sim().await;
+    let mut services = Services {
+        planner: connect(&planner.url).await.unwrap(),
+        bridge: connect_bridge(&sim.url, &Default::default()).await.unwrap(),
+    };
+    let log = std::env::temp_dir().join(format!(
+        "taskspace-branches-{}-{}.jsonl",
+        std::process::id(),
+        rand_suffix()
+    ));
+    let settings = LearnSettings {
+        rule: StoppingRule {
+            min_samples: 3,
+            max_samples: 5,
+            ..Default::default()
+        },
+        sim: noise(),
+        ..Default::default()
+    };
+    let learned = learn::learn(&mut services.bridge, s, &settings, &log, None)
+        .await
+        .unwrap();
+    let _ = std::fs::remove_file(&log);
+    Bench {
+        _planner: planner,
+        _sim: sim,
+        services,
+        models: learned.models,
+    }
+}
+
+/// A distinct file name per test in one process.
+fn rand_suffix() -> u64 {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static NEXT: AtomicU64 = AtomicU64::new(0);
+    NEXT.fetch_add(1, Ordering::Relaxed)
+}
+
+/// Node-capped settings (the same run on any machine), no straighten or escalation: each test
+/// turns on only the branch it forces.
+fn settings() -> RunSettings {
+    RunSettings {
+        plan: PlanSettings {
+            budget_ms: 20_000,
+            max_nodes: 1500,
+            stall_ms: None,
+            ..RunSettings::default().plan
+        },
+        repair_budget_ms: 20_000,
+        repair_stall_ms: None,
+        straighten: false,
+        escalate: false,
+        push_budget: 150,
+        sim: noise(),
+        ..Default::default()
+    }
+}
+
+async fn run(b: &mut Bench, s: &Scenario, settings: &RunSettings) -> RunRecord {
+    run_loop(&mut b.services, s, &b.models, settings, (0, 0.0), None)
+        .await
+        .expect("the loop ends with a record")
+}
+
+/// The record is whole: every push and plan in it, and a report can be written from it.
+fn assert_complete(s: &Scenario, record: &RunRecord) {
+    let m = &record.summary;
+    assert_eq!(m.pushes, record.steps.len());
+    assert_eq!(m.replans + 1, record.plans.len());
+    let dir = std::env::temp_dir().join(format!(
+        "taskspace-branches-report-{}-{}",
+        std::process::id(),
+        rand_suffix()
+    ));
+    taskspace_client::report::write(&dir, s, record).unwrap();
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
+    assert_eq!(
+        written["steps"].as_array().unwrap().len(),
+        record.steps.len()
+    );
+    assert_eq!(written["stop"], m.stop.as_str());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_push_far_from_its_prediction_is_a_drift_replan() {
+    let s = scenario("tset3");
+    let mut b = bench(&s).await;
+    // A 0.1 mm drift bound: every push lands "far" from its one-push prediction.
+    let settings = RunSettings {
+        drift_position: 1e-4,
+        max_plans: 4,
+        ..settings()
+    };
+    let record = run(&mut b, &s, &settings).await;
+    assert_complete(&s, &record);
+    let whys: Vec<&str> = record.plans.iter().map(|p| p.why.as_str()).collect();
+    assert_eq!(whys, ["first", "drift", "drift", "drift"], "{whys:?}");
+    assert_eq!(record.summary.stop, "plan limit");
+    // Each drift replan came right after one push of the plan before it.
+    for (k, p) in record.plans.iter().enumerate().skip(1) {
+        assert_eq!(p.after_pushes, k, "plan {k}");
+        assert!(record.steps[k - 1].replan, "step {} is marked", k - 1);
+        assert_eq!(
+            record.steps[k - 1].plan,
+            k - 1,
+            "and came from the plan before"
+        );
+        assert!(record.steps[k - 1].drift > 1e-4);
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_push_budget_cuts_a_run_short_and_the_record_is_whole() {
+    let s = scenario("tset3");
+    let mut b = bench(&s).await;
+    let settings = RunSettings {
+        push_budget: 3,
+        ..settings()
+    };
+    let record = run(&mut b, &s, &settings).await;
+    assert_complete(&s, &record);
+    assert_eq!(record.summary.stop, "push budget");
+    assert_eq!(record.steps.len(), 3);
+    assert!(
+        record.plans[0].pushes > 3,
+        "the plan was longer than the budget"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn with_no_stall_window_the_loop_stops_stalled_when_its_plan_runs_out() {
+    let s = scenario("tset3");
+    let mut b = bench(&s).await;
+    // No replans (no drift or off-path bound that a push can reach), and no pushes of polish.
+    let settings = RunSettings {
+        stall_pushes: 0,
+        drift_position: 1.0,
+        drift_angle: 10.0,
+        max_off_path: 100.0,
+        ..settings()
+    };
+    let record = run(&mut b, &s, &settings).await;
+    assert_complete(&s, &record);
+    assert!(
+        record.summary.stop.starts_with("stalled"),
+        "{}",
+        record.summary.stop
+    );
+    assert_eq!(record.plans.len(), 1, "no replan");
+    assert_eq!(
+        record.steps.len(),
+        record.plans[0].pushes,
+        "the loop stopped when the first plan ran out, not before or after"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_invalid_start_is_mended_by_a_recovery_push_first() {
+    let s = scenario("tset3");
+    let mut b = bench(&s).await;
+    // plate-1 hangs 5 mm over the table's right edge, near which it starts: the planner
+    // refuses the start.
+    let mut start = s.clone();
+    let table = start.table;
+    let plate = start
+        .objects
+        .iter_mut()
+        .find(|o| o.id == "plate-1")
+        .unwrap();
+    let radius = match plate.shape {
+        taskspace_client::scenario::ShapeSpec::Disk { radius } => radius,
+        _ => panic!("plate-1 is a disk"),
+    };
+    plate.pose.x = table.x_max - radius + 0.005;
+    let record = run(&mut b, &start, &settings()).await;
+    assert_complete(&start, &record);
+    let first = &record.plans[0];
+    assert_eq!(first.why, "invalid state");
+    assert_eq!(first.status, "INVALID_START");
+    assert!(
+        first.culprits.iter().any(|c| c.contains("plate-1")),
+        "the culprit is named: {:?}",
+        first.culprits
+    );
+    assert_eq!(
+        record.steps[0].object, "plate-1",
+        "the recovery push comes first"
+    );
+    let after = record.steps[0].observed["plate-1"].x;
+    assert!(
+        after + radius <= table.x_max,
+        "the recovery push brought plate-1 back on the table: x {after}"
+    );
+    assert!(
+        record.plans.len() >= 2,
+        "then it plans from the mended state"
+    );
+    assert!(record.summary.final_valid);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_object_pushed_off_the_table_ends_the_run_with_its_record() {
+    let s = scenario("tset3");
+    let mut b = bench(&s).await;
+    // The models were learned with 5 cm pushes; the run's bridge pushes 1 m: the first whole
+    // push drives its object off the table.
+    let settings = RunSettings {
+        sim: v1::SimSettings {
+            push_distance: Some(1.0),
+            ..noise()
+        },
+        ..settings()
+    };
+    let record = run(&mut b, &s, &settings).await;
+    assert_complete(&s, &record);
+    let m = &record.summary;
+    assert!(
+        m.stop.starts_with("object lost: ") && m.stop.ends_with("left the table"),
+        "{}",
+        m.stop
+    );
+    let lost = &record.steps.last().unwrap().object;
+    assert!(m.stop.contains(lost.as_str()), "{} names {lost}", m.stop);
+    assert!(
+        !m.final_valid,
+        "the final state is judged, and is not valid"
+    );
+}
