@@ -432,3 +432,172 @@ fn plans_table(r: &RunRecord) -> String {
     }
     out + "</table>\n"
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::run::{PlanRecord, StepRecord, Summary};
+    use crate::scenario::{GaussianSpec, ModelsFile};
+    use std::collections::BTreeMap;
+
+    /// Two plates (one with a hostile id) and a wall, as a scenario file gives them.
+    fn scenario() -> Scenario {
+        Scenario::from_json(
+            r#"{"format": "tabletop-scenario/1", "name": "two <plates>", "summary": "a & b",
+                "table": {"x_min": 0, "x_max": 1, "y_min": 0, "y_max": 0.5},
+                "objects": [
+                  {"id": "a", "class": "plate", "shape": {"disk": {"radius": 0.1}},
+                   "pose": {"x": 0.2, "y": 0.2, "theta": 0}, "movable": true},
+                  {"id": "<script>", "class": "plate", "shape": {"disk": {"radius": 0.1}},
+                   "pose": {"x": 0.6, "y": 0.2, "theta": 0}, "movable": true},
+                  {"id": "wall", "class": "wall", "shape": {"box": {"length": 0.1, "width": 0.4}},
+                   "pose": {"x": 0.9, "y": 0.25, "theta": 0}, "movable": false}],
+                "objective": {"terms": [{"kind": "spread", "select": ["class:plate"], "weight": 1}]}}"#,
+            "test",
+        )
+        .unwrap()
+    }
+
+    fn pose(x: f64) -> PoseSpec {
+        PoseSpec {
+            x,
+            y: 0.2,
+            theta: 0.0,
+        }
+    }
+
+    fn plan(why: &str, after: usize) -> PlanRecord {
+        PlanRecord {
+            after_pushes: after,
+            why: why.into(),
+            status: "EXACT_SOLUTION".into(),
+            reason: "TARGET_COST".into(),
+            pushes: 2,
+            predicted_cost: -1.0,
+            switched_target: false,
+            reliability: Some(0.5),
+            reliability_tolerance: Some(0.1),
+            culprits: Vec::new(),
+            seconds: 0.01,
+        }
+    }
+
+    /// `a` is pushed twice (to 0.15, then 0.1), `<script>` not at all; one replan after the first
+    /// push; one model for `a` with two primitives.
+    fn record() -> RunRecord {
+        let at = |xa: f64| {
+            BTreeMap::from([
+                ("a".to_string(), pose(xa)),
+                ("<script>".to_string(), pose(0.6)),
+            ])
+        };
+        let step = |xa: f64, cost: f64, replan: bool| StepRecord {
+            plan: 0,
+            object: "a".into(),
+            primitive: "push-x".into(),
+            fraction: 1.0,
+            predicted: pose(xa),
+            planned_cost: cost,
+            observed: at(xa),
+            observed_cost: cost,
+            drift: 0.001,
+            turn_error: 0.0,
+            replan,
+        };
+        let g = |dx: f64| GaussianSpec {
+            mean: [dx, 0.0, 0.0],
+            std: Some([0.002, 0.001, 0.01]),
+            covariance: None,
+            samples: 7,
+        };
+        RunRecord {
+            summary: Summary {
+                scenario: "two <plates>".into(),
+                pushes: 2,
+                replans: 1,
+                initial_cost: 0.0,
+                final_cost: -1.0,
+                target_cost: -1.0,
+                final_valid: true,
+                learn_pushes: 0,
+                learn_seconds: 0.0,
+                plan_seconds: 0.02,
+                execute_seconds: 0.01,
+                stop: "converged <now>".into(),
+            },
+            initial_observed_poses: at(0.2),
+            final_observed_poses: at(0.1),
+            target_poses: at(0.1),
+            steps: vec![step(0.15, -0.5, true), step(0.1, -1.0, false)],
+            plans: vec![plan("first", 0), plan("drift", 1)],
+            models: ModelsFile {
+                objects: BTreeMap::from([(
+                    "a".to_string(),
+                    BTreeMap::from([
+                        ("push+x".to_string(), g(0.05)),
+                        ("push-x".to_string(), g(-0.05)),
+                    ]),
+                )]),
+                classes: BTreeMap::new(),
+            },
+        }
+    }
+
+    #[test]
+    fn every_text_from_the_files_is_escaped() {
+        let page = html(&scenario(), &record());
+        assert!(
+            !page.contains("<script>") && !page.contains("<plates>") && !page.contains("<now>")
+        );
+        assert!(page.contains("&lt;script&gt;") && page.contains("two &lt;plates&gt;"));
+        assert!(page.contains("a &amp; b") && page.contains("converged &lt;now&gt;"));
+    }
+
+    #[test]
+    fn the_table_draws_start_target_end_and_each_state_visited() {
+        let svg = table_svg(&scenario(), &record());
+        let dashed = svg.matches("stroke-dasharray=\"6 4\"").count();
+        let dotted = svg.matches("stroke-dasharray=\"1 3\"").count();
+        let filled = svg.matches("fill-opacity=\"0.25\"").count();
+        let visited = svg.matches("stroke-opacity=\"0.45\"").count();
+        // Each movable object's start, target and end (a disk is drawn as a circle and its
+        // orientation line, both in the style).
+        assert_eq!((dashed, dotted, filled), (4, 4, 4));
+        // `a` visited two states; `<script>` never moved, so none.
+        assert_eq!(visited, 2 * 2);
+        assert_eq!(svg.matches("fill=\"#999\"").count(), 1, "the wall, in grey");
+    }
+
+    #[test]
+    fn the_cost_curve_marks_each_replan_with_why() {
+        let svg = cost_svg(&record());
+        assert_eq!(svg.matches("stroke=\"#d62728\"").count(), 1, "one replan");
+        assert!(svg.contains(">1: drift</text>"));
+        assert!(svg.contains("pushes: 2"));
+        // The observed curve: the start and one point per push.
+        let observed = svg
+            .split("stroke=\"#1f77b4\"")
+            .next()
+            .and_then(|s| s.rsplit("points=\"").next())
+            .and_then(|s| s.split('"').next())
+            .unwrap();
+        assert_eq!(observed.split_whitespace().count(), 3, "{observed}");
+    }
+
+    #[test]
+    fn each_model_bar_carries_its_mean_and_95_percent_interval() {
+        let svg = models_svg(&record());
+        // Two primitives of one model, three components each.
+        assert_eq!(svg.matches("<rect ").count(), 6);
+        // push+x's dx: 50 mm ± 1.96 × 2 mm.
+        assert!(svg.contains("a push+x dx mm: 50.00 ± 3.92"), "{svg}");
+        assert!(svg.contains("a push-x dx mm: -50.00 ± 3.92"));
+    }
+
+    #[test]
+    fn the_plans_table_has_a_row_per_plan() {
+        let t = plans_table(&record());
+        assert_eq!(t.matches("<tr><td>").count(), 2);
+        assert!(t.contains("<td>drift</td>") && t.contains("50 %"));
+    }
+}

@@ -386,3 +386,120 @@ impl<'a> Search<'a> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planner::route::tests::problem;
+    use crate::{Options, Silent, Stats};
+    use rand::SeedableRng;
+    use std::sync::Mutex;
+
+    /// Every improvement a search reports.
+    #[derive(Default)]
+    struct Recorder(Mutex<Vec<f64>>);
+
+    impl Observer for Recorder {
+        fn improved(&self, plan: &Plan, _: &Stats) {
+            self.0.lock().unwrap().push(plan.cost);
+        }
+        fn progress(&self, _: &Stats) {}
+    }
+
+    /// Two disks side by side, to be spread apart.
+    fn side_by_side() -> Problem {
+        problem(
+            vec![Pose::new(0.45, 0.3, 0.0), Pose::new(0.56, 0.3, 0.0)],
+            false,
+        )
+    }
+
+    fn run(
+        p: &Problem,
+        termination: &Termination,
+        observer: &dyn Observer,
+    ) -> (StopReason, Plan, usize) {
+        let options = Options::default();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut search = Search::new(p, &options, termination, &mut rng, observer);
+        let (reason, plan) = search.run();
+        (reason, plan, search.nodes())
+    }
+
+    #[test]
+    fn a_node_cap_stops_it_with_a_valid_plan_no_costlier_than_any_reported() {
+        let p = side_by_side();
+        let recorder = Recorder::default();
+        let (reason, plan, nodes) = run(&p, &Termination::MaxNodes(300), &recorder);
+        assert_eq!(reason, StopReason::MaxNodes);
+        assert!(nodes >= 300, "{nodes} nodes");
+        let replayed = Plan::replay(&p, &plan.actions()).expect("every push valid");
+        assert_eq!(replayed.cost, plan.cost);
+        let start = p.objective.cost(&p.start.poses);
+        assert!(plan.cost < start, "{} from {start}", plan.cost);
+        let reported = recorder.0.lock().unwrap();
+        assert!(!reported.is_empty(), "the anytime stream reported a plan");
+        assert!(
+            reported.windows(2).all(|w| w[1] < w[0]),
+            "each report improves: {reported:?}"
+        );
+        assert!(reported.iter().all(|&c| plan.cost <= c + 1e-12));
+    }
+
+    #[test]
+    fn a_target_cost_ends_it_as_soon_as_a_plan_meets_it() {
+        let p = side_by_side();
+        let (_, capped, capped_nodes) = run(&p, &Termination::MaxNodes(2000), &Silent);
+        let start = p.objective.cost(&p.start.poses);
+        let target = start - 0.5 * (start - capped.cost);
+        let t = Termination::TargetCost(target).or(Termination::MaxNodes(2000));
+        let (reason, plan, nodes) = run(&p, &t, &Silent);
+        assert_eq!(reason, StopReason::TargetCost);
+        assert!(plan.cost <= target, "{} > {target}", plan.cost);
+        assert!(nodes < capped_nodes, "{nodes} of {capped_nodes} nodes");
+    }
+
+    #[test]
+    fn random_configurations_keep_every_bounding_disk_on_the_table() {
+        let p = side_by_side();
+        let options = Options::default();
+        let termination = Termination::MaxNodes(1);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let mut search = Search::new(&p, &options, &termination, &mut rng, &Silent);
+        let t = p.scene.table;
+        for _ in 0..500 {
+            for (o, pose) in p.scene.objects.iter().zip(search.random_configuration()) {
+                let r = o.shape.bounding_radius();
+                assert!((t.x_min + r..=t.x_max - r).contains(&pose.x), "{pose:?}");
+                assert!((t.y_min + r..=t.y_max - r).contains(&pose.y), "{pose:?}");
+                assert!((-PI..PI).contains(&pose.theta));
+            }
+        }
+    }
+
+    #[test]
+    fn the_first_valid_candidate_is_added_and_none_when_none_is() {
+        let p = side_by_side();
+        let options = Options::default();
+        let termination = Termination::MaxNodes(100);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let mut search = Search::new(&p, &options, &termination, &mut rng, &Silent);
+        let start = p.start.poses.clone();
+        let candidate = |object: usize, primitive: Primitive| {
+            let action = Action::whole(object, primitive);
+            (1.0, action, p.predict(&start, action))
+        };
+        // a pushed +x runs into b, 1 cm away; b pushed +y slides clear along it.
+        let into = candidate(0, Primitive::PushPosX);
+        let away = candidate(1, Primitive::PushPosY);
+        assert!(!p.push_valid(&start, into.1, &into.2));
+        assert!(search.first_valid(0, std::slice::from_ref(&into)).is_none());
+        assert_eq!(search.nodes(), 1);
+        assert!(p.push_valid(&start, away.1, &away.2));
+        let added = search
+            .first_valid(0, &[into, away])
+            .expect("b's push is valid");
+        assert_eq!(search.tree.actions_to(added), vec![away.1]);
+        assert_eq!(search.tree.config(added)[1], away.2);
+    }
+}
