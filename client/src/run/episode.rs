@@ -336,6 +336,10 @@ impl<'a> Episode<'a> {
                 settings.budget_ms = s.repair_budget_ms;
                 settings.stall_ms = s.repair_stall_ms;
             }
+            if why == Why::Straighten {
+                // Straight routes are found at once or not worth waiting for.
+                settings.budget_ms = settings.budget_ms.min(s.straighten_budget_ms);
+            }
             settings.target_cost = Some(self.target_cost + 0.5 * self.tolerance());
         }
         let mut request = crate::plan::request(

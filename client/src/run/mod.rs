@@ -65,6 +65,8 @@ pub struct RunSettings {
     /// adopted when it reaches the target in fewer pushes. Off by default: on 40 jittered
     /// tset6 starts it saved no pushes (162 vs 160 median) and cost 3 points of planning share.
     pub straighten: bool,
+    /// Budget of the straighten repair, ms.
+    pub straighten_budget_ms: u64,
     /// Whether a repair that does not reach the kept target is asked again with the first
     /// plan's budget before the loop settles for a costlier target.
     pub escalate: bool,
@@ -99,7 +101,8 @@ impl Default for RunSettings {
             min_gain: 0.25,
             max_plans: 25,
             warm_start: true,
-            straighten: false,
+            straighten: true,
+            straighten_budget_ms: 50,
             escalate: true,
             stall_pushes: 12,
             detour: 2.0,
