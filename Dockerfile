@@ -19,6 +19,7 @@ FROM rust:1-bookworm AS build
 WORKDIR /src
 # Every workspace member's manifest must be present for cargo to load the workspace.
 COPY Cargo.toml Cargo.lock ./
+COPY domain domain
 COPY proto proto
 COPY server server
 COPY sim sim

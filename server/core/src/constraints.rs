@@ -10,7 +10,7 @@ use crate::metric::{planar_distance, within};
 use crate::pose::Pose;
 use crate::primitive::Primitive;
 use crate::scene::Scene;
-use crate::shape::{Shape, parry_pose};
+use crate::shape::{Collider, Shape, parry_pose};
 use crate::table::Table;
 use parry2d::query::intersection_test;
 use parry2d::shape::{Ball, SharedShape};
@@ -349,7 +349,7 @@ impl Constraints {
         near: &Near,
     ) -> bool {
         let body = &self.bodies[i];
-        let [x, y] = pose.to_world(primitive.pusher_centre(body.half_extents, self.pusher_radius));
+        let [x, y] = pose.to_world(primitive.pusher_centre(&body.shape, self.pusher_radius));
         let at = Pose::new(x, y, 0.0);
         let r = self.pusher_radius;
         near.clear_of(

@@ -7,6 +7,10 @@
 //! ([`action_model`], Sect. III-B), and TASK_SPACE_RRT guided by DIRECTGD and RRT-CONNECT
 //! ([`planner`], Sect. III-C, Fig. 4).
 //!
+//! Pose, shape, table and primitive are the shared words of `taskspace-domain`, re-exported
+//! here as [`pose`], [`primitive`] and [`table`] (and [`Shape`]); [`shape`] adds the parry2d
+//! colliders.
+//!
 //! The crate is pure: no async runtime, no RPC, no global state. Termination, randomness and
 //! the observer of anytime results are passed in.
 
@@ -20,16 +24,15 @@ pub mod nearest;
 pub mod objective;
 pub mod plan;
 pub mod planner;
-pub mod pose;
-pub mod primitive;
 pub mod problem;
 pub mod reliability;
 pub mod scene;
 pub mod shape;
 pub mod status;
-pub mod table;
 pub mod termination;
 pub mod tree;
+
+pub use taskspace_domain::{pose, primitive, table};
 
 pub use action_model::{ActionModel, PrimitiveModel};
 pub use constraints::{Constraints, Other, Violation};

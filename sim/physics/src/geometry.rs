@@ -1,42 +1,11 @@
 //! Planar geometry of footprints — the bottom of the crate, importing none of it: the
-//! [`Shape`] of a footprint, headings, outlines and their convex decomposition (ear clipping
+//! [`Shape`] of a footprint and headings (one definition, in `taskspace-domain`), outlines and their convex decomposition (ear clipping
 //! followed by Hertel–Mehlhorn merging), bounding boxes, and the support points ("feet") that
 //! spread an object's weight evenly over its footprint.
 
-use serde::{Deserialize, Serialize};
-
 const EPS: f64 = 1e-12;
 
-/// The footprint of an object, in its own frame, centred on its origin.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Shape {
-    /// A disk (simulated as an upright cylinder).
-    Disk {
-        /// Radius, meters.
-        radius: f64,
-    },
-    /// A rectangle (simulated as a box); `length` along the object's x axis.
-    Box {
-        /// Extent along the object's own x axis, meters.
-        length: f64,
-        /// Extent along the object's own y axis, meters.
-        width: f64,
-    },
-    /// A polygon outline (simulated as a prism); concave outlines are decomposed into convex
-    /// pieces. Either orientation is accepted; a closing point equal to the first is dropped.
-    Polygon {
-        /// The outline's vertices, meters.
-        points: Vec<[f64; 2]>,
-    },
-}
-
-/// Heading `a` wrapped into `(-pi, pi]`.
-pub fn wrap_angle(a: f64) -> f64 {
-    let t = std::f64::consts::TAU;
-    let w = a - t * (a / t).round();
-    if w <= -std::f64::consts::PI { w + t } else { w }
-}
+pub use taskspace_domain::{Shape, wrap_angle};
 
 fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
@@ -392,23 +361,6 @@ fn merge_if_convex(pts: &[[f64; 2]], p: &[usize], q: &[usize]) -> Option<Vec<usi
         }
     }
     None
-}
-
-/// The shape's axis-aligned bounding box in its own frame: `(min, max)` corners.
-pub fn bounding_box(shape: &Shape) -> ([f64; 2], [f64; 2]) {
-    match shape {
-        Shape::Disk { radius } => ([-radius, -radius], [*radius, *radius]),
-        Shape::Box { length, width } => {
-            ([-length / 2.0, -width / 2.0], [length / 2.0, width / 2.0])
-        }
-        Shape::Polygon { points } => bounds(points),
-    }
-}
-
-/// The half extents of the shape's bounding box about its origin (the larger side each way).
-pub fn half_extents(shape: &Shape) -> [f64; 2] {
-    let (lo, hi) = bounding_box(shape);
-    [lo[0].abs().max(hi[0].abs()), lo[1].abs().max(hi[1].abs())]
 }
 
 #[cfg(test)]

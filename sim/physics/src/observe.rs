@@ -130,7 +130,8 @@ mod tests {
 
     #[test]
     fn wraps_angles() {
-        assert!((wrap_angle(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
+        // The domain's one wrap, to [-π, π).
+        assert!((wrap_angle(3.0 * std::f64::consts::PI) + std::f64::consts::PI).abs() < 1e-12);
         assert!((wrap_angle(-0.1) + 0.1).abs() < 1e-12);
         assert!((wrap_angle(std::f64::consts::TAU + 0.2) - 0.2).abs() < 1e-12);
     }

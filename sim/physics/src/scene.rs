@@ -7,55 +7,12 @@ use serde::{Deserialize, Serialize};
 use crate::error::{PhysicsError, Result};
 pub use crate::geometry::Shape;
 
-/// A planar pose of an object's origin in the table frame (meters, radians counter-clockwise).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct Pose2 {
-    /// x, meters.
-    pub x: f64,
-    /// y, meters.
-    pub y: f64,
-    /// Heading, radians counter-clockwise from +x.
-    pub theta: f64,
-}
+/// A planar pose of an object's origin in the table frame (meters, radians counter-clockwise):
+/// the one pose of `taskspace-domain`.
+pub type Pose2 = taskspace_domain::Pose;
 
-impl Pose2 {
-    /// A pose from its three coordinates.
-    pub const fn new(x: f64, y: f64, theta: f64) -> Self {
-        Self { x, y, theta }
-    }
-
-    /// Maps a point given in this pose's own frame into the table frame.
-    pub fn transform_point(&self, p: [f64; 2]) -> [f64; 2] {
-        let (s, c) = self.theta.sin_cos();
-        [self.x + c * p[0] - s * p[1], self.y + s * p[0] + c * p[1]]
-    }
-
-    /// Rotates a direction given in this pose's own frame into the table frame.
-    pub fn rotate(&self, v: [f64; 2]) -> [f64; 2] {
-        let (s, c) = self.theta.sin_cos();
-        [c * v[0] - s * v[1], s * v[0] + c * v[1]]
-    }
-}
-
-/// The table's rectangle; its top surface is at height 0.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Table {
-    /// Left edge, meters.
-    pub x_min: f64,
-    /// Right edge, meters.
-    pub x_max: f64,
-    /// Near edge, meters.
-    pub y_min: f64,
-    /// Far edge, meters.
-    pub y_max: f64,
-}
-
-impl Table {
-    /// Whether a planar point lies on the table's rectangle.
-    pub fn contains(&self, x: f64, y: f64) -> bool {
-        x >= self.x_min && x <= self.x_max && y >= self.y_min && y <= self.y_max
-    }
-}
+/// The table's rectangle; its top surface is at height 0 (`taskspace-domain`'s).
+pub use taskspace_domain::Table;
 
 /// Mass and friction used for objects whose scene gives none.
 pub const DEFAULT_MASS: f64 = 0.3;
@@ -90,7 +47,7 @@ impl ObjectSpec {
     /// 1–4 cm (low enough that a push at mid-height slides rather than tips the object).
     pub fn height_or_default(&self) -> f64 {
         self.height.unwrap_or_else(|| {
-            let [hx, hy] = crate::geometry::half_extents(&self.shape);
+            let [hx, hy] = self.shape.half_extents();
             (0.8 * hx.min(hy)).clamp(0.01, 0.04)
         })
     }
@@ -458,7 +415,7 @@ mod tests {
     #[test]
     fn pose_transforms_points() {
         let p = Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2);
-        let q = p.transform_point([1.0, 0.0]);
+        let q = p.to_world([1.0, 0.0]);
         assert!((q[0] - 1.0).abs() < 1e-12 && (q[1] - 3.0).abs() < 1e-12);
     }
 }

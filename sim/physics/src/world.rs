@@ -432,7 +432,8 @@ impl World {
         let before = self.observe();
         let seen = before.objects[i].pose;
         let spec = &self.scene.objects[i];
-        let mut path = primitive.tip_path(
+        let mut path = crate::primitive::tip_path(
+            primitive,
             &spec.shape,
             seen,
             self.settings.pusher_radius,

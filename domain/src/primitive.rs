@@ -1,10 +1,13 @@
-//! The six push primitives of the paper's Fig. 5.
+//! The six push primitives of the paper's Fig. 5, and where each touches the object.
 
+use crate::shape::Shape;
+use serde::{Deserialize, Serialize};
 use std::fmt;
 
 /// One of the six pushes of the end-effector, defined on the object's bounding box in its own
 /// frame (Sect. III-D, Fig. 5).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Primitive {
     /// 1: at the midpoint of the −x face, pushing toward +x.
     PushPosX,
@@ -56,24 +59,28 @@ impl Primitive {
     }
 
     /// Where the end-effector touches the object and which way it pushes, in the object's own
-    /// frame, for a bounding box of half-extents `[hx, hy]`: `(contact point, unit direction)`.
-    pub fn contact(self, [hx, hy]: [f64; 2]) -> ([f64; 2], [f64; 2]) {
-        // 90 % of the length along a long face from its −x end.
-        let toward_x = -hx + 0.9 * 2.0 * hx;
+    /// frame: `(contact point, unit direction)` on the footprint's bounding box (Fig. 5) — the
+    /// middle of a face, or 90 % of the way along a long face from its −x end. The planner's
+    /// pusher-clearance check and the sim's push both use this, so they push at the same point
+    /// even for a polygon whose origin is not its centre.
+    pub fn contact(self, shape: &Shape) -> ([f64; 2], [f64; 2]) {
+        let (lo, hi) = shape.bounding_box();
+        let mid = [(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0];
+        let at_90 = lo[0] + 0.9 * (hi[0] - lo[0]);
         match self {
-            Primitive::PushPosX => ([-hx, 0.0], [1.0, 0.0]),
-            Primitive::PushNegX => ([hx, 0.0], [-1.0, 0.0]),
-            Primitive::PushPosY => ([0.0, -hy], [0.0, 1.0]),
-            Primitive::PushNegY => ([0.0, hy], [0.0, -1.0]),
-            Primitive::RotPos => ([toward_x, -hy], [0.0, 1.0]),
-            Primitive::RotNeg => ([toward_x, hy], [0.0, -1.0]),
+            Primitive::PushPosX => ([lo[0], mid[1]], [1.0, 0.0]),
+            Primitive::PushNegX => ([hi[0], mid[1]], [-1.0, 0.0]),
+            Primitive::PushPosY => ([mid[0], lo[1]], [0.0, 1.0]),
+            Primitive::PushNegY => ([mid[0], hi[1]], [0.0, -1.0]),
+            Primitive::RotPos => ([at_90, lo[1]], [0.0, 1.0]),
+            Primitive::RotNeg => ([at_90, hi[1]], [0.0, -1.0]),
         }
     }
 
     /// Centre of a pusher disk of radius `r` touching the contact point from outside, in the
     /// object's own frame.
-    pub fn pusher_centre(self, half_extents: [f64; 2], r: f64) -> [f64; 2] {
-        let (c, d) = self.contact(half_extents);
+    pub fn pusher_centre(self, shape: &Shape, r: f64) -> [f64; 2] {
+        let (c, d) = self.contact(shape);
         [c[0] - d[0] * r, c[1] - d[1] * r]
     }
 }
@@ -97,10 +104,30 @@ mod tests {
     }
 
     #[test]
-    fn rotation_contacts_sit_near_the_plus_x_end_of_the_long_faces() {
-        let (c, d) = Primitive::RotPos.contact([0.2, 0.1]);
+    fn contacts_follow_fig_5() {
+        let s = Shape::Box {
+            length: 0.4,
+            width: 0.2,
+        };
+        assert_eq!(Primitive::PushPosX.contact(&s), ([-0.2, 0.0], [1.0, 0.0]));
+        assert_eq!(Primitive::PushNegY.contact(&s), ([0.0, 0.1], [0.0, -1.0]));
+        let (c, d) = Primitive::RotPos.contact(&s);
         assert!((c[0] - 0.16).abs() < 1e-12 && c[1] == -0.1 && d == [0.0, 1.0]);
-        let p = Primitive::PushPosX.pusher_centre([0.2, 0.1], 0.01);
+        let p = Primitive::PushPosX.pusher_centre(&s, 0.01);
         assert!((p[0] + 0.21).abs() < 1e-12 && p[1] == 0.0);
+    }
+
+    #[test]
+    fn an_off_centre_polygon_is_pushed_on_its_faces_not_past_them() {
+        // x from -0.05 to 0.15: the -x face is at -0.05, not at -0.15.
+        let s = Shape::Polygon {
+            points: vec![[-0.05, -0.1], [0.15, -0.1], [0.15, 0.1], [-0.05, 0.1]],
+        };
+        assert_eq!(Primitive::PushPosX.contact(&s).0, [-0.05, 0.0]);
+        assert_eq!(Primitive::PushNegX.contact(&s).0, [0.15, 0.0]);
+        let (c, _) = Primitive::PushPosY.contact(&s);
+        assert!((c[0] - 0.05).abs() < 1e-12 && c[1] == -0.1);
+        let (c, _) = Primitive::RotNeg.contact(&s);
+        assert!((c[0] - 0.13).abs() < 1e-12 && c[1] == 0.1);
     }
 }

@@ -1,10 +1,11 @@
 //! Planar poses of objects on the table and the displacements primitives cause (Eq. 7–8).
 
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 /// A planar pose (x, y, θ) of an object's origin in the table frame: meters and radians, θ
 /// counter-clockwise from +x. θ is not wrapped, so a pose remembers how far it has turned.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Pose {
     /// Position along the table's x axis (m).
     pub x: f64,
@@ -61,6 +62,12 @@ impl Pose {
             self.x + c * local[0] - s * local[1],
             self.y + s * local[0] + c * local[1],
         ]
+    }
+
+    /// A direction given in this pose's own frame, in the table frame.
+    pub fn rotate(&self, v: [f64; 2]) -> [f64; 2] {
+        let (s, c) = self.theta.sin_cos();
+        [c * v[0] - s * v[1], s * v[0] + c * v[1]]
     }
 
     /// The pose a fraction `t` ∈ [0, 1] of the way to `to`, interpolating x, y and θ linearly:

@@ -1,7 +1,9 @@
 //! The table every footprint must stay on (Eq. 4).
 
-/// The table's rectangle in its own frame (m).
-#[derive(Clone, Copy, Debug, PartialEq)]
+use serde::{Deserialize, Serialize};
+
+/// The table's rectangle in its own frame (m); its top surface is at height 0.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Table {
     /// Left edge.
     pub x_min: f64,
@@ -20,6 +22,11 @@ impl Table {
             (self.x_min + self.x_max) / 2.0,
             (self.y_min + self.y_max) / 2.0,
         ]
+    }
+
+    /// True when the point `(x, y)` lies on the table's rectangle.
+    pub fn contains(&self, x: f64, y: f64) -> bool {
+        x >= self.x_min && x <= self.x_max && y >= self.y_min && y <= self.y_max
     }
 
     /// True when a bounding box `[x_min, x_max, y_min, y_max]` lies wholly on the table.
