@@ -1,6 +1,13 @@
-//! What one server accepts: budgets, node caps, sizes and concurrent jobs.
+//! What one server accepts: budgets, node caps, sizes and concurrent jobs — and the one place
+//! a request is admitted against them ([`Limits::admit`]) and given its termination condition.
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
+use taskspace_core::{Stall, StopFlag, Termination};
+use taskspace_proto::{ApiError, FieldError, PlanJob, v1};
+
+/// An improvement counts against a stall when it lowers the best cost by this share of the
+/// gain made so far (`options.stall_ms`).
+pub const STALL_FRACTION: f64 = 0.005;
 
 /// Server-side limits; every request is capped by them.
 #[derive(Clone, Debug)]
@@ -34,4 +41,79 @@ impl Default for Limits {
             max_message_bytes: 16 * 1024 * 1024,
         }
     }
+}
+
+impl Limits {
+    /// Admits a plan request: the scene's size before anything else is read, then every field
+    /// (the conversion), then the options this server bounds (workers, node cap). The job, or
+    /// the first field at fault as `INVALID_ARGUMENT`.
+    pub fn admit(&self, msg: &v1::PlanRequest) -> Result<PlanJob, ApiError> {
+        self.admit_size(msg.scene.as_ref())?;
+        let job = PlanJob::try_from(msg)?;
+        if job.options.workers > self.max_workers {
+            return Err(over(
+                "options.workers",
+                job.options.workers,
+                self.max_workers,
+            ));
+        }
+        if let Some(nodes) = job.max_nodes.filter(|&n| n > self.max_nodes) {
+            return Err(over("options.max_nodes", nodes, self.max_nodes));
+        }
+        Ok(job)
+    }
+
+    /// Admits a scene's size (`scene.objects` at most [`Limits::max_objects`]).
+    pub fn admit_size(&self, scene: Option<&v1::Scene>) -> Result<(), ApiError> {
+        let n = scene.map_or(0, |s| s.objects.len());
+        if n > self.max_objects {
+            return Err(FieldError::new(
+                "scene.objects",
+                format!(
+                    "{n} objects exceed this server's limit of {}",
+                    self.max_objects
+                ),
+            )
+            .into());
+        }
+        Ok(())
+    }
+
+    /// The termination condition of an admitted job: its budget (capped by the server and by
+    /// the client's `deadline`, leaving a little of it for the final message), node cap,
+    /// target cost, stall window and `stop` flag.
+    pub fn termination(
+        &self,
+        job: &PlanJob,
+        deadline: Option<Duration>,
+        stop: &StopFlag,
+    ) -> Termination {
+        let mut budget = job
+            .budget
+            .unwrap_or(self.default_budget)
+            .min(self.max_budget);
+        if let Some(d) = deadline {
+            budget = budget.min(d.mul_f64(0.9).saturating_sub(Duration::from_millis(5)));
+        }
+        let nodes = job.max_nodes.unwrap_or(self.max_nodes);
+        let mut t = Termination::Deadline(Instant::now() + budget)
+            .or(Termination::MaxNodes(nodes))
+            .or(Termination::Flag(stop.clone()));
+        if let Some(c) = job.target_cost {
+            t = t.or(Termination::TargetCost(c));
+        }
+        if let Some(window) = job.stall {
+            t = t.or(Termination::Stall(Stall::new(window, STALL_FRACTION)));
+        }
+        t
+    }
+}
+
+/// `value` of `field` over this server's `limit`.
+fn over(field: &str, value: usize, limit: usize) -> ApiError {
+    FieldError::new(
+        field,
+        format!("{value} exceeds this server's limit of {limit}"),
+    )
+    .into()
 }

@@ -10,7 +10,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 use taskspace_core::{
-    Constraints, Outcome, Stall, StopFlag, Termination, constraints::DEFAULT_PUSHER_RADIUS,
+    Constraints, Outcome, StopFlag, Termination, constraints::DEFAULT_PUSHER_RADIUS,
 };
 use taskspace_proto::plan::{plan_to, reason_to, status_to, term_costs, violations_to};
 use taskspace_proto::v1::planner_server::Planner;
@@ -19,10 +19,6 @@ use tokio::sync::{Semaphore, mpsc};
 use tokio_stream::Stream;
 use tokio_stream::wrappers::ReceiverStream;
 use tracing::{Instrument, error, info, info_span, warn};
-
-/// An improvement counts against a stall when it lowers the best cost by this share of the
-/// gain made so far (`options.stall_ms`).
-pub const STALL_FRACTION: f64 = 0.005;
 
 /// The planner service. Stateless between requests.
 #[derive(Clone)]
@@ -76,60 +72,6 @@ impl PlannerService {
     pub fn plan_requests(&self) -> u64 {
         self.next_id.load(Ordering::Relaxed) - 1
     }
-
-    fn check_size(&self, scene: Option<&v1::Scene>) -> Result<(), ApiError> {
-        let n = scene.map_or(0, |s| s.objects.len());
-        if n > self.limits.max_objects {
-            return Err(FieldError::new(
-                "scene.objects",
-                format!(
-                    "{n} objects exceed this server's limit of {}",
-                    self.limits.max_objects
-                ),
-            )
-            .into());
-        }
-        Ok(())
-    }
-
-    /// The termination condition of a job: its budget (capped by the server and the client's
-    /// deadline), node cap, target cost and stop flag.
-    fn termination(
-        &self,
-        job: &PlanJob,
-        deadline: Option<Duration>,
-        stop: &StopFlag,
-    ) -> Result<Termination, ApiError> {
-        let mut budget = job
-            .budget
-            .unwrap_or(self.limits.default_budget)
-            .min(self.limits.max_budget);
-        if let Some(d) = deadline {
-            // Leave a little of the client's deadline for the final message to arrive.
-            budget = budget.min(d.mul_f64(0.9).saturating_sub(Duration::from_millis(5)));
-        }
-        let nodes = job.max_nodes.unwrap_or(self.limits.max_nodes);
-        if nodes > self.limits.max_nodes {
-            return Err(FieldError::new(
-                "options.max_nodes",
-                format!(
-                    "{nodes} exceeds this server's limit of {}",
-                    self.limits.max_nodes
-                ),
-            )
-            .into());
-        }
-        let mut t = Termination::Deadline(Instant::now() + budget)
-            .or(Termination::MaxNodes(nodes))
-            .or(Termination::Flag(stop.clone()));
-        if let Some(c) = job.target_cost {
-            t = t.or(Termination::TargetCost(c));
-        }
-        if let Some(window) = job.stall {
-            t = t.or(Termination::Stall(Stall::new(window, STALL_FRACTION)));
-        }
-        Ok(t)
-    }
 }
 
 type PlanStream = Pin<Box<dyn Stream<Item = Result<v1::PlanUpdate, tonic::Status>> + Send>>;
@@ -171,23 +113,12 @@ impl Planner for PlannerService {
             ms = tracing::field::Empty
         );
         let _entered = span.enter();
-        self.check_size(msg.scene.as_ref())?;
-        let mut job = PlanJob::try_from(&msg).map_err(|e| {
-            warn!(error = %e, "invalid request");
-            ApiError::from(e)
-        })?;
-        if job.options.workers > self.limits.max_workers {
-            return Err(ApiError::from(FieldError::new(
-                "options.workers",
-                format!(
-                    "{} exceeds this server's limit of {}",
-                    job.options.workers, self.limits.max_workers
-                ),
-            ))
-            .into());
-        }
+        let mut job = self
+            .limits
+            .admit(&msg)
+            .inspect_err(|e| warn!(error = %e, "invalid request"))?;
         let stop = StopFlag::new();
-        let termination = self.termination(&job, deadline, &stop)?;
+        let termination = self.limits.termination(&job, deadline, &stop);
         let permit = self.jobs.clone().try_acquire_owned().map_err(|_| {
             ApiError::Exhausted(format!(
                 "all {} planning slots are busy; retry later",
@@ -237,7 +168,7 @@ impl Planner for PlannerService {
             objects = msg.scene.as_ref().map_or(0, |s| s.objects.len())
         );
         async move {
-            self.check_size(msg.scene.as_ref())?;
+            self.limits.admit_size(msg.scene.as_ref())?;
             let job = EvaluateJob::try_from(&msg).map_err(ApiError::from)?;
             let id = self.next_id.fetch_add(1, Ordering::Relaxed);
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| evaluate(&job)))
