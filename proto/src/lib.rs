@@ -27,6 +27,7 @@ pub mod plan;
 pub mod request;
 pub mod scene;
 pub mod security;
+pub mod serving;
 
 pub use error::{ApiError, FieldError};
 pub use request::{EvaluateJob, PlanJob};

@@ -4,6 +4,7 @@ use clap::Parser;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
+use taskspace_proto::serving;
 use taskspace_server::{Limits, PlannerService, Security, serve_with};
 use tracing_subscriber::EnvFilter;
 
@@ -82,7 +83,7 @@ async fn main() -> anyhow::Result<ExitCode> {
         .init();
     let cli = Cli::parse();
     if let Some(Command::Probe { addr }) = cli.command {
-        return Ok(probe(&addr).await);
+        return Ok(serving::probe(&addr, "taskspace.v1.Planner").await);
     }
     let mut limits = Limits {
         default_budget: Duration::from_millis(cli.default_budget_ms),
@@ -107,91 +108,14 @@ async fn main() -> anyhow::Result<ExitCode> {
     )?;
     let listener = tokio::net::TcpListener::bind(&cli.listen).await?;
     let addr = listener.local_addr()?;
-    if !addr.ip().is_loopback() && security.token.is_none() {
-        tracing::warn!(%addr, "listening beyond loopback without --token: anyone who reaches this port can plan");
-    }
-    if security.token.is_some() && security.tls.is_none() && !addr.ip().is_loopback() {
-        tracing::warn!(%addr, "the bearer token travels in plaintext: add --tls-cert/--tls-key");
-    }
+    serving::warn_exposure(addr, &security, "plan");
     tracing::info!(%addr, tls = security.tls.is_some(), token = security.token.is_some(), ?limits, "taskspace-planner listening");
     serve_with(
         listener,
         PlannerService::new(limits),
         security,
-        shutdown_signal(),
+        serving::shutdown_signal(),
     )
     .await?;
     Ok(ExitCode::SUCCESS)
-}
-
-/// `probe`: one grpc.health.v1 check of the Planner service at `addr`, at most 5 s. Prints
-/// `ADDR: taskspace.v1.Planner SERVING` (stdout, exit 0) or `ADDR: taskspace.v1.Planner not
-/// serving (WHY)` (stderr, exit 1): the same lines as `taskspace-sim probe` for the Bridge.
-async fn probe(addr: &str) -> ExitCode {
-    use tonic_health::pb::{
-        HealthCheckRequest, health_check_response::ServingStatus, health_client::HealthClient,
-    };
-    const SERVICE: &str = "taskspace.v1.Planner";
-    let check = async {
-        let channel = tonic::transport::Endpoint::from_shared(addr.to_string())?
-            .connect_timeout(Duration::from_secs(2))
-            .timeout(Duration::from_secs(2))
-            .connect()
-            .await?;
-        let reply = HealthClient::new(channel)
-            .check(HealthCheckRequest {
-                service: SERVICE.into(),
-            })
-            .await?;
-        anyhow::Ok(reply.into_inner().status)
-    };
-    let why = match tokio::time::timeout(Duration::from_secs(5), check).await {
-        Ok(Ok(s)) if s == ServingStatus::Serving as i32 => {
-            println!("{addr}: {SERVICE} SERVING");
-            return ExitCode::SUCCESS;
-        }
-        Ok(Ok(s)) => ServingStatus::try_from(s)
-            .map_or_else(|_| format!("status {s}"), |s| s.as_str_name().to_string()),
-        Ok(Err(e)) => causes(&e),
-        Err(_) => "no answer within 5 s".to_string(),
-    };
-    eprintln!("{addr}: {SERVICE} not serving ({why})");
-    ExitCode::from(1)
-}
-
-/// An error and its causes, each said once (tonic's errors repeat their source's message).
-fn causes(e: &anyhow::Error) -> String {
-    let mut out = String::new();
-    for m in e.chain().map(|c| c.to_string()) {
-        if !out.contains(&m) {
-            if !out.is_empty() {
-                out.push_str(": ");
-            }
-            out.push_str(&m);
-        }
-    }
-    out
-}
-
-/// Completes on SIGINT or SIGTERM: the server then stops accepting and drains in-flight streams.
-async fn shutdown_signal() {
-    let ctrl_c = async {
-        let _ = tokio::signal::ctrl_c().await;
-    };
-    #[cfg(unix)]
-    let term = async {
-        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(mut s) => {
-                s.recv().await;
-            }
-            Err(_) => std::future::pending::<()>().await,
-        }
-    };
-    #[cfg(not(unix))]
-    let term = std::future::pending::<()>();
-    tokio::select! {
-        _ = ctrl_c => {}
-        _ = term => {}
-    }
-    tracing::info!("shutting down");
 }

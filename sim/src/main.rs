@@ -8,6 +8,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use taskspace_physics::SceneSpec;
 use taskspace_physics::mit::{self, Comparison, ErrorStats, MitDataset, ReplayParams};
+use taskspace_proto::serving;
 use tracing_subscriber::EnvFilter;
 
 #[derive(Parser)]
@@ -170,7 +171,9 @@ fn run() -> anyhow::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Some(Command::Probe { addr }) => probe(&addr),
+        Some(Command::Probe { addr }) => {
+            Ok(runtime()?.block_on(serving::probe(&addr, taskspace_sim::SERVICE_NAME)))
+        }
     }
 }
 
@@ -205,91 +208,11 @@ fn serve(listen: &str, cli: &Cli) -> anyhow::Result<ExitCode> {
             .await
             .with_context(|| format!("binding {listen}"))?;
         let addr = listener.local_addr()?;
-        if !addr.ip().is_loopback() && security.token.is_none() {
-            tracing::warn!(%addr, "listening beyond loopback without --token: anyone who reaches this port can push");
-        }
-        if security.token.is_some() && security.tls.is_none() && !addr.ip().is_loopback() {
-            tracing::warn!(%addr, "the bearer token travels in plaintext: add --tls-cert/--tls-key");
-        }
+        serving::warn_exposure(addr, &security, "push");
         tracing::info!(%addr, tls = security.tls.is_some(), token = security.token.is_some(), ?limits, "taskspace-sim listening");
-        taskspace_sim::serve_with(listener, limits, security, shutdown_signal()).await?;
+        taskspace_sim::serve_with(listener, limits, security, serving::shutdown_signal()).await?;
         Ok(ExitCode::SUCCESS)
     })
-}
-
-/// Completes on SIGINT or SIGTERM (as sent by `docker stop`).
-async fn shutdown_signal() {
-    let ctrl_c = async {
-        let _ = tokio::signal::ctrl_c().await;
-    };
-    #[cfg(unix)]
-    let term = async {
-        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(mut s) => {
-                s.recv().await;
-            }
-            Err(_) => std::future::pending::<()>().await,
-        }
-    };
-    #[cfg(not(unix))]
-    let term = std::future::pending::<()>();
-    tokio::select! {
-        _ = ctrl_c => {}
-        _ = term => {}
-    }
-    tracing::info!("shutting down");
-}
-
-/// `probe`: one grpc.health.v1 check of the Bridge service at `addr`, at most 5 s. Prints
-/// `ADDR: taskspace.v1.Bridge SERVING` (stdout, exit 0) or `ADDR: taskspace.v1.Bridge not
-/// serving (WHY)` (stderr, exit 1): the same lines as `taskspace-planner probe` for the Planner.
-fn probe(addr: &str) -> anyhow::Result<ExitCode> {
-    use std::time::Duration;
-    use tonic_health::pb::health_check_response::ServingStatus;
-    use tonic_health::pb::{HealthCheckRequest, health_client::HealthClient};
-    const SERVICE: &str = taskspace_sim::SERVICE_NAME;
-    let answer = runtime()?.block_on(async {
-        let check = async {
-            let channel = tonic::transport::Endpoint::from_shared(addr.to_owned())?
-                .connect_timeout(Duration::from_secs(2))
-                .timeout(Duration::from_secs(2))
-                .connect()
-                .await?;
-            let reply = HealthClient::new(channel)
-                .check(HealthCheckRequest {
-                    service: SERVICE.into(),
-                })
-                .await?;
-            anyhow::Ok(reply.into_inner().status)
-        };
-        tokio::time::timeout(Duration::from_secs(5), check).await
-    });
-    let why = match answer {
-        Ok(Ok(s)) if s == ServingStatus::Serving as i32 => {
-            println!("{addr}: {SERVICE} SERVING");
-            return Ok(ExitCode::SUCCESS);
-        }
-        Ok(Ok(s)) => ServingStatus::try_from(s)
-            .map_or_else(|_| format!("status {s}"), |s| s.as_str_name().to_string()),
-        Ok(Err(e)) => causes(&e),
-        Err(_) => "no answer within 5 s".to_string(),
-    };
-    eprintln!("{addr}: {SERVICE} not serving ({why})");
-    Ok(ExitCode::from(1))
-}
-
-/// An error and its causes, each said once (tonic's errors repeat their source's message).
-fn causes(e: &anyhow::Error) -> String {
-    let mut out = String::new();
-    for m in e.chain().map(|c| c.to_string()) {
-        if !out.contains(&m) {
-            if !out.is_empty() {
-                out.push_str(": ");
-            }
-            out.push_str(&m);
-        }
-    }
-    out
 }
 
 fn stats_json(s: &ErrorStats) -> serde_json::Value {
