@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use taskspace_client::learn::{self, LearnSettings, stopping::StoppingRule};
 use taskspace_client::plan::{PlanSettings, connect, connect_bridge};
 use taskspace_client::run::{RunSettings, Services, run_loop};
-use taskspace_client::scenario::PoseSpec;
+use taskspace_client::scenario::Pose;
 use taskspace_proto::v1;
 use taskspace_tests::{scenario, start_planner, start_sim};
 
@@ -234,7 +234,7 @@ async fn learn_plan_execute_replan_on_tset3() {
 
     async fn evaluate(
         services: &mut Services,
-        poses: &BTreeMap<String, PoseSpec>,
+        poses: &BTreeMap<String, Pose>,
     ) -> v1::EvaluateResponse {
         let s = scenario("tset3");
         services

@@ -202,7 +202,7 @@ async fn an_invalid_start_is_mended_by_a_recovery_push_first() {
         .find(|o| o.id == "plate-1")
         .unwrap();
     let radius = match plate.shape {
-        taskspace_client::scenario::ShapeSpec::Disk { radius } => radius,
+        taskspace_client::scenario::Shape::Disk { radius } => radius,
         _ => panic!("plate-1 is a disk"),
     };
     plate.pose.x = table.x_max - radius + 0.005;

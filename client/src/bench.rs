@@ -149,8 +149,11 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 /// One row of the benchmark table.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Row {
+    /// The scenario benched.
     pub scenario: String,
+    /// Whether DIRECTGD was on.
     pub gd: bool,
+    /// Runs (seeds) behind the row.
     pub seeds: usize,
     /// Median ms to close 50 / 90 / 95 % (None when fewer than half the seeds got there).
     pub ms_to: [Option<f64>; 3],
@@ -158,11 +161,13 @@ pub struct Row {
     pub reached: [usize; 3],
     /// Median nodes and pushes at 90 %.
     pub nodes_90: Option<f64>,
+    /// Median pushes of the first plan past 90 % of the gap.
     pub pushes_90: Option<f64>,
     /// Median push efficiency of the plan at 95 % (else the final plan).
     pub efficiency: Option<f64>,
     /// Median pushes and gap closed of the final plan.
     pub final_pushes: Option<f64>,
+    /// Median share of the gap the final plans closed.
     pub final_gap: Option<f64>,
 }
 

@@ -7,7 +7,7 @@
 //! Each layout comes with its reference for `taskspace bench`: the start's cost and the best
 //! minimum that long basin hopping finds (an estimate of the optimum, not a proof).
 
-use crate::scenario::{ObjectSpec, PoseSpec, Reference, Scenario, TableSpec};
+use crate::scenario::{ObjectSpec, Pose, Reference, Scenario, Table};
 use anyhow::{Context, bail};
 use rand::{Rng, SeedableRng};
 use std::f64::consts::PI;
@@ -102,7 +102,7 @@ pub fn generate(layout: &Layout) -> anyhow::Result<(Scenario, Reference)> {
         .collect();
     let area: f64 = objects.iter().map(footprint_area).sum::<f64>() / layout.coverage;
     let (w, h) = ((area * 1.5).sqrt(), (area / 1.5).sqrt());
-    let table = TableSpec {
+    let table = Table {
         x_min: 0.0,
         x_max: round_mm(w),
         y_min: 0.0,
@@ -145,9 +145,9 @@ fn of_class(template: &Scenario, class: &str) -> anyhow::Result<ObjectSpec> {
 /// The footprint's area (m²).
 fn footprint_area(o: &ObjectSpec) -> f64 {
     match &o.shape {
-        crate::scenario::ShapeSpec::Disk { radius } => PI * radius * radius,
-        crate::scenario::ShapeSpec::Box { length, width } => length * width,
-        crate::scenario::ShapeSpec::Polygon { .. } => 0.0,
+        crate::scenario::Shape::Disk { radius } => PI * radius * radius,
+        crate::scenario::Shape::Box { length, width } => length * width,
+        crate::scenario::Shape::Polygon { .. } => 0.0,
     }
 }
 
@@ -163,10 +163,10 @@ fn place(
     objects: &mut [ObjectSpec],
     template: &Scenario,
     layout: &Layout,
-    table: &TableSpec,
+    table: &Table,
 ) -> anyhow::Result<()> {
     for (k, o) in objects.iter_mut().enumerate() {
-        o.pose = PoseSpec {
+        o.pose = Pose {
             x: 1e3 + 10.0 * k as f64,
             y: 1e3,
             theta: 0.0,
@@ -209,7 +209,7 @@ fn place(
             taskspace_core::Pose::new(round_mm(p.x), round_mm(p.y), (p.theta * 1e4).round() / 1e4);
         let r = if fits(&r, &poses) { r } else { p };
         poses[i] = r;
-        o.pose = PoseSpec {
+        o.pose = Pose {
             x: r.x,
             y: r.y,
             theta: r.theta,

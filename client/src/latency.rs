@@ -12,7 +12,9 @@ pub const REQUESTS: usize = 50;
 
 /// Client-side times to the first improved plan, sorted.
 pub struct Latency {
+    /// The scenario probed.
     pub scenario: String,
+    /// Client-side time to the first streamed plan, one per request.
     pub first_plan: Vec<Duration>,
 }
 

@@ -22,22 +22,34 @@ pub const SUCCESS_GAP: f64 = 0.9;
 /// One closed-loop run of the benchmark.
 #[derive(Clone, Debug, Serialize)]
 pub struct LoopRun {
+    /// The seed of the jittered start, the bridge noise and the planner.
     pub seed: u64,
+    /// The observed start's cost.
     pub start_cost: f64,
+    /// The final observed state's cost (`Planner.Evaluate`).
     pub final_cost: f64,
+    /// Share of the gap from this start to the best known optimum closed.
     pub gap: f64,
+    /// Whether the final observed state is valid.
     pub valid: bool,
+    /// Pushes executed.
     pub pushes: usize,
+    /// Plans after the first.
     pub replans: usize,
+    /// Wall time spent waiting for plans, seconds.
     pub plan_seconds: f64,
+    /// Wall time of the run, learning included, seconds.
     pub total_seconds: f64,
+    /// Why the loop stopped.
     pub stop: String,
 }
 
 /// The figures of one scenario.
 #[derive(Clone, Debug, Serialize)]
 pub struct LoopRow {
+    /// The scenario.
     pub scenario: String,
+    /// One entry per seed.
     pub runs: Vec<LoopRun>,
 }
 

@@ -1,6 +1,6 @@
 //! `taskspace plan`: stream a plan for a scenario from a planner service and write PLAN.json.
 
-use crate::scenario::{ModelsFile, PoseSpec, Scenario};
+use crate::scenario::{ModelsFile, Pose, Scenario};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -203,14 +203,23 @@ pub struct PlanSettings {
 /// PLAN.json.
 #[derive(Clone, Debug, Serialize)]
 pub struct PlanFile {
+    /// The scenario planned.
     pub scenario: String,
+    /// The planner's status (`PlannerStatus` name).
     pub status: String,
+    /// Why the planner stopped (`StopReason` name).
     pub reason: String,
+    /// The pushes, in order.
     pub steps: Vec<StepEntry>,
-    pub final_poses: BTreeMap<String, PoseSpec>,
+    /// Every object's predicted pose at the end: the target arrangement.
+    pub final_poses: BTreeMap<String, Pose>,
+    /// The start's cost.
     pub initial_cost: f64,
+    /// The predicted cost at the end.
     pub cost: f64,
+    /// Tree nodes grown.
     pub nodes: u64,
+    /// The planner's own time, seconds.
     pub seconds: f64,
     /// When each improved plan arrived (s) and its cost: the anytime curve.
     pub improvements: Vec<(f64, f64)>,
@@ -219,9 +228,12 @@ pub struct PlanFile {
 /// One step of PLAN.json.
 #[derive(Clone, Debug, Serialize)]
 pub struct StepEntry {
+    /// The object pushed.
     pub object: String,
+    /// The primitive's name (`push+x` …).
     pub primitive: String,
-    pub predicted: PoseSpec,
+    /// The object's predicted pose after the push.
+    pub predicted: Pose,
     /// The share of the primitive's full push, in (0, 1); omitted for a whole push.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fraction: Option<f64>,
@@ -239,7 +251,7 @@ pub fn models_for(s: &Scenario, models: Option<&Path>) -> anyhow::Result<Vec<v1:
 pub fn request(
     s: &Scenario,
     models: Vec<v1::ActionModel>,
-    poses: Option<&BTreeMap<String, PoseSpec>>,
+    poses: Option<&BTreeMap<String, Pose>>,
     settings: &PlanSettings,
 ) -> v1::PlanRequest {
     v1::PlanRequest {
@@ -372,14 +384,14 @@ fn plan_file(name: &str, f: v1::PlanFinished, improvements: Vec<(f64, f64)>) -> 
 }
 
 /// A wire pose as the scenario format writes it (NaN where the message left it unset).
-pub fn pose_of(p: Option<v1::Pose2>) -> PoseSpec {
+pub fn pose_of(p: Option<v1::Pose2>) -> Pose {
     p.map_or(
-        PoseSpec {
+        Pose {
             x: f64::NAN,
             y: f64::NAN,
             theta: f64::NAN,
         },
-        |p| PoseSpec {
+        |p| Pose {
             x: p.x,
             y: p.y,
             theta: p.theta,

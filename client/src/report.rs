@@ -3,7 +3,7 @@
 //! (like Fig. 3), and the cost over pushes with the replans marked — beside `run.json`.
 
 use crate::run::RunRecord;
-use crate::scenario::{ObjectSpec, PoseSpec, Scenario, ShapeSpec};
+use crate::scenario::{ObjectSpec, Pose, Scenario, Shape};
 use std::fmt::Write;
 use std::path::Path;
 
@@ -110,9 +110,9 @@ impl Frame {
     }
 }
 
-fn outline(f: &Frame, o: &ObjectSpec, p: &PoseSpec, style: &str) -> String {
+fn outline(f: &Frame, o: &ObjectSpec, p: &Pose, style: &str) -> String {
     let pts: Vec<[f64; 2]> = match &o.shape {
-        ShapeSpec::Disk { radius } => {
+        Shape::Disk { radius } => {
             let (cx, cy) = f.px(p.x, p.y);
             // A radius line shows the disk's orientation.
             let (ex, ey) = f.px(p.x + radius * p.theta.cos(), p.y + radius * p.theta.sin());
@@ -121,11 +121,11 @@ fn outline(f: &Frame, o: &ObjectSpec, p: &PoseSpec, style: &str) -> String {
                 radius * f.scale
             );
         }
-        ShapeSpec::Box { length, width } => {
+        Shape::Box { length, width } => {
             let (l, w) = (length / 2.0, width / 2.0);
             vec![[-l, -w], [l, -w], [l, w], [-l, w]]
         }
-        ShapeSpec::Polygon { points } => points.clone(),
+        Shape::Polygon { points } => points.clone(),
     };
     let (s, c) = p.theta.sin_cos();
     let d: Vec<String> = pts
@@ -458,8 +458,8 @@ mod tests {
         .unwrap()
     }
 
-    fn pose(x: f64) -> PoseSpec {
-        PoseSpec {
+    fn pose(x: f64) -> Pose {
+        Pose {
             x,
             y: 0.2,
             theta: 0.0,

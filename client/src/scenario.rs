@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
+pub use taskspace_domain::{Pose, Shape, Table};
 use taskspace_proto::v1;
 
 /// A scenario file.
@@ -17,7 +18,7 @@ pub struct Scenario {
     #[serde(default)]
     pub summary: String,
     /// The table.
-    pub table: TableSpec,
+    pub table: Table,
     /// Objects and obstacles.
     pub objects: Vec<ObjectSpec>,
     /// The objective.
@@ -30,24 +31,21 @@ pub struct Scenario {
     pub paper: Option<serde_json::Value>,
 }
 
-/// `table`.
-#[derive(Clone, Copy, Debug, Deserialize, Serialize)]
-pub struct TableSpec {
-    pub x_min: f64,
-    pub x_max: f64,
-    pub y_min: f64,
-    pub y_max: f64,
-}
-
 /// `objects[]`.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 pub struct ObjectSpec {
+    /// Unique id.
     pub id: String,
+    /// The class selectors such as `class:plate` match.
     pub class: String,
-    pub shape: ShapeSpec,
-    pub pose: PoseSpec,
+    /// The footprint.
+    pub shape: Shape,
+    /// The start pose.
+    pub pose: Pose,
+    /// False for fixed obstacles.
     #[serde(default = "yes")]
     pub movable: bool,
+    /// Mass and friction for the sim (its defaults when absent).
     #[serde(default)]
     pub physics: Option<PhysicsSpec>,
 }
@@ -56,64 +54,61 @@ fn yes() -> bool {
     true
 }
 
-/// `shape`.
-#[derive(Clone, Debug, Deserialize, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ShapeSpec {
-    Disk { radius: f64 },
-    Box { length: f64, width: f64 },
-    Polygon { points: Vec<[f64; 2]> },
-}
-
-/// A pose `{x, y, theta}`.
-#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
-pub struct PoseSpec {
-    pub x: f64,
-    pub y: f64,
-    pub theta: f64,
-}
-
 /// `physics`.
 #[derive(Clone, Copy, Debug, Deserialize, Serialize)]
 pub struct PhysicsSpec {
+    /// Mass, kg.
     pub mass: f64,
+    /// Coulomb friction against the table.
     pub friction: f64,
 }
 
 /// `objective`.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 pub struct ObjectiveSpec {
+    /// The weighted terms (Eq. 6).
     pub terms: Vec<TermSpec>,
 }
 
 /// `objective.terms[]`.
 #[derive(Clone, Debug, Deserialize, Serialize)]
 pub struct TermSpec {
+    /// `spread`, `distance`, `centroid` or `align` (Eq. 1–3).
     pub kind: String,
+    /// Selectors: `*`, `class:NAME`, `id:NAME`.
     pub select: Vec<String>,
+    /// The term's weight.
     pub weight: f64,
     #[serde(default)]
+    /// The point distance and centroid terms pull toward (default: the table's centre).
     pub target: Option<PointSpec>,
     #[serde(default)]
+    /// The symmetry period of an align term, rad.
     pub period: Option<f64>,
 }
 
 /// A point `{x, y}`.
 #[derive(Clone, Copy, Debug, Deserialize, Serialize)]
 pub struct PointSpec {
+    /// x, m.
     pub x: f64,
+    /// y, m.
     pub y: f64,
 }
 
 /// A Gaussian over `[dx, dy, dtheta]`: mean and either std or full covariance.
 #[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 pub struct GaussianSpec {
+    /// Mean displacement (dx, dy, dθ) in the object's frame (Eq. 9).
     pub mean: [f64; 3],
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// Per-component standard deviation, when no covariance is given.
     pub std: Option<[f64; 3]>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// Full covariance (Eq. 10).
     pub covariance: Option<[[f64; 3]; 3]>,
     #[serde(default)]
+    /// Pushes behind the estimate.
     pub samples: u64,
 }
 
@@ -134,18 +129,27 @@ pub enum ScenarioError {
     /// The file could not be read.
     #[error("reading {path}: {source}")]
     Io {
+        /// The file.
         path: String,
+        /// What went wrong.
         source: std::io::Error,
     },
     /// The file is not valid JSON of the format.
     #[error("parsing {path}: {source}")]
     Json {
+        /// The file.
         path: String,
+        /// What went wrong.
         source: serde_json::Error,
     },
     /// Something in it is not of the format.
     #[error("{path}: {reason}")]
-    Format { path: String, reason: String },
+    Format {
+        /// The file, or the field within it.
+        path: String,
+        /// What is wrong.
+        reason: String,
+    },
 }
 
 impl Scenario {
@@ -175,7 +179,7 @@ impl Scenario {
     }
 
     /// The scene as the wire carries it, with the objects at `poses` where given (by id).
-    pub fn scene(&self, poses: Option<&BTreeMap<String, PoseSpec>>) -> v1::Scene {
+    pub fn scene(&self, poses: Option<&BTreeMap<String, Pose>>) -> v1::Scene {
         let t = self.table;
         v1::Scene {
             table: Some(v1::Table {
@@ -244,14 +248,14 @@ impl Scenario {
     }
 }
 
-fn shape_to(s: &ShapeSpec) -> v1::Shape {
+fn shape_to(s: &Shape) -> v1::Shape {
     let kind = match s {
-        ShapeSpec::Disk { radius } => v1::shape::Kind::Disk(v1::Disk { radius: *radius }),
-        ShapeSpec::Box { length, width } => v1::shape::Kind::Box(v1::Box {
+        Shape::Disk { radius } => v1::shape::Kind::Disk(v1::Disk { radius: *radius }),
+        Shape::Box { length, width } => v1::shape::Kind::Box(v1::Box {
             length: *length,
             width: *width,
         }),
-        ShapeSpec::Polygon { points } => v1::shape::Kind::Polygon(v1::Polygon {
+        Shape::Polygon { points } => v1::shape::Kind::Polygon(v1::Polygon {
             points: points
                 .iter()
                 .map(|p| v1::Point2 { x: p[0], y: p[1] })
@@ -421,7 +425,7 @@ mod tests {
         let id = s.objects[0].id.clone();
         let moved = BTreeMap::from([(
             id,
-            PoseSpec {
+            Pose {
                 x: 0.123,
                 y: 0.456,
                 theta: 0.5,

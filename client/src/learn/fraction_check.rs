@@ -18,8 +18,11 @@ pub const PUSHES: usize = 3;
 /// One (object, primitive, fraction): what f × the mean predicts and what the bridge did.
 #[derive(Clone, Debug)]
 pub struct FractionSample {
+    /// The object pushed.
     pub object: String,
+    /// The primitive.
     pub primitive: Primitive,
+    /// The share of the full push asked for.
     pub fraction: f64,
     /// f × the learned mean (dx, dy, dθ) in the object's frame.
     pub predicted: [f64; 3],
@@ -42,6 +45,7 @@ impl FractionSample {
 /// Every checked (object, primitive, fraction).
 #[derive(Clone, Debug, Default)]
 pub struct FractionCheck {
+    /// Every fractional push made, with what it did.
     pub samples: Vec<FractionSample>,
 }
 

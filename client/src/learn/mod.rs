@@ -17,7 +17,7 @@ pub mod stopping;
 pub mod welford;
 
 use crate::plan::{Backoff, Conn as Channel, retryable};
-use crate::scenario::{GaussianSpec, ModelsFile, ObjectSpec, PoseSpec, Scenario};
+use crate::scenario::{GaussianSpec, ModelsFile, ObjectSpec, Pose, Scenario};
 use indicatif::ProgressBar;
 use samples::{Sample, SampleLog};
 use std::collections::BTreeMap;
@@ -192,7 +192,7 @@ impl LearningWorld {
         let centre = [(t.x_min + t.x_max) / 2.0, (t.y_min + t.y_max) / 2.0];
         let mut alone = scenario.clone();
         alone.objects = vec![ObjectSpec {
-            pose: PoseSpec {
+            pose: Pose {
                 x: centre[0],
                 y: centre[1],
                 theta: o.pose.theta,

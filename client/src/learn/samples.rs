@@ -31,14 +31,19 @@ pub enum LogError {
     /// Reading or writing failed.
     #[error("{path}: {source}")]
     Io {
+        /// The log file.
         path: String,
+        /// What went wrong.
         source: std::io::Error,
     },
     /// A line is not a sample.
     #[error("{path} line {line}: {source}")]
     Parse {
+        /// The log file.
         path: String,
+        /// The line (1-based) that does not parse.
         line: usize,
+        /// What went wrong.
         source: serde_json::Error,
     },
 }

@@ -6,7 +6,7 @@ use super::record::{PlanRecord, RunRecord, StepRecord, Summary};
 use super::stop::{Stop, Why};
 use super::{RunSettings, Services};
 use crate::plan::stream_finished;
-use crate::scenario::{ModelsFile, PoseSpec, Scenario};
+use crate::scenario::{ModelsFile, Pose, Scenario};
 use std::collections::{BTreeMap, VecDeque};
 use std::time::Instant;
 use taskspace_core::pose::wrap_angle;
@@ -43,12 +43,12 @@ pub(super) struct Episode<'a> {
     wire_models: Vec<v1::ActionModel>,
     judge: Judge,
     world: String,
-    observed: BTreeMap<String, PoseSpec>,
-    initial: BTreeMap<String, PoseSpec>,
+    observed: BTreeMap<String, Pose>,
+    initial: BTreeMap<String, Pose>,
     initial_cost: f64,
     /// The kept target arrangement and its predicted cost (the start, until a plan commits
     /// the loop to a target).
-    target: BTreeMap<String, PoseSpec>,
+    target: BTreeMap<String, Pose>,
     target_cost: f64,
     committed: bool,
     /// The record (index into `plans`) of the plan being executed.
@@ -550,14 +550,14 @@ impl<'a> Episode<'a> {
 }
 
 /// Every observed object's pose.
-fn poses_of(o: &v1::Observation) -> BTreeMap<String, PoseSpec> {
+fn poses_of(o: &v1::Observation) -> BTreeMap<String, Pose> {
     o.objects
         .iter()
         .filter_map(|x| {
             x.pose.map(|p| {
                 (
                     x.id.clone(),
-                    PoseSpec {
+                    Pose {
                         x: p.x,
                         y: p.y,
                         theta: p.theta,

@@ -3,7 +3,7 @@
 //! The loop uses it to re-predict the remaining plan from each observed state, which needs no
 //! round trip to the planner.
 
-use crate::scenario::{PoseSpec, Scenario};
+use crate::scenario::Scenario;
 use std::collections::BTreeMap;
 use taskspace_core::fraction::{best_fraction, best_partial};
 use taskspace_core::{Action, Pose, Primitive, Problem};
@@ -24,7 +24,7 @@ pub struct Push {
     /// The share of the primitive's full push, in (0, 1].
     pub fraction: f64,
     /// The pushed object's predicted pose after the push.
-    pub predicted: PoseSpec,
+    pub predicted: Pose,
 }
 
 impl Judge {
@@ -39,7 +39,7 @@ impl Judge {
     }
 
     /// The poses in the problem's object order; objects not observed keep their start pose.
-    fn poses(&self, observed: &BTreeMap<String, PoseSpec>) -> Vec<Pose> {
+    fn poses(&self, observed: &BTreeMap<String, Pose>) -> Vec<Pose> {
         self.problem
             .scene
             .objects
@@ -58,17 +58,17 @@ impl Judge {
     }
 
     /// The objective at `observed`.
-    pub fn cost(&self, observed: &BTreeMap<String, PoseSpec>) -> f64 {
+    pub fn cost(&self, observed: &BTreeMap<String, Pose>) -> f64 {
         self.problem.objective.cost(&self.poses(observed))
     }
 
     /// True when `observed` satisfies the constraints (Eq. 4).
-    pub fn valid(&self, observed: &BTreeMap<String, PoseSpec>) -> bool {
+    pub fn valid(&self, observed: &BTreeMap<String, Pose>) -> bool {
         self.problem.constraints.is_valid(&self.poses(observed))
     }
 
     /// The ids of the objects in a broken constraint.
-    pub fn culprits(&self, observed: &BTreeMap<String, PoseSpec>) -> Vec<String> {
+    pub fn culprits(&self, observed: &BTreeMap<String, Pose>) -> Vec<String> {
         let mut out: Vec<String> = Vec::new();
         for v in self.problem.constraints.violations(&self.poses(observed)) {
             let objects = match v {
@@ -91,11 +91,11 @@ impl Judge {
     /// Where a push of `fraction` of `primitive` moves `object` from its observed pose.
     pub fn predict(
         &self,
-        observed: &BTreeMap<String, PoseSpec>,
+        observed: &BTreeMap<String, Pose>,
         object: &str,
         primitive: Primitive,
         fraction: f64,
-    ) -> Option<PoseSpec> {
+    ) -> Option<Pose> {
         let i = self.index(object)?;
         let p =
             self.problem.models[i].predict_fraction(&self.poses(observed)[i], primitive, fraction);
@@ -107,7 +107,7 @@ impl Judge {
     pub fn recovery_push(
         &self,
         scenario: &Scenario,
-        observed: &BTreeMap<String, PoseSpec>,
+        observed: &BTreeMap<String, Pose>,
     ) -> Option<(String, Primitive)> {
         let mut best: Option<(f64, String, Primitive)> = None;
         for id in self.culprits(observed) {
@@ -136,9 +136,9 @@ impl Judge {
     /// its largest turn; disks have no turn). `None` when no push is valid.
     pub fn track(
         &self,
-        observed: &BTreeMap<String, PoseSpec>,
+        observed: &BTreeMap<String, Pose>,
         object: &str,
-        waypoint: &PoseSpec,
+        waypoint: &Pose,
     ) -> Option<(Push, f64)> {
         let i = self.index(object)?;
         let poses = self.poses(observed);
@@ -190,7 +190,7 @@ impl Judge {
     /// whole pushes find pairs one push cannot (a turn and a counter-turn). The first push
     /// must not raise the predicted cost, so a run stopped between the two is no worse. `None`
     /// when nothing lowers the predicted cost.
-    pub fn descent(&self, observed: &BTreeMap<String, PoseSpec>) -> Option<(Push, f64)> {
+    pub fn descent(&self, observed: &BTreeMap<String, Pose>) -> Option<(Push, f64)> {
         let poses = self.poses(observed);
         let now = self.problem.objective.cost(&poses);
         let mut best: Option<(Action, Pose, f64)> = None;
@@ -257,15 +257,15 @@ impl Judge {
     }
 
     /// The largest distance (m) of any object from its pose in `target`.
-    pub fn distance(&self, a: &BTreeMap<String, PoseSpec>, b: &BTreeMap<String, PoseSpec>) -> f64 {
+    pub fn distance(&self, a: &BTreeMap<String, Pose>, b: &BTreeMap<String, Pose>) -> f64 {
         a.iter()
             .filter_map(|(id, p)| b.get(id).map(|q| (p.x - q.x).hypot(p.y - q.y)))
             .fold(0.0, f64::max)
     }
 }
 
-fn spec(p: &Pose) -> PoseSpec {
-    PoseSpec {
+fn spec(p: &Pose) -> Pose {
+    Pose {
         x: p.x,
         y: p.y,
         theta: p.theta,
@@ -277,7 +277,7 @@ mod tests {
     use super::*;
     use crate::plan::{PlanSettings, request};
 
-    fn judge_of(name: &str, min_fraction: Option<f64>) -> (Judge, BTreeMap<String, PoseSpec>) {
+    fn judge_of(name: &str, min_fraction: Option<f64>) -> (Judge, BTreeMap<String, Pose>) {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join(format!("../scenarios/{name}.json"));
         let s = Scenario::load(&path).unwrap();
@@ -296,12 +296,7 @@ mod tests {
     }
 
     /// A waypoint `share` of a push+x of `object` ahead of where it is observed.
-    fn ahead(
-        j: &Judge,
-        observed: &BTreeMap<String, PoseSpec>,
-        object: &str,
-        share: f64,
-    ) -> PoseSpec {
+    fn ahead(j: &Judge, observed: &BTreeMap<String, Pose>, object: &str, share: f64) -> Pose {
         j.predict(observed, object, Primitive::PushPosX, share)
             .unwrap()
     }
@@ -355,8 +350,7 @@ mod tests {
             };
             Judge::new(&request(&s, s.reference_models().unwrap(), None, &settings)).unwrap()
         };
-        let observed: BTreeMap<String, PoseSpec> =
-            [("eraser".to_string(), s.objects[0].pose)].into();
+        let observed: BTreeMap<String, Pose> = [("eraser".to_string(), s.objects[0].pose)].into();
         let now = judge(None).cost(&observed);
         let (push, gain) = judge(None).descent(&observed).unwrap();
         assert_eq!(push.primitive, Primitive::PushPosX);

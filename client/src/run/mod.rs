@@ -113,7 +113,9 @@ impl Default for RunSettings {
 
 /// The services the loop talks to.
 pub struct Services {
+    /// The planner service.
     pub planner: PlannerClient<Channel>,
+    /// The sim / robot bridge.
     pub bridge: BridgeClient<Channel>,
 }
 

@@ -2,7 +2,7 @@
 //! [`Primitive`]s and the status as the wire enum, not strings.
 
 use crate::plan::pose_of;
-use crate::scenario::PoseSpec;
+use crate::scenario::Pose;
 use std::collections::BTreeMap;
 use taskspace_core::Primitive;
 use taskspace_proto::kept_target::fraction_from;
@@ -12,10 +12,12 @@ use taskspace_proto::v1;
 /// One push of a plan.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlannedStep {
+    /// The object pushed.
     pub object: String,
+    /// The primitive.
     pub primitive: Primitive,
     /// The pushed object's pose the plan predicts after this push.
-    pub predicted: PoseSpec,
+    pub predicted: Pose,
     /// The objective the plan predicts after this push.
     pub cost: f64,
     /// The share of the primitive's full push, in (0, 1] (1: a whole push).
@@ -42,13 +44,17 @@ impl PlannedStep {
 /// A plan as the loop uses it.
 #[derive(Clone, Debug)]
 pub struct Plan {
+    /// The planner's status.
     pub status: v1::PlannerStatus,
+    /// Why the planner stopped.
     pub reason: v1::StopReason,
+    /// The pushes, in order.
     pub steps: Vec<PlannedStep>,
     /// The predicted cost at the end: the target arrangement's.
     pub cost: f64,
     /// The target arrangement: every movable object's predicted pose at the end.
-    pub target: BTreeMap<String, PoseSpec>,
+    pub target: BTreeMap<String, Pose>,
+    /// The planner's Monte Carlo reliability estimate, if asked for.
     pub reliability: Option<v1::Reliability>,
     /// The planner's own time, seconds.
     pub seconds: f64,
@@ -90,7 +96,7 @@ impl TryFrom<v1::PlanFinished> for Plan {
 }
 
 /// The wire pose.
-pub fn pose_to(p: &PoseSpec) -> v1::Pose2 {
+pub fn pose_to(p: &Pose) -> v1::Pose2 {
     v1::Pose2 {
         x: p.x,
         y: p.y,
@@ -99,7 +105,7 @@ pub fn pose_to(p: &PoseSpec) -> v1::Pose2 {
 }
 
 /// The wire form of a target arrangement.
-pub fn target_to(target: &BTreeMap<String, PoseSpec>) -> Vec<v1::ObjectPose> {
+pub fn target_to(target: &BTreeMap<String, Pose>) -> Vec<v1::ObjectPose> {
     target
         .iter()
         .map(|(id, p)| v1::ObjectPose {

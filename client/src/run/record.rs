@@ -1,7 +1,7 @@
 //! What `run.json` holds: every executed push, every plan asked for, the summary. These are
 //! the file's types; the loop itself works on typed plans ([`super::plan::Plan`]).
 
-use crate::scenario::{ModelsFile, PoseSpec};
+use crate::scenario::{ModelsFile, Pose};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -10,17 +10,19 @@ use std::collections::BTreeMap;
 pub struct StepRecord {
     /// Which plan it came from (0: the first).
     pub plan: usize,
+    /// The object pushed.
     pub object: String,
+    /// The primitive's name.
     pub primitive: String,
     /// The share of the primitive's full push executed, in (0, 1] (1: a whole push).
     pub fraction: f64,
     /// The pushed object's pose predicted one push ahead, from where it was observed before
     /// the push (Eq. 7 with the learned mean).
-    pub predicted: PoseSpec,
+    pub predicted: Pose,
     /// The objective the plan predicted after this push (compounded from the plan's start).
     pub planned_cost: f64,
     /// Every object's observed pose after the push.
-    pub observed: BTreeMap<String, PoseSpec>,
+    pub observed: BTreeMap<String, Pose>,
     /// The objective at the observed state.
     pub observed_cost: f64,
     /// How far the pushed object landed from the one-push prediction (m).
@@ -38,16 +40,20 @@ pub struct PlanRecord {
     pub after_pushes: usize,
     /// Why it was asked for.
     pub why: String,
+    /// The planner's status (`PlannerStatus` name).
     pub status: String,
     /// Why the planner stopped.
     pub reason: String,
+    /// Pushes (of the plan, or executed in the run).
     pub pushes: usize,
+    /// The plan's predicted cost at its end.
     pub predicted_cost: f64,
     /// True when the plan heads for a different target arrangement than the one kept.
     pub switched_target: bool,
     /// The planner's Monte Carlo estimate that the plan, run open loop, stays valid and ends
     /// within `reliability_tolerance` of its predicted cost.
     pub reliability: Option<f64>,
+    /// The cost tolerance of `reliability`.
     pub reliability_tolerance: Option<f64>,
     /// For an invalid start: the objects in a broken constraint (off the table or touching).
     #[serde(skip_serializing_if = "Vec::is_empty")]
@@ -59,18 +65,27 @@ pub struct PlanRecord {
 /// The one-screen summary and `run.json`'s headline figures.
 #[derive(Clone, Debug, Serialize)]
 pub struct Summary {
+    /// The scenario's name.
     pub scenario: String,
+    /// Pushes (of the plan, or executed in the run).
     pub pushes: usize,
+    /// Plans after the first.
     pub replans: usize,
+    /// The observed start's cost.
     pub initial_cost: f64,
+    /// The final observed state's cost, judged by `Planner.Evaluate`.
     pub final_cost: f64,
     /// The predicted cost of the target arrangement kept at the end.
     pub target_cost: f64,
     /// Of the observed state at the end.
     pub final_valid: bool,
+    /// Pushes spent learning the models.
     pub learn_pushes: usize,
+    /// Wall time spent learning, seconds.
     pub learn_seconds: f64,
+    /// Wall time spent waiting for plans, seconds.
     pub plan_seconds: f64,
+    /// Wall time spent executing pushes on the bridge, seconds.
     pub execute_seconds: f64,
     /// Why the loop stopped.
     pub stop: String,
@@ -80,13 +95,19 @@ pub struct Summary {
 #[derive(Clone, Debug, Serialize)]
 pub struct RunRecord {
     #[serde(flatten)]
+    /// The headline figures.
     pub summary: Summary,
-    pub initial_observed_poses: BTreeMap<String, PoseSpec>,
-    pub final_observed_poses: BTreeMap<String, PoseSpec>,
+    /// Every object as observed at the start.
+    pub initial_observed_poses: BTreeMap<String, Pose>,
+    /// Every object as observed at the end.
+    pub final_observed_poses: BTreeMap<String, Pose>,
     /// The target arrangement kept at the end.
-    pub target_poses: BTreeMap<String, PoseSpec>,
+    pub target_poses: BTreeMap<String, Pose>,
+    /// Every push executed, in order.
     pub steps: Vec<StepRecord>,
+    /// Every plan asked for, in order.
     pub plans: Vec<PlanRecord>,
+    /// The models the run planned with.
     pub models: ModelsFile,
 }
 
