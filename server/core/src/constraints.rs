@@ -12,6 +12,7 @@ use crate::primitive::Primitive;
 use crate::scene::Scene;
 use crate::shape::{Collider, Shape, parry_pose};
 use crate::table::Table;
+use crate::tolerance::LENGTH_EPS;
 use parry2d::query::intersection_test;
 use parry2d::shape::{Ball, SharedShape};
 
@@ -283,7 +284,7 @@ impl Constraints {
         }
         // Outside the clearance zone a push must stay outside; inside it, it must move out by
         // at least a millimetre, so an object never creeps along an edge it nearly leaves.
-        let enough = |before: f64, after: f64| after >= c - 1e-9 || after >= before + 1e-3;
+        let enough = |before: f64, after: f64| after >= c - LENGTH_EPS || after >= before + 1e-3;
         let edge = |p: &Pose| {
             let b = self.bodies[i].shape.aabb(p);
             let t = &self.table;

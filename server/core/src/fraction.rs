@@ -5,6 +5,7 @@
 
 use crate::pose::Pose;
 use crate::problem::Problem;
+use crate::tolerance::FRACTION_EPS;
 use crate::tree::Action;
 
 /// The fraction of `whole`'s push (its `fraction` ignored) that lowers the objective most
@@ -40,7 +41,7 @@ pub fn best_fraction(min: f64, mut cost: impl FnMut(f64) -> f64) -> (f64, f64) {
     }
     let mut best = (1.0, cost(1.0));
     let mut f = min;
-    while f < 1.0 - 1e-9 {
+    while f < 1.0 - FRACTION_EPS {
         let c = cost(f);
         if c < best.1 {
             best = (f, c);

@@ -30,6 +30,7 @@ pub mod scene;
 pub mod shape;
 pub mod status;
 pub mod termination;
+pub mod tolerance;
 pub mod tree;
 
 pub use taskspace_domain::{pose, primitive, table};

@@ -1,6 +1,7 @@
 //! When the planner stops: one composable condition, in the spirit of OMPL's
 //! `PlannerTerminationCondition`.
 
+use crate::tolerance::GAIN_EPS;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -149,7 +150,7 @@ pub const BEHIND_FRACTION: f64 = 0.03;
 /// minimum it knows of (DIRECTGD found it; a connect may yet reach it, as connects do in jumps),
 /// and that many times shorter once it is there (only another minimum can beat it).
 /// An improvement is meaningful when it lowers the best cost by at least `min_fraction` of the
-/// gain made so far over the first cost seen (the start), and by more than 1e-9. Shared by
+/// gain made so far over the first cost seen (the start), and by more than [`GAIN_EPS`]. Shared by
 /// clones, so parallel workers stall together on the global best.
 #[derive(Clone, Debug)]
 pub struct Stall {
@@ -190,7 +191,7 @@ impl Stall {
         let best_cost = at.best_cost;
         let mut s = self.state.lock().unwrap_or_else(|e| e.into_inner());
         let initial = *s.initial.get_or_insert(best_cost);
-        let needed = (self.min_fraction * (initial - s.best.min(initial))).max(1e-9);
+        let needed = (self.min_fraction * (initial - s.best.min(initial))).max(GAIN_EPS);
         if best_cost < s.best - needed || s.best == f64::INFINITY {
             s.best = best_cost;
             s.since = now;

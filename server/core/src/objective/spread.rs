@@ -2,6 +2,7 @@
 
 use super::Term;
 use crate::pose::Pose;
+use crate::tolerance::COST_EPS;
 
 /// Eq. 1: `−Σ_{i<j} ‖p_i − p_j‖` over unordered pairs of the selected objects. Minimising it
 /// pushes them apart.
@@ -27,7 +28,7 @@ impl Term for Spread {
             for &j in &self.objects[k + 1..] {
                 let (dx, dy) = (poses[i].x - poses[j].x, poses[i].y - poses[j].y);
                 let d = (dx * dx + dy * dy).sqrt();
-                if d > 1e-12 {
+                if d > COST_EPS {
                     let (gx, gy) = (-scale * dx / d, -scale * dy / d);
                     grad[3 * i] += gx;
                     grad[3 * i + 1] += gy;

@@ -19,6 +19,7 @@ use crate::planner::route::{Route, route};
 use crate::planner::search::Search;
 use crate::pose::Pose;
 use crate::primitive::Primitive;
+use crate::tolerance::LENGTH_EPS;
 use crate::tree::Action;
 
 /// Random poses drawn when looking for a buffer for one object.
@@ -98,7 +99,7 @@ impl Search<'_> {
             .map(|i| metric.object(i, &config[i], &target[i]))
             .collect();
         let pending: Vec<usize> = (0..target.len())
-            .filter(|&i| !done[i] && far[i] > 1e-9)
+            .filter(|&i| !done[i] && far[i] > LENGTH_EPS)
             .collect();
         routing_order(self.problem, config, target, &pending, &far)
     }

@@ -6,6 +6,7 @@
 use crate::planner::search::Search;
 use crate::pose::Pose;
 use crate::primitive::Primitive;
+use crate::tolerance::{GAIN_EPS, LENGTH_EPS};
 use crate::tree::Action;
 
 impl Search<'_> {
@@ -31,14 +32,14 @@ impl Search<'_> {
             let config = self.tree.config(at);
             for i in 0..config.len() {
                 let now = metric.object(i, &config[i], &target[i]);
-                if now <= 1e-9 {
+                if now <= LENGTH_EPS {
                     continue;
                 }
                 for &primitive in &Primitive::ALL {
                     let action = Action::whole(i, primitive);
                     let to = self.problem.predict(config, action);
                     let gain = now - metric.object(i, &to, &target[i]);
-                    if gain > 1e-9 {
+                    if gain > GAIN_EPS {
                         candidates.push((gain, action, to));
                     }
                 }

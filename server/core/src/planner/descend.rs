@@ -5,6 +5,7 @@
 use crate::planner::search::Search;
 use crate::pose::Pose;
 use crate::primitive::Primitive;
+use crate::tolerance::GAIN_EPS;
 use crate::tree::Action;
 
 impl Search<'_> {
@@ -29,7 +30,7 @@ impl Search<'_> {
                     let to = self.problem.models[i].predict(&keep, primitive);
                     scratch[i] = to;
                     let gain = cost - self.problem.objective.cost(&scratch);
-                    if gain > 1e-9 {
+                    if gain > GAIN_EPS {
                         candidates.push((gain, action, to));
                     }
                 }

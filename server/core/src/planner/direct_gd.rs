@@ -12,6 +12,7 @@
 use crate::constraints::Other;
 use crate::pose::Pose;
 use crate::problem::Problem;
+use crate::tolerance::COST_EPS;
 
 /// Settings of one descent.
 #[derive(Clone, Copy, Debug)]
@@ -95,7 +96,7 @@ fn line_search(
         .iter()
         .flat_map(|&i| &grad[3 * i..3 * i + 3])
         .fold(0.0f64, |m, g| m.max(g.abs()));
-    if scale < 1e-12 {
+    if scale < COST_EPS {
         return false;
     }
     let mut step = (*last_step * 2.0).min(settings.initial_step);
@@ -108,7 +109,7 @@ fn line_search(
         }
         project(problem, &mut y, settings.margin);
         let fy = problem.objective.cost(&y);
-        if fy < *fx - 1e-12 && problem.constraints.is_valid(&y) {
+        if fy < *fx - COST_EPS && problem.constraints.is_valid(&y) {
             *x = y;
             *fx = fy;
             *last_step = step;

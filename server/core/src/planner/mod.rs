@@ -23,6 +23,7 @@ use crate::plan::Plan;
 use crate::problem::Problem;
 use crate::status::PlannerStatus;
 use crate::termination::{StopReason, Termination};
+use crate::tolerance::COST_EPS;
 use direct_gd::DescentSettings;
 use rand::{RngCore, SeedableRng};
 use route::RouteSettings;
@@ -261,7 +262,7 @@ fn finish(
         searched,
     } = run;
     let initial_cost = problem.objective.cost(&problem.start.poses);
-    let improved = plan.cost < initial_cost - 1e-12;
+    let improved = plan.cost < initial_cost - COST_EPS;
     let plan = if improved { plan } else { Plan::empty(problem) };
     let status = if reason == StopReason::Cancelled {
         PlannerStatus::Cancelled

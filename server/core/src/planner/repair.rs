@@ -9,6 +9,7 @@
 
 use crate::plan::Plan;
 use crate::planner::search::Search;
+use crate::tolerance::GAIN_EPS;
 
 /// How much cheaper than the kept target a new DIRECTGD minimum must be to replace it, as a
 /// fraction of the gain from the start to the target.
@@ -42,9 +43,9 @@ impl Search<'_> {
         match &self.problem.kept_target {
             Some(_) => {
                 let gain = self.tree.node(0).cost - self.gd_target_cost;
-                (SWITCH_MARGIN * gain.abs()).max(1e-9)
+                (SWITCH_MARGIN * gain.abs()).max(GAIN_EPS)
             }
-            None => 1e-9,
+            None => GAIN_EPS,
         }
     }
 }

@@ -8,6 +8,7 @@ use crate::metric::planar_distance;
 use crate::planner::direct_gd::{DescentSettings, descend, project};
 use crate::pose::{Pose, wrap_angle};
 use crate::problem::Problem;
+use crate::tolerance::{GAIN_EPS, MIN_STEP};
 use rand::{Rng, RngCore};
 use std::f64::consts::PI;
 
@@ -65,7 +66,7 @@ pub fn hop(
         let found = descend(problem, &seed, settings, stop);
         let cost = problem.objective.cost(&found);
         minima.push((cost, found.clone()));
-        if cost < best_cost - 1e-9 {
+        if cost < best_cost - GAIN_EPS {
             best = found;
             best_cost = cost;
         }
@@ -178,11 +179,11 @@ pub fn assign(problem: &Problem, from: &[Pose], target: &[Pose]) -> Vec<Pose> {
         for (k, &a) in group.iter().enumerate() {
             trial[a] = nearest_equivalent(problem, a, &from[a], &target[group[slots[k]]]);
         }
-        if problem.objective.cost(&trial) <= cost + 1e-9 {
+        if problem.objective.cost(&trial) <= cost + GAIN_EPS {
             out = trial;
         }
     }
-    if problem.objective.cost(&out) <= cost + 1e-9 {
+    if problem.objective.cost(&out) <= cost + GAIN_EPS {
         out
     } else {
         target.to_vec()
@@ -216,11 +217,11 @@ fn interchangeable_groups(problem: &Problem) -> Vec<Vec<usize>> {
 fn pushes_between(problem: &Problem, i: usize, from: &Pose, to: &Pose) -> f64 {
     let model = &problem.models[i];
     let to = nearest_equivalent(problem, i, from, to);
-    let moves = planar_distance(from, &to) / model.max_translation().max(1e-9);
+    let moves = planar_distance(from, &to) / model.max_translation().max(MIN_STEP);
     if problem.scene.objects[i].shape.is_rotationally_symmetric() {
         moves
     } else {
-        moves.max(wrap_angle(to.theta - from.theta).abs() / model.max_turn().max(1e-9))
+        moves.max(wrap_angle(to.theta - from.theta).abs() / model.max_turn().max(MIN_STEP))
     }
 }
 

@@ -10,6 +10,7 @@ use crate::metric::planar_distance;
 use crate::pose::{Pose, wrap_angle};
 use crate::primitive::Primitive;
 use crate::problem::Problem;
+use crate::tolerance::MIN_STEP;
 use crate::tree::Action;
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashSet};
@@ -64,8 +65,8 @@ impl Goal {
         let model = &problem.models[i];
         Goal {
             pose: *pose,
-            step: model.max_translation().max(1e-9),
-            turn: model.max_turn().max(1e-9),
+            step: model.max_translation().max(MIN_STEP),
+            turn: model.max_turn().max(MIN_STEP),
             counts_turn,
             position_tolerance: settings.position_tolerance * model.max_translation(),
             turn_tolerance: settings.turn_tolerance * model.max_turn(),

@@ -10,6 +10,7 @@ use crate::pose::Pose;
 use crate::primitive::Primitive;
 use crate::problem::Problem;
 use crate::termination::{Progress, StopReason, Termination};
+use crate::tolerance::{COST_EPS, GAIN_EPS};
 use crate::tree::{Action, Tree};
 use rand::{Rng, RngCore};
 use std::f64::consts::PI;
@@ -130,9 +131,9 @@ impl<'a> Search<'a> {
             .termination
             .target_cost()
             .is_some_and(|t| plan.cost <= t);
-        let better = plan.cost < self.kept.cost - 1e-12 - toll
-            || (reaches_target && plan.cost < self.kept.cost - 1e-12)
-            || (plan.cost <= self.kept.cost + 1e-12 && plan.len() < self.kept.len());
+        let better = plan.cost < self.kept.cost - COST_EPS - toll
+            || (reaches_target && plan.cost < self.kept.cost - COST_EPS)
+            || (plan.cost <= self.kept.cost + COST_EPS && plan.len() < self.kept.len());
         if better {
             self.kept = plan;
         }
@@ -224,7 +225,7 @@ impl<'a> Search<'a> {
             self.gd_target = Some(found);
             self.gd_target_cost = found_cost;
         }
-        if self.gd_target_cost >= self.tree.node(self.best).cost - 1e-9 {
+        if self.gd_target_cost >= self.tree.node(self.best).cost - GAIN_EPS {
             return;
         }
         let from = if new_target {
@@ -273,7 +274,7 @@ impl<'a> Search<'a> {
                 let action = Action::whole(i, primitive);
                 let to = self.problem.predict(config, action);
                 let gain = now - metric.object(i, &to, &sample[i]);
-                if gain > 1e-12 {
+                if gain > COST_EPS {
                     candidates.push((gain, action, to));
                 }
             }
@@ -367,7 +368,7 @@ impl<'a> Search<'a> {
         let due = self
             .last_emit
             .is_none_or(|t| t.elapsed() >= self.options.improve_interval);
-        if !(due && self.kept.cost < self.emitted_cost - 1e-12) {
+        if !(due && self.kept.cost < self.emitted_cost - COST_EPS) {
             return;
         }
         self.last_emit = Some(Instant::now());

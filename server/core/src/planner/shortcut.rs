@@ -8,6 +8,7 @@ use crate::planner::route::{Route, RouteSettings, route};
 use crate::pose::Pose;
 use crate::primitive::Primitive;
 use crate::problem::Problem;
+use crate::tolerance::{COST_EPS, MIN_STEP};
 use crate::tree::Action;
 
 /// A shorter plan, every step valid, no costlier than `plan` but for re-routes that give back
@@ -111,7 +112,7 @@ fn polish(problem: &Problem, actions: &mut Vec<Action>, poses: &mut [Pose], i: u
             poses[i] = to;
             let c = problem.objective.cost(poses);
             poses[i] = keep;
-            if c < now - 1e-12
+            if c < now - COST_EPS
                 && best.is_none_or(|b| c < b.0)
                 && problem.push_valid(poses, action, &to)
             {
@@ -128,8 +129,8 @@ fn polish(problem: &Problem, actions: &mut Vec<Action>, poses: &mut [Pose], i: u
 /// distance over its longest push and turn over its largest turn.
 fn straight_line_pushes(problem: &Problem, i: usize, a: &Pose, b: &Pose) -> f64 {
     let m = &problem.models[i];
-    let moves = a.distance(b) / m.max_translation().max(1e-12);
-    let turns = crate::pose::wrap_angle(b.theta - a.theta).abs() / m.max_turn().max(1e-12);
+    let moves = a.distance(b) / m.max_translation().max(MIN_STEP);
+    let turns = crate::pose::wrap_angle(b.theta - a.theta).abs() / m.max_turn().max(MIN_STEP);
     moves.max(turns)
 }
 
@@ -177,7 +178,7 @@ fn drop_single(
             return;
         }
         if let Some(c) = replay_cost(problem, &before[k], &actions[k + 1..])
-            && c <= *cost + 1e-12
+            && c <= *cost + COST_EPS
         {
             actions.remove(k);
             *cost = c;
@@ -212,7 +213,7 @@ fn drop_opposite_pairs(
             .pop()
             .expect("states holds the start");
         if let Some(c) = replay_cost(problem, &start, &without[k..])
-            && c <= *cost + 1e-12
+            && c <= *cost + COST_EPS
         {
             *actions = without;
             *cost = c;
