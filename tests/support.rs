@@ -23,14 +23,11 @@ pub fn scenario(name: &str) -> Scenario {
 /// The plan request of a shipped scenario with its reference models.
 pub fn plan_request(name: &str, options: v1::PlannerOptions) -> v1::PlanRequest {
     let s = scenario(name);
-    v1::PlanRequest {
-        scene: Some(s.scene(None)),
-        objective: Some(s.objective()),
-        models: s.reference_models().expect("reference models"),
-        options: Some(options),
-        target_poses: Vec::new(),
-        warm_start: Vec::new(),
-    }
+    s.plan_request(
+        s.reference_models().expect("reference models"),
+        None,
+        Some(options),
+    )
 }
 
 /// A server on a free port until dropped.

@@ -123,14 +123,7 @@ pub fn run_once(
 
 /// The plan request of a scenario with its reference models.
 pub fn request_of(s: &Scenario) -> anyhow::Result<v1::PlanRequest> {
-    Ok(v1::PlanRequest {
-        scene: Some(s.scene(None)),
-        objective: Some(s.objective()),
-        models: s.reference_models()?,
-        options: None,
-        target_poses: Vec::new(),
-        warm_start: Vec::new(),
-    })
+    Ok(s.plan_request(s.reference_models()?, None, None))
 }
 
 fn median(mut v: Vec<f64>) -> Option<f64> {

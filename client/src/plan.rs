@@ -254,11 +254,10 @@ pub fn request(
     poses: Option<&BTreeMap<String, Pose>>,
     settings: &PlanSettings,
 ) -> v1::PlanRequest {
-    v1::PlanRequest {
-        scene: Some(s.scene(poses)),
-        objective: Some(s.objective()),
+    s.plan_request(
         models,
-        options: Some(v1::PlannerOptions {
+        poses,
+        Some(v1::PlannerOptions {
             disable_gradient_descent: settings.no_gd,
             max_nodes: settings.max_nodes,
             budget_ms: settings.budget_ms,
@@ -270,9 +269,7 @@ pub fn request(
             min_fraction: settings.min_fraction,
             ..Default::default()
         }),
-        target_poses: Vec::new(),
-        warm_start: Vec::new(),
-    }
+    )
 }
 
 /// Streams one plan, showing best cost, nodes and elapsed live on `bar` (if any). If the

@@ -4,6 +4,7 @@
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
+pub use taskspace_domain::scenario::{PhysicsSpec, ScenarioObject as ObjectSpec};
 pub use taskspace_domain::{Pose, Shape, Table};
 use taskspace_proto::v1;
 
@@ -29,38 +30,6 @@ pub struct Scenario {
     /// The paper's statistics, where there are some.
     #[serde(default)]
     pub paper: Option<serde_json::Value>,
-}
-
-/// `objects[]`.
-#[derive(Clone, Debug, Deserialize, Serialize)]
-pub struct ObjectSpec {
-    /// Unique id.
-    pub id: String,
-    /// The class selectors such as `class:plate` match.
-    pub class: String,
-    /// The footprint.
-    pub shape: Shape,
-    /// The start pose.
-    pub pose: Pose,
-    /// False for fixed obstacles.
-    #[serde(default = "yes")]
-    pub movable: bool,
-    /// Mass and friction for the sim (its defaults when absent).
-    #[serde(default)]
-    pub physics: Option<PhysicsSpec>,
-}
-
-fn yes() -> bool {
-    true
-}
-
-/// `physics`.
-#[derive(Clone, Copy, Debug, Deserialize, Serialize)]
-pub struct PhysicsSpec {
-    /// Mass, kg.
-    pub mass: f64,
-    /// Coulomb friction against the table.
-    pub friction: f64,
 }
 
 /// `objective`.
@@ -210,6 +179,25 @@ impl Scenario {
                     }
                 })
                 .collect(),
+        }
+    }
+
+    /// The planner's request for this scenario — the one place a `PlanRequest` is built from a
+    /// scenario: its scene (with `poses` replacing the file's where given), its objective,
+    /// `models` and `options`, and no kept target.
+    pub fn plan_request(
+        &self,
+        models: Vec<v1::ActionModel>,
+        poses: Option<&BTreeMap<String, Pose>>,
+        options: Option<v1::PlannerOptions>,
+    ) -> v1::PlanRequest {
+        v1::PlanRequest {
+            scene: Some(self.scene(poses)),
+            objective: Some(self.objective()),
+            models,
+            options,
+            target_poses: Vec::new(),
+            warm_start: Vec::new(),
         }
     }
 

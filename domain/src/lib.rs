@@ -1,6 +1,7 @@
 //! The words the planner, the sim and the clients share — one definition each, so the two
 //! sides cannot drift apart: a planar [`Pose`] (Eq. 7–8), a footprint [`Shape`], the
-//! [`Table`] (Eq. 4) and the six push [`Primitive`]s of Fig. 5 with their contact geometry.
+//! [`Table`] (Eq. 4), the six push [`Primitive`]s of Fig. 5 with their contact geometry, and
+//! the scene part of a scenario file ([`scenario`]).
 //!
 //! A leaf crate: no async runtime, no RPC, no collision or physics engine. The planner
 //! (`taskspace-core`) adds parry2d colliders to these shapes; the sim (`taskspace-physics`)
@@ -9,6 +10,7 @@
 
 pub mod pose;
 pub mod primitive;
+pub mod scenario;
 pub mod shape;
 pub mod table;
 

@@ -194,34 +194,11 @@ impl SceneSpec {
     /// Reads a scenario file's JSON text (format `tabletop-scenario/1`): its table and objects;
     /// objects without `physics` get [`DEFAULT_MASS`] and [`DEFAULT_FRICTION`].
     pub fn from_scenario_json(text: &str) -> Result<Self> {
-        #[derive(Deserialize)]
-        struct File {
-            table: Table,
-            objects: Vec<Obj>,
-        }
-        #[derive(Deserialize)]
-        struct Obj {
-            id: String,
-            #[serde(default)]
-            class: String,
-            shape: Shape,
-            pose: Pose2,
-            #[serde(default = "yes")]
-            movable: bool,
-            physics: Option<Phys>,
-        }
-        #[derive(Deserialize)]
-        struct Phys {
-            mass: f64,
-            friction: f64,
-        }
-        fn yes() -> bool {
-            true
-        }
-        let f: File = serde_json::from_str(text).map_err(|e| PhysicsError::Format {
-            what: "scenario".into(),
-            reason: e.to_string(),
-        })?;
+        let f: taskspace_domain::scenario::SceneFile =
+            serde_json::from_str(text).map_err(|e| PhysicsError::Format {
+                what: "scenario".into(),
+                reason: e.to_string(),
+            })?;
         let scene = SceneSpec {
             table: f.table,
             objects: f
