@@ -2,6 +2,7 @@
 //! planning over gRPC, and the benchmark.
 
 pub mod bench;
+pub mod cli;
 pub mod embedded;
 pub mod generate;
 pub mod latency;

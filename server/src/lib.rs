@@ -5,6 +5,7 @@
 //! pure core planner on a blocking thread, and stream its anytime plans; a drop guard on the
 //! response stream stops the planner when the client goes away.
 
+pub mod cli;
 pub mod deadline;
 pub mod limits;
 pub mod message_size;

@@ -16,6 +16,7 @@
 //! ```
 
 pub mod bench;
+pub mod cli;
 pub mod service;
 
 pub use service::{BridgeService, DEFAULT_MAX_WORLDS, SimLimits};

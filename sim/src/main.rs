@@ -1,110 +1,15 @@
 //! `taskspace-sim`: the sim / robot bridge server, the MIT push replay and the stepping bench.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use clap::{Parser, Subcommand};
+use clap::Parser;
 use taskspace_physics::SceneSpec;
 use taskspace_physics::mit::{self, Comparison, ErrorStats, MitDataset, ReplayParams};
 use taskspace_proto::serving;
+use taskspace_sim::cli::{Cli, Command};
 use tracing_subscriber::EnvFilter;
-
-#[derive(Parser)]
-#[command(
-    name = "taskspace-sim",
-    version,
-    about = "The taskspace sim / robot bridge (taskspace.v1.Bridge) on rapier3d physics"
-)]
-struct Cli {
-    /// Address to listen on when serving (the default command).
-    #[arg(long, default_value = "127.0.0.1:50052")]
-    listen: String,
-    /// Most worlds held at once (one more gets RESOURCE_EXHAUSTED until one is closed).
-    #[arg(long, default_value_t = taskspace_sim::DEFAULT_MAX_WORLDS)]
-    max_worlds: usize,
-    /// Most objects in one scene.
-    #[arg(long, default_value_t = taskspace_sim::service::MAX_OBJECTS)]
-    max_objects: usize,
-    /// Most waypoints in one tip path.
-    #[arg(long, default_value_t = taskspace_sim::service::MAX_WAYPOINTS)]
-    max_waypoints: usize,
-    /// Largest request, bytes.
-    #[arg(long, default_value_t = taskspace_sim::service::MAX_MESSAGE_BYTES)]
-    max_message_bytes: usize,
-    /// Longest push one call may simulate, seconds (a 5 cm push at 5 cm/s is 1.1 s).
-    #[arg(long, default_value_t = taskspace_sim::service::MAX_SIM_SECONDS)]
-    max_sim_seconds: f64,
-    /// Most points of one polygon outline.
-    #[arg(long, default_value_t = taskspace_sim::service::MAX_POLYGON_POINTS)]
-    max_polygon_points: usize,
-    /// Serve TLS with this certificate chain (PEM); needs --tls-key.
-    #[arg(long)]
-    tls_cert: Option<PathBuf>,
-    /// The certificate's private key (PEM).
-    #[arg(long)]
-    tls_key: Option<PathBuf>,
-    /// Require `authorization: Bearer TOKEN` on the Bridge (health stays open).
-    #[arg(long, env = "TASKSPACE_TOKEN", hide_env_values = true)]
-    token: Option<String>,
-    /// Read the token from the first line of this file (wins over --token).
-    #[arg(long)]
-    token_file: Option<PathBuf>,
-    #[command(subcommand)]
-    command: Option<Command>,
-}
-
-#[derive(Subcommand)]
-enum Command {
-    /// Serve the Bridge, grpc.health.v1 and reflection (also the default without a command).
-    Serve {
-        /// Address to listen on.
-        #[arg(long)]
-        listen: Option<String>,
-    },
-    /// Replay recorded real pushes (MIT push data set format) and print the final-pose errors
-    /// per shape and overall, beside the "stays put" and "rigid with the tip" baselines.
-    ReplayMit {
-        /// The data file, e.g. data/mit-push/abs-train.json.
-        file: String,
-        /// Print one JSON object instead of a table.
-        #[arg(long)]
-        json: bool,
-        /// Object–surface friction (default: calibrated on abs-train.json).
-        #[arg(long, default_value_t = mit::CALIBRATED_SURFACE_FRICTION)]
-        surface_friction: f64,
-        /// Tip–object friction (default: calibrated on abs-train.json).
-        #[arg(long, default_value_t = mit::CALIBRATED_TIP_FRICTION)]
-        tip_friction: f64,
-        /// Use the outlines exactly as given, without registering their heading to the
-        /// recorded frame from the tips' starting contacts.
-        #[arg(long)]
-        no_align: bool,
-    },
-    /// Time simulated 5 cm primitive pushes in a scene (CPU ms per push).
-    Bench {
-        /// Scenario file.
-        #[arg(long, default_value = "scenarios/clean30.json")]
-        scene: String,
-        /// Pushes to time.
-        #[arg(long, default_value_t = 200)]
-        pushes: usize,
-        /// Seed choosing objects and primitives.
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Print JSON.
-        #[arg(long)]
-        json: bool,
-    },
-    /// Check a server's grpc.health.v1 status for the Bridge: print `ADDR:
-    /// taskspace.v1.Bridge SERVING` and exit 0, or say why not and exit 1 (health checks).
-    Probe {
-        /// Server URL.
-        #[arg(long, default_value = "http://127.0.0.1:50052")]
-        addr: String,
-    },
-}
 
 fn main() -> ExitCode {
     match run() {

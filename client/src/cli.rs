@@ -1,0 +1,235 @@
+//! The `taskspace` command line, as clap reads it: the binary parses it, and the container
+//! tests check the compose file's and the Dockerfile's command lines against it
+//! (`Cli::try_parse_from`) without running the binary.
+
+use crate::learn;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+/// `taskspace`: its subcommands and global flags.
+#[derive(Parser)]
+#[command(
+    name = "taskspace",
+    version,
+    about = "Plan pushes toward abstract goals on a tabletop"
+)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+    /// Bearer token for servers started with --token (sent as `authorization: Bearer TOKEN`).
+    #[arg(long, global = true, env = "TASKSPACE_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// PEM of the CA (or self-signed certificate) to trust for https:// server URLs.
+    #[arg(long, global = true)]
+    pub tls_ca: Option<PathBuf>,
+}
+
+/// The subcommands.
+#[derive(Subcommand)]
+pub enum Command {
+    /// Plans pushes for a scenario on a planner service (embedded by default) and writes PLAN.json.
+    Plan(PlanCommand),
+    /// LEARN_MODEL (Fig. 2): pushes every movable object with every primitive on the bridge
+    /// until each model's mean is known; saves every sample as it arrives and resumes from them.
+    Learn(LearnCommand),
+    /// The closed loop: learn (or load --models), plan, execute on the bridge, replan on drift;
+    /// prints a summary and writes a report.
+    Run(RunCommand),
+    /// Prints the paper's Fig. 9 columns for the shipped scenarios (a benchmark, not a test).
+    Bench(BenchCommand),
+    /// Writes a seeded table-setting layout (plates and platters as in tset6, valid starts only)
+    /// and adds its reference (start cost, best minimum found) to a reference file for bench.
+    Generate(GenerateCommand),
+}
+
+/// The arguments of `taskspace plan`.
+#[derive(clap::Args)]
+pub struct PlanCommand {
+    /// The scenario (tabletop-scenario/1).
+    pub scenario: PathBuf,
+    /// Planner URL; without it a planner is started in-process on a loopback port.
+    #[arg(long)]
+    pub server: Option<String>,
+    /// Time budget, ms.
+    #[arg(long, default_value_t = 2000)]
+    pub budget_ms: u64,
+    /// Node cap (0: the server's default).
+    #[arg(long, default_value_t = 0)]
+    pub max_nodes: u64,
+    /// Seed of the planner's RNG.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Turn the gradient-descent heuristic off.
+    #[arg(long)]
+    pub no_gd: bool,
+    /// Parallel trees.
+    #[arg(long, default_value_t = 1)]
+    pub workers: u32,
+    /// Clearance pushes keep from edges and other objects, m (default: the server's; the
+    /// closed loop asks for 0.015).
+    #[arg(long)]
+    pub clearance: Option<f64>,
+    /// Model file (default: the scenario's reference models).
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+    /// Where to write the plan.
+    #[arg(long, default_value = "plan.json")]
+    pub out: PathBuf,
+}
+
+/// The arguments of `taskspace learn`.
+#[derive(clap::Args)]
+pub struct LearnCommand {
+    /// The scenario.
+    pub scenario: PathBuf,
+    /// Bridge URL; without it a sim is started in-process on a loopback port.
+    #[arg(long)]
+    pub sim: Option<String>,
+    /// Where to write the models (the sample log goes beside it, MODELS.samples.jsonl).
+    #[arg(long, default_value = "models.json")]
+    pub out: PathBuf,
+    /// How to learn the models.
+    #[command(flatten)]
+    pub learning: LearnArgs,
+}
+
+/// The arguments of `taskspace run`.
+#[derive(clap::Args)]
+pub struct RunCommand {
+    /// The scenario.
+    pub scenario: PathBuf,
+    /// Planner URL; without it a planner is started in-process.
+    #[arg(long)]
+    pub planner: Option<String>,
+    /// Bridge URL; without it a sim is started in-process.
+    #[arg(long)]
+    pub sim: Option<String>,
+    /// Budget of each (re)plan, ms.
+    #[arg(long, default_value_t = 2000)]
+    pub budget_ms: u64,
+    /// Most pushes executed.
+    #[arg(long, default_value_t = 400)]
+    pub push_budget: usize,
+    /// Replan when an object is this far from its prediction (m).
+    #[arg(long, default_value_t = 0.02)]
+    pub drift: f64,
+    /// Models to use instead of learning.
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+    /// Where to keep learned models and their samples (default: DIR/models.json with --report, else models.json).
+    #[arg(long)]
+    pub models_out: Option<PathBuf>,
+    /// Write index.html and run.json here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Seed of the planner (and, offset, of the bridge's noise).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// How to learn the models.
+    #[command(flatten)]
+    pub learning: LearnArgs,
+}
+
+/// The arguments of `taskspace bench`.
+#[derive(clap::Args)]
+pub struct BenchCommand {
+    /// Scenario files (default: every scenario in scenarios/).
+    pub scenarios: Vec<PathBuf>,
+    /// Seeds per scenario and setting.
+    #[arg(long, default_value_t = 7)]
+    pub seeds: u64,
+    /// Budget per run, ms.
+    #[arg(long, default_value_t = 2000)]
+    pub budget_ms: u64,
+    /// The reference optima.
+    #[arg(long, default_value = "scenarios/reference.json")]
+    pub reference: PathBuf,
+    /// Skip the runs without gradient descent.
+    #[arg(long)]
+    pub gd_only: bool,
+    /// Print rows as JSON lines too.
+    #[arg(long)]
+    pub json: bool,
+    /// Bench the whole closed loop (learn, plan, execute, repair on the embedded planner
+    /// and sim) on seeded jittered starts instead of the planner alone; default scenarios
+    /// tset3, clean, obst, tset6.
+    #[arg(long = "loop")]
+    pub closed_loop: bool,
+    /// With --loop: write each run's report (index.html, run.json) to DIR/SCENARIO-SEED/.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+}
+
+/// The arguments of `taskspace generate`.
+#[derive(clap::Args)]
+pub struct GenerateCommand {
+    /// Movable objects (two plates to a platter), at least 3.
+    #[arg(long)]
+    pub objects: usize,
+    /// Share of the table the footprints cover, in (0, 0.5].
+    #[arg(long)]
+    pub coverage: f64,
+    /// Seed of the layout.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Where to write the scenario.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The reference file the layout's entry is added to (created if missing).
+    #[arg(long, default_value = "generated-reference.json")]
+    pub reference: PathBuf,
+}
+
+/// Settings of learning and of the bridge's camera.
+#[derive(clap::Args, Clone)]
+pub struct LearnArgs {
+    /// Stop a model once the standard error of dx and dy is under this (m)…
+    #[arg(long, default_value_t = 0.001)]
+    pub sem_position: f64,
+    /// …and of dθ under this (rad).
+    #[arg(long, default_value_t = 0.005)]
+    pub sem_angle: f64,
+    /// Fewest pushes per (object, primitive).
+    #[arg(long, default_value_t = 5)]
+    pub min_samples: u64,
+    /// Most pushes per (object, primitive).
+    #[arg(long, default_value_t = 40)]
+    pub max_samples: u64,
+    /// Objects of one class share their samples (one model per class).
+    #[arg(long)]
+    pub share_class: bool,
+    /// Camera noise: position std (m).
+    #[arg(long, default_value_t = 0.001)]
+    pub position_noise: f64,
+    /// Camera noise: angle std (rad).
+    #[arg(long, default_value_t = 0.005)]
+    pub angle_noise: f64,
+}
+
+impl LearnArgs {
+    /// The bridge settings of a learning world: the camera noise, seeded.
+    pub fn sim_settings(&self, seed: u64) -> taskspace_proto::v1::SimSettings {
+        taskspace_proto::v1::SimSettings {
+            position_noise: self.position_noise,
+            angle_noise: self.angle_noise,
+            seed,
+            ..Default::default()
+        }
+    }
+
+    /// The learner's settings: the stopping rule, class sharing and the bridge settings.
+    pub fn settings(&self, seed: u64) -> learn::LearnSettings {
+        learn::LearnSettings {
+            rule: learn::stopping::StoppingRule {
+                position_sem: self.sem_position,
+                angle_sem: self.sem_angle,
+                min_samples: self.min_samples,
+                max_samples: self.max_samples.max(self.min_samples),
+            },
+            share_class: self.share_class,
+            sim: self.sim_settings(seed),
+            ..Default::default()
+        }
+    }
+}

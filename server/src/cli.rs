@@ -1,0 +1,74 @@
+//! The `taskspace-planner` command line, as clap reads it: the binary parses it, and the
+//! container tests check command lines against it (`Cli::try_parse_from`).
+
+use clap::Parser;
+use std::path::PathBuf;
+
+/// `taskspace-planner`: serve, or probe a server.
+#[derive(Parser)]
+#[command(
+    name = "taskspace-planner",
+    version,
+    about = "The taskspace planner gRPC service (taskspace.v1.Planner)"
+)]
+pub struct Cli {
+    /// A subcommand (none: serve).
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    /// Address to listen on.
+    #[arg(long, default_value = "127.0.0.1:50051")]
+    pub listen: String,
+    /// Budget of a request that gives none, ms.
+    #[arg(long, default_value_t = 2000)]
+    pub default_budget_ms: u64,
+    /// Largest budget a request may have, ms.
+    #[arg(long, default_value_t = 120_000)]
+    pub max_budget_ms: u64,
+    /// Largest node cap a request may have.
+    #[arg(long, default_value_t = 1_000_000)]
+    pub max_nodes: usize,
+    /// Most objects in a scene.
+    #[arg(long, default_value_t = 500)]
+    pub max_objects: usize,
+    /// Planning jobs at once (default: twice the cores); more are refused with RESOURCE_EXHAUSTED.
+    #[arg(long)]
+    pub max_jobs: Option<usize>,
+    /// Largest request, bytes.
+    #[arg(long, default_value_t = 16 * 1024 * 1024)]
+    pub max_message_bytes: usize,
+    /// Most parallel workers one request may ask for (default: the cores).
+    #[arg(long)]
+    pub max_workers: Option<usize>,
+    /// TLS and token.
+    #[command(flatten)]
+    pub security: SecurityArgs,
+}
+
+/// TLS and bearer-token flags (both off by default).
+#[derive(clap::Args)]
+pub struct SecurityArgs {
+    /// Serve TLS with this certificate chain (PEM); needs --tls-key.
+    #[arg(long)]
+    pub tls_cert: Option<PathBuf>,
+    /// The certificate's private key (PEM).
+    #[arg(long)]
+    pub tls_key: Option<PathBuf>,
+    /// Require `authorization: Bearer TOKEN` on the Planner (health stays open).
+    #[arg(long, env = "TASKSPACE_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Read the token from the first line of this file (wins over --token).
+    #[arg(long)]
+    pub token_file: Option<PathBuf>,
+}
+
+/// The subcommands.
+#[derive(clap::Subcommand)]
+pub enum Command {
+    /// Check a server's grpc.health.v1 status for the Planner: print `ADDR:
+    /// taskspace.v1.Planner SERVING` and exit 0, or say why not and exit 1 (health checks).
+    Probe {
+        /// The planner's URL.
+        #[arg(long, default_value = "http://127.0.0.1:50051")]
+        addr: String,
+    },
+}

@@ -1,0 +1,104 @@
+//! The `taskspace-sim` command line, as clap reads it: the binary parses it, and the
+//! container tests check command lines against it (`Cli::try_parse_from`).
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use taskspace_physics::mit;
+
+/// `taskspace-sim`: serve, replay the MIT pushes, bench, or probe a server.
+#[derive(Parser)]
+#[command(
+    name = "taskspace-sim",
+    version,
+    about = "The taskspace sim / robot bridge (taskspace.v1.Bridge) on rapier3d physics"
+)]
+pub struct Cli {
+    /// Address to listen on when serving (the default command).
+    #[arg(long, default_value = "127.0.0.1:50052")]
+    pub listen: String,
+    /// Most worlds held at once (one more gets RESOURCE_EXHAUSTED until one is closed).
+    #[arg(long, default_value_t = crate::DEFAULT_MAX_WORLDS)]
+    pub max_worlds: usize,
+    /// Most objects in one scene.
+    #[arg(long, default_value_t = crate::service::MAX_OBJECTS)]
+    pub max_objects: usize,
+    /// Most waypoints in one tip path.
+    #[arg(long, default_value_t = crate::service::MAX_WAYPOINTS)]
+    pub max_waypoints: usize,
+    /// Largest request, bytes.
+    #[arg(long, default_value_t = crate::service::MAX_MESSAGE_BYTES)]
+    pub max_message_bytes: usize,
+    /// Longest push one call may simulate, seconds (a 5 cm push at 5 cm/s is 1.1 s).
+    #[arg(long, default_value_t = crate::service::MAX_SIM_SECONDS)]
+    pub max_sim_seconds: f64,
+    /// Most points of one polygon outline.
+    #[arg(long, default_value_t = crate::service::MAX_POLYGON_POINTS)]
+    pub max_polygon_points: usize,
+    /// Serve TLS with this certificate chain (PEM); needs --tls-key.
+    #[arg(long)]
+    pub tls_cert: Option<PathBuf>,
+    /// The certificate's private key (PEM).
+    #[arg(long)]
+    pub tls_key: Option<PathBuf>,
+    /// Require `authorization: Bearer TOKEN` on the Bridge (health stays open).
+    #[arg(long, env = "TASKSPACE_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Read the token from the first line of this file (wins over --token).
+    #[arg(long)]
+    pub token_file: Option<PathBuf>,
+    /// A subcommand (none: serve).
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+/// The subcommands.
+#[derive(Subcommand)]
+pub enum Command {
+    /// Serve the Bridge, grpc.health.v1 and reflection (also the default without a command).
+    Serve {
+        /// Address to listen on.
+        #[arg(long)]
+        listen: Option<String>,
+    },
+    /// Replay recorded real pushes (MIT push data set format) and print the final-pose errors
+    /// per shape and overall, beside the "stays put" and "rigid with the tip" baselines.
+    ReplayMit {
+        /// The data file, e.g. data/mit-push/abs-train.json.
+        file: String,
+        /// Print one JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Object–surface friction (default: calibrated on abs-train.json).
+        #[arg(long, default_value_t = mit::CALIBRATED_SURFACE_FRICTION)]
+        surface_friction: f64,
+        /// Tip–object friction (default: calibrated on abs-train.json).
+        #[arg(long, default_value_t = mit::CALIBRATED_TIP_FRICTION)]
+        tip_friction: f64,
+        /// Use the outlines exactly as given, without registering their heading to the
+        /// recorded frame from the tips' starting contacts.
+        #[arg(long)]
+        no_align: bool,
+    },
+    /// Time simulated 5 cm primitive pushes in a scene (CPU ms per push).
+    Bench {
+        /// Scenario file.
+        #[arg(long, default_value = "scenarios/clean30.json")]
+        scene: String,
+        /// Pushes to time.
+        #[arg(long, default_value_t = 200)]
+        pushes: usize,
+        /// Seed choosing objects and primitives.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Check a server's grpc.health.v1 status for the Bridge: print `ADDR:
+    /// taskspace.v1.Bridge SERVING` and exit 0, or say why not and exit 1 (health checks).
+    Probe {
+        /// Server URL.
+        #[arg(long, default_value = "http://127.0.0.1:50052")]
+        addr: String,
+    },
+}
