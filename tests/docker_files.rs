@@ -1,8 +1,9 @@
-//! What can be checked about the container files without a Docker engine.
+//! What can be checked about the container files without a Docker engine (the compose file
+//! is read with a YAML crate).
 //!
-//! - Every command and flag in `docker-compose.yml` (service commands, healthcheck tests) and in
-//!   the Dockerfile's CMD / HEALTHCHECK / ENTRYPOINT exists in the built binaries' `--help`, and
-//!   clap itself accepts the argument list.
+//! - Every command line in `docker-compose.yml` (service commands, healthcheck tests) and in
+//!   the Dockerfile's CMD / HEALTHCHECK / ENTRYPOINT is accepted by its binary's own clap
+//!   definition (`Cli::try_parse_from`, exported from each binary's library).
 //! - Ports and service names agree between the compose file, the Dockerfile's EXPOSE, the
 //!   listen addresses, the health probes and the demo's URLs.
 //! - Every path the Dockerfile COPYs exists in the build context and is not excluded by
@@ -15,15 +16,10 @@
 //!   starts as root by default so that its report belongs to the owner of ./out.
 //! - The Dockerfile needs no registry frontend (no `# syntax=` line), ships binaries without
 //!   debug info, and adds its user without `--system`.
-//!
-//! The binaries are built with `cargo build --workspace --bin ...` into `$CARGO_TARGET_DIR`
-//! (else `<workspace>/target`), debug profile, and run with `--help`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::OnceLock;
-use std::time::{Duration, Instant};
 
 const BINARIES: [&str; 3] = ["taskspace", "taskspace-planner", "taskspace-sim"];
 /// The image's ENTRYPOINT, on PATH in the image, and the script it is copied from.
@@ -43,376 +39,24 @@ fn read(rel: &str) -> String {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The binaries and their --help
+// The binaries' command lines
 
-/// Builds the three binaries once per test process and returns their folder.
-fn bin_dir() -> &'static Path {
-    static DIR: OnceLock<PathBuf> = OnceLock::new();
-    DIR.get_or_init(|| {
-        let ws = workspace();
-        let target = std::env::var_os("CARGO_TARGET_DIR")
-            .map(PathBuf::from)
-            .map(|t| if t.is_absolute() { t } else { ws.join(t) })
-            .unwrap_or_else(|| ws.join("target"));
-        let mut cmd = Command::new(env!("CARGO"));
-        cmd.current_dir(&ws)
-            .args(["build", "--workspace", "--quiet"])
-            .env("CARGO_TARGET_DIR", &target);
-        for b in BINARIES {
-            cmd.args(["--bin", b]);
-        }
-        let mut child = cmd.spawn().expect("cargo build starts");
-        // A nested cargo could wait on a lock forever; give up loudly instead.
-        let deadline = Instant::now() + Duration::from_secs(30 * 60);
-        let status = loop {
-            if let Some(s) = child.try_wait().expect("cargo build waits") {
-                break s;
-            }
-            if Instant::now() > deadline {
-                let _ = child.kill();
-                panic!("cargo build of {BINARIES:?} took more than 30 minutes (a lock?)");
-            }
-            std::thread::sleep(Duration::from_millis(200));
-        };
-        assert!(status.success(), "cargo build of {BINARIES:?} failed");
-        target.join("debug")
-    })
-}
-
-/// What `BIN [SUBCOMMAND...] --help` lists.
-#[derive(Debug, Default)]
-struct Help {
-    subcommands: Vec<String>,
-    /// Long (`--name`) and short (`-x`) option names, and whether each takes a value.
-    options: BTreeMap<String, bool>,
-    positionals: usize,
-}
-
-fn help_text(bin: &str, path: &[String]) -> String {
-    let out = Command::new(bin_dir().join(bin))
-        .args(path)
-        .arg("--help")
-        .output()
-        .unwrap_or_else(|e| panic!("running {bin} {path:?} --help: {e}"));
-    assert!(
-        out.status.success(),
-        "`{bin} {} --help` failed: {}",
-        path.join(" "),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).expect("help is UTF-8")
-}
-
-fn parse_help(text: &str) -> Help {
-    let mut h = Help::default();
-    let mut section = "";
-    for line in text.lines() {
-        if !line.starts_with(' ') {
-            section = line.trim_end();
-            continue;
-        }
-        let t = line.trim_start();
-        let indent = line.len() - t.len();
-        match section {
-            "Commands:" if indent == 2 => {
-                if let Some(name) = t.split_whitespace().next() {
-                    h.subcommands.push(name.to_string());
-                }
-            }
-            "Arguments:" if indent == 2 && (t.starts_with('<') || t.starts_with('[')) => {
-                h.positionals += 1;
-            }
-            "Options:" if t.starts_with('-') => {
-                let toks: Vec<&str> = t.split_whitespace().collect();
-                let names: Vec<String> = toks
-                    .iter()
-                    .take_while(|x| x.starts_with('-'))
-                    .map(|x| x.trim_end_matches(',').to_string())
-                    .collect();
-                let takes_value = toks
-                    .get(names.len())
-                    .is_some_and(|x| x.starts_with('<') || x.starts_with('['));
-                for n in names {
-                    h.options.insert(n, takes_value);
-                }
-            }
-            _ => {}
-        }
-    }
-    h
-}
-
-fn help(bin: &str, path: &[String]) -> Help {
-    parse_help(&help_text(bin, path))
-}
-
-/// Checks an exec-form command line (`[BIN, ARG...]`) against the binaries' help, walking
-/// subcommands as clap does, then lets clap itself parse it (with `--help` appended, which
-/// makes it stop before doing anything).
+/// Checks an exec-form command line (`[BIN, ARG...]`) with the binary's own clap definition,
+/// exported from its library: what the binary would accept, without building or running it.
 fn check_argv(argv: &[String]) -> Result<(), String> {
+    use clap::Parser;
     let bin = argv.first().ok_or("empty command")?.as_str();
-    if !BINARIES.contains(&bin) {
-        return Err(format!(
-            "{argv:?}: `{bin}` is not one of the image's binaries {BINARIES:?}"
-        ));
-    }
-    let shown = |p: &[String]| {
-        std::iter::once(bin.to_string())
-            .chain(p.iter().cloned())
-            .collect::<Vec<_>>()
-            .join(" ")
-    };
-    let mut path: Vec<String> = Vec::new();
-    let mut h = help(bin, &path);
-    let mut positionals = 0;
-    let mut i = 1;
-    while i < argv.len() {
-        let a = &argv[i];
-        if a.starts_with('-') && a.len() > 1 {
-            let (name, inline) = match a.split_once('=') {
-                Some((n, v)) => (n, Some(v)),
-                None => (a.as_str(), None),
-            };
-            let Some(&takes_value) = h.options.get(name) else {
-                return Err(format!(
-                    "{argv:?}: `{}` has no option {name} (see `{} --help`)",
-                    shown(&path),
-                    shown(&path)
-                ));
-            };
-            if takes_value && inline.is_none() {
-                i += 1;
-                if i >= argv.len() {
-                    return Err(format!("{argv:?}: {name} needs a value"));
-                }
-            }
-        } else if positionals == 0 && h.subcommands.iter().any(|s| s == a) {
-            path.push(a.clone());
-            h = help(bin, &path);
-        } else if positionals < h.positionals {
-            positionals += 1;
-        } else {
+    let parsed = match bin {
+        "taskspace" => taskspace_client::cli::Cli::try_parse_from(argv).map(drop),
+        "taskspace-planner" => taskspace_server::cli::Cli::try_parse_from(argv).map(drop),
+        "taskspace-sim" => taskspace_sim::cli::Cli::try_parse_from(argv).map(drop),
+        _ => {
             return Err(format!(
-                "{argv:?}: `{}` takes no argument `{a}` (subcommands: {:?})",
-                shown(&path),
-                h.subcommands
+                "{argv:?}: `{bin}` is not one of the image's binaries {BINARIES:?}"
             ));
         }
-        i += 1;
-    }
-    if positionals < h.positionals {
-        return Err(format!(
-            "{argv:?}: `{}` wants {} positional argument(s), got {positionals}",
-            shown(&path),
-            h.positionals
-        ));
-    }
-    let out = Command::new(bin_dir().join(bin))
-        .args(&argv[1..])
-        .arg("--help")
-        .output()
-        .map_err(|e| format!("running {bin}: {e}"))?;
-    if !out.status.success() {
-        return Err(format!(
-            "{argv:?}: clap refuses it: {}",
-            String::from_utf8_lossy(&out.stderr)
-        ));
-    }
-    Ok(())
-}
-
-// ---------------------------------------------------------------------------------------------
-// A small YAML subset (what docker-compose.yml is kept to): block maps, block lists of
-// scalars, flow lists of scalars, quoted and plain scalars, comments.
-
-#[derive(Debug, Clone, PartialEq)]
-enum Yaml {
-    Map(Vec<(String, Yaml)>),
-    List(Vec<Yaml>),
-    Str(String),
-}
-
-impl Yaml {
-    fn get(&self, key: &str) -> Option<&Yaml> {
-        match self {
-            Yaml::Map(m) => m.iter().find(|(k, _)| k == key).map(|(_, v)| v),
-            _ => None,
-        }
-    }
-    fn at(&self, keys: &[&str]) -> Option<&Yaml> {
-        keys.iter().try_fold(self, |y, k| y.get(k))
-    }
-    fn str(&self) -> Option<&str> {
-        match self {
-            Yaml::Str(s) => Some(s),
-            _ => None,
-        }
-    }
-    fn entries(&self) -> &[(String, Yaml)] {
-        match self {
-            Yaml::Map(m) => m,
-            _ => &[],
-        }
-    }
-    /// A list of scalars.
-    fn strings(&self) -> Option<Vec<String>> {
-        match self {
-            Yaml::List(l) => l.iter().map(|y| y.str().map(String::from)).collect(),
-            _ => None,
-        }
-    }
-}
-
-/// Strips a `#` comment that is outside quotes and starts the line or follows a blank.
-fn strip_comment(line: &str) -> &str {
-    let (mut sq, mut dq, mut prev_blank) = (false, false, true);
-    for (i, c) in line.char_indices() {
-        match c {
-            '\'' if !dq => sq = !sq,
-            '"' if !sq => dq = !dq,
-            '#' if !sq && !dq && prev_blank => return &line[..i],
-            _ => {}
-        }
-        prev_blank = c == ' ' || c == '\t';
-    }
-    line
-}
-
-fn scalar(s: &str, line: usize) -> Result<String, String> {
-    let s = s.trim();
-    if let Some(inner) = s.strip_prefix('"').and_then(|x| x.strip_suffix('"')) {
-        return Ok(inner.replace("\\\"", "\"").replace("\\\\", "\\"));
-    }
-    if let Some(inner) = s.strip_prefix('\'').and_then(|x| x.strip_suffix('\'')) {
-        return Ok(inner.replace("''", "'"));
-    }
-    if s.starts_with(['&', '*', '!', '|', '>', '{', '"', '\'']) {
-        return Err(format!(
-            "line {line}: `{s}` is outside the YAML subset tests/docker_files.rs reads"
-        ));
-    }
-    Ok(s.to_string())
-}
-
-/// Splits `a, "b, c", d` on commas outside quotes.
-fn split_flow(s: &str) -> Vec<&str> {
-    let (mut out, mut start, mut sq, mut dq) = (Vec::new(), 0, false, false);
-    for (i, c) in s.char_indices() {
-        match c {
-            '\'' if !dq => sq = !sq,
-            '"' if !sq => dq = !dq,
-            ',' if !sq && !dq => {
-                out.push(&s[start..i]);
-                start = i + 1;
-            }
-            _ => {}
-        }
-    }
-    out.push(&s[start..]);
-    out.into_iter().filter(|x| !x.trim().is_empty()).collect()
-}
-
-fn value(s: &str, line: usize) -> Result<Yaml, String> {
-    let s = s.trim();
-    if let Some(inner) = s.strip_prefix('[') {
-        let inner = inner
-            .strip_suffix(']')
-            .ok_or(format!("line {line}: a flow list must end on its line"))?;
-        return split_flow(inner)
-            .into_iter()
-            .map(|x| scalar(x, line).map(Yaml::Str))
-            .collect::<Result<_, _>>()
-            .map(Yaml::List);
-    }
-    scalar(s, line).map(Yaml::Str)
-}
-
-/// Where `key: value` splits: the first `:` outside quotes followed by a blank or the end.
-fn key_split(s: &str) -> Option<(&str, &str)> {
-    let (mut sq, mut dq) = (false, false);
-    let b = s.as_bytes();
-    for (i, c) in s.char_indices() {
-        match c {
-            '\'' if !dq => sq = !sq,
-            '"' if !sq => dq = !dq,
-            ':' if !sq && !dq && (i + 1 == b.len() || b[i + 1] == b' ') => {
-                return Some((&s[..i], &s[i + 1..]));
-            }
-            _ => {}
-        }
-    }
-    None
-}
-
-fn parse_yaml(text: &str) -> Result<Yaml, String> {
-    let lines: Vec<(usize, usize, &str)> = text
-        .lines()
-        .enumerate()
-        .filter_map(|(n, l)| {
-            let l = strip_comment(l).trim_end();
-            let t = l.trim_start();
-            (!t.is_empty()).then_some((n + 1, l.len() - t.len(), t))
-        })
-        .collect();
-    if let Some((n, _, _)) = lines.iter().find(|(_, _, t)| t.contains('\t')) {
-        return Err(format!("line {n}: tab"));
-    }
-    let mut i = 0;
-    let y = block(&lines, &mut i, 0)?;
-    match lines.get(i) {
-        Some((n, _, t)) => Err(format!("line {n}: unexpected `{t}`")),
-        None => Ok(y),
-    }
-}
-
-fn block(lines: &[(usize, usize, &str)], i: &mut usize, indent: usize) -> Result<Yaml, String> {
-    let is_item = |t: &str| t == "-" || t.starts_with("- ");
-    let first_is_list = lines.get(*i).is_some_and(|(_, _, t)| is_item(t));
-    let mut map = Vec::new();
-    let mut list = Vec::new();
-    while let Some(&(n, ind, t)) = lines.get(*i) {
-        if ind < indent {
-            break;
-        }
-        if ind > indent {
-            return Err(format!("line {n}: unexpected indentation"));
-        }
-        if is_item(t) != first_is_list {
-            return Err(format!("line {n}: list items and keys mixed"));
-        }
-        *i += 1;
-        if first_is_list {
-            let rest = t[1..].trim();
-            if rest.is_empty() || key_split(rest).is_some() {
-                return Err(format!(
-                    "line {n}: only scalar list items are in the subset tests/docker_files.rs reads"
-                ));
-            }
-            list.push(value(rest, n)?);
-        } else {
-            let (k, v) = key_split(t).ok_or(format!("line {n}: expected `key: value`"))?;
-            let k = scalar(k, n)?;
-            let v = if !v.trim().is_empty() {
-                value(v, n)?
-            } else {
-                match lines.get(*i) {
-                    Some(&(_, ind2, t2)) if ind2 > indent || (ind2 == indent && is_item(t2)) => {
-                        block(lines, i, ind2)?
-                    }
-                    _ => Yaml::Str(String::new()),
-                }
-            };
-            if map.iter().any(|(k2, _)| *k2 == k) {
-                return Err(format!("line {n}: duplicate key {k}"));
-            }
-            map.push((k, v));
-        }
-    }
-    Ok(if first_is_list {
-        Yaml::List(list)
-    } else {
-        Yaml::Map(map)
-    })
+    };
+    parsed.map_err(|e| format!("{argv:?}: clap refuses it: {e}"))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -688,92 +332,104 @@ struct Service {
     user: Option<String>,
 }
 
+/// docker-compose.yml as far as these checks read it (a YAML crate reads the file).
+#[derive(serde::Deserialize)]
+struct ComposeFile {
+    services: BTreeMap<String, ComposeService>,
+}
+
+#[derive(serde::Deserialize)]
+struct ComposeService {
+    command: Option<serde_yaml_ng::Value>,
+    healthcheck: Option<Healthcheck>,
+    #[serde(default)]
+    ports: Vec<String>,
+    #[serde(default)]
+    volumes: Vec<String>,
+    depends_on: Option<serde_yaml_ng::Value>,
+    build: Option<String>,
+    image: Option<String>,
+    user: Option<String>,
+}
+
+#[derive(serde::Deserialize)]
+struct Healthcheck {
+    test: Option<Vec<String>>,
+    #[serde(default)]
+    disable: bool,
+}
+
 fn compose() -> Vec<Service> {
-    let y = parse_yaml(&read("docker-compose.yml"))
+    let file: ComposeFile = serde_yaml_ng::from_str(&read("docker-compose.yml"))
         .unwrap_or_else(|e| panic!("docker-compose.yml: {e}"));
-    let services = y.get("services").expect("docker-compose.yml has services");
-    services
-        .entries()
-        .iter()
-        .map(|(name, s)| {
-            let argv = match s.get("command") {
-                Some(Yaml::List(_)) => s.get("command").and_then(Yaml::strings).expect("strings"),
-                Some(other) => panic!(
-                    "service {name}: command must be an exec-form list so it can be checked, got {other:?}"
-                ),
-                None => panic!("service {name}: no command (the image's CMD is the planner's)"),
-            };
-            let health = s.at(&["healthcheck", "test"]).map(|t| {
-                let v = t
-                    .strings()
-                    .unwrap_or_else(|| panic!("service {name}: healthcheck.test must be a list"));
-                assert_eq!(
-                    v.first().map(String::as_str),
-                    Some("CMD"),
-                    "service {name}: healthcheck.test must be [\"CMD\", ...] so it can be checked"
-                );
-                v[1..].to_vec()
-            });
-            let health_disabled = s.at(&["healthcheck", "disable"]).and_then(Yaml::str) == Some("true");
-            let ports = s
-                .get("ports")
-                .map(|p| p.strings().unwrap_or_else(|| panic!("service {name}: ports list")))
-                .unwrap_or_default()
-                .iter()
-                .map(|p| {
-                    // [IP:]HOST:CONTAINER
-                    let (h, c) = p
-                        .rsplit_once(':')
-                        .map(|(ip_h, c)| (ip_h.rsplit(':').next().unwrap_or(ip_h), c))
-                        .unwrap_or_else(|| panic!("service {name}: port {p} must be [IP:]HOST:CONTAINER"));
-                    let num = |x: &str| {
-                        x.trim_end_matches("/tcp")
-                            .parse::<u16>()
-                            .unwrap_or_else(|e| panic!("service {name}: port {p}: {e}"))
-                    };
-                    (num(h), num(c))
-                })
-                .collect();
-            let volumes = s
-                .get("volumes")
-                .map(|v| v.strings().unwrap_or_else(|| panic!("service {name}: volumes list")))
-                .unwrap_or_default()
-                .iter()
-                .map(|v| {
-                    let mut parts = v.split(':');
-                    let host = parts.next().expect("host side").to_string();
-                    let container = parts
-                        .next()
-                        .unwrap_or_else(|| panic!("service {name}: volume {v} must be HOST:CONTAINER"))
-                        .to_string();
-                    (host, container)
-                })
-                .collect();
-            let depends_healthy = s
-                .get("depends_on")
-                .map(|d| match d {
-                    Yaml::Map(m) => m
-                        .iter()
-                        .filter(|(_, c)| c.get("condition").and_then(Yaml::str) == Some("service_healthy"))
-                        .map(|(k, _)| k.clone())
-                        .collect(),
-                    _ => panic!("service {name}: depends_on must be the long form with conditions"),
-                })
-                .unwrap_or_default();
-            Service {
-                name: name.clone(),
-                argv,
-                health,
-                health_disabled,
-                ports,
-                volumes,
-                depends_healthy,
-                build: s.get("build").and_then(Yaml::str).map(String::from),
-                image: s.get("image").and_then(Yaml::str).map(String::from),
-                user: s.get("user").and_then(Yaml::str).map(String::from),
-            }
-        })
+    file.services
+        .into_iter()
+        .map(|(name, s)| service(name, s))
         .collect()
+}
+
+/// One compose service, checked for the forms these tests need (exec-form commands, `CMD`
+/// health tests, long-form `depends_on`).
+fn service(name: String, s: ComposeService) -> Service {
+    let argv: Vec<String> = match s.command {
+        Some(c @ serde_yaml_ng::Value::Sequence(_)) => {
+            serde_yaml_ng::from_value(c).unwrap_or_else(|e| panic!("service {name}: command: {e}"))
+        }
+        Some(other) => panic!(
+            "service {name}: command must be an exec-form list so it can be checked, got {other:?}"
+        ),
+        None => panic!("service {name}: no command (the image's CMD is the planner's)"),
+    };
+    let health_disabled = s.healthcheck.as_ref().is_some_and(|h| h.disable);
+    let health = s.healthcheck.and_then(|h| h.test).map(|v| {
+        assert_eq!(
+            v.first().map(String::as_str),
+            Some("CMD"),
+            "service {name}: healthcheck.test must be [\"CMD\", ...] so it can be checked"
+        );
+        v[1..].to_vec()
+    });
+    let port = |p: &String| {
+        // [IP:]HOST:CONTAINER
+        let (h, c) = p
+            .rsplit_once(':')
+            .map(|(ip_h, c)| (ip_h.rsplit(':').next().unwrap_or(ip_h), c))
+            .unwrap_or_else(|| panic!("service {name}: port {p} must be [IP:]HOST:CONTAINER"));
+        let num = |x: &str| {
+            x.trim_end_matches("/tcp")
+                .parse::<u16>()
+                .unwrap_or_else(|e| panic!("service {name}: port {p}: {e}"))
+        };
+        (num(h), num(c))
+    };
+    let volume = |v: &String| {
+        let (host, container) = v
+            .split_once(':')
+            .unwrap_or_else(|| panic!("service {name}: volume {v} must be HOST:CONTAINER"));
+        let container = container.split(':').next().unwrap_or(container);
+        (host.to_string(), container.to_string())
+    };
+    let depends_healthy = match s.depends_on {
+        None => Vec::new(),
+        Some(serde_yaml_ng::Value::Mapping(m)) => m
+            .iter()
+            .filter(|(_, c)| c.get("condition").and_then(|c| c.as_str()) == Some("service_healthy"))
+            .filter_map(|(k, _)| k.as_str().map(String::from))
+            .collect(),
+        Some(_) => panic!("service {name}: depends_on must be the long form with conditions"),
+    };
+    Service {
+        argv,
+        health,
+        health_disabled,
+        ports: s.ports.iter().map(port).collect(),
+        volumes: s.volumes.iter().map(volume).collect(),
+        depends_healthy,
+        build: s.build,
+        image: s.image,
+        user: s.user,
+        name,
+    }
 }
 
 /// The value of `--flag VALUE` or `--flag=VALUE` in an argument list.
@@ -812,7 +468,7 @@ fn listen_port(argv: &[String]) -> Option<u16> {
 // The checks
 
 #[test]
-fn every_command_and_flag_exists_in_the_binaries_help() {
+fn every_command_line_is_accepted_by_its_binary() {
     let mut problems = Vec::new();
     let mut checked = 0;
     for s in compose() {
@@ -1562,30 +1218,6 @@ fn check_argv_refuses_what_the_binaries_do_not_have() {
         "grpcurl -plaintext localhost:50051 list",
     ] {
         assert!(check_argv(&v(bad)).is_err(), "accepted: {bad}");
-    }
-}
-
-#[test]
-fn the_yaml_subset_reader_reads_and_refuses() {
-    let y = parse_yaml("a:\n  b: [\"x\", 'y, z']\n  c:\n    - \"1:2\" # c\n  d: e:f\n")
-        .expect("parses");
-    assert_eq!(
-        y.at(&["a", "b"]).and_then(Yaml::strings),
-        Some(vec!["x".into(), "y, z".into()])
-    );
-    assert_eq!(
-        y.at(&["a", "c"]).and_then(Yaml::strings),
-        Some(vec!["1:2".into()])
-    );
-    assert_eq!(y.at(&["a", "d"]).and_then(Yaml::str), Some("e:f"));
-    for bad in [
-        "a: &x 1\n",
-        "a:\n  - k: v\n",
-        "a: |\n  x\n",
-        "a: 1\na: 2\n",
-        "a:\n   b: 1\n  c: 2\n",
-    ] {
-        assert!(parse_yaml(bad).is_err(), "accepted: {bad:?}");
     }
 }
 
