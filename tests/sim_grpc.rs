@@ -395,3 +395,38 @@ async fn a_push_of_distance_d_moves_the_object_about_d() {
     }
     assert!(moved.windows(2).all(|w| w[1] > w[0]), "{moved:?}");
 }
+
+#[tokio::test]
+async fn a_self_crossing_or_tiny_outline_is_refused_naming_the_field() {
+    let server = start_sim().await;
+    let mut c = client(&server.url).await;
+    let polygon = |points: &[[f64; 2]]| {
+        let mut o = boxed("a", 0.3, 0.4, 0.0, true);
+        o.shape = Some(v1::Shape {
+            kind: Some(v1::shape::Kind::Polygon(v1::Polygon {
+                points: points.iter().map(|&[x, y]| v1::Point2 { x, y }).collect(),
+            })),
+        });
+        scene(vec![o])
+    };
+    // A bow tie crosses itself; a 0.5 mm sliver is under the 1 mm the sim simulates.
+    for bad in [
+        polygon(&[[-0.05, -0.05], [0.05, 0.05], [0.05, -0.05], [-0.05, 0.05]]),
+        polygon(&[[-0.05, 0.0], [0.05, 0.0], [0.05, 0.0005], [-0.05, 0.0005]]),
+    ] {
+        let e = c
+            .create_world(v1::CreateWorldRequest {
+                scene: Some(bad),
+                settings: None,
+            })
+            .await
+            .unwrap_err();
+        assert_eq!(e.code(), Code::InvalidArgument);
+        assert!(
+            e.message()
+                .starts_with("scene.objects[0].shape.polygon.points: "),
+            "{}",
+            e.message()
+        );
+    }
+}

@@ -77,13 +77,10 @@ pub fn check_polygon_points(scene: Option<&v1::Scene>, max: usize) -> Result<()>
     Ok(())
 }
 
-/// A length within the accurate range: positive, at most [`MAX_SIM_COORDINATE`].
+/// A length within the accurate range (at most [`MAX_SIM_COORDINATE`]); that it is a positive
+/// size of at least 1 mm is the physics' own check (`SceneSpec::validate`), made once.
 fn sim_size(field: String, v: f64) -> Result<f64> {
-    Ok(within(
-        field.clone(),
-        positive(field, v)?,
-        MAX_SIM_COORDINATE,
-    )?)
+    Ok(within(field, v, MAX_SIM_COORDINATE)?)
 }
 
 /// A coordinate within the accurate range (±[`MAX_SIM_COORDINATE`]).
@@ -140,8 +137,7 @@ fn shape_from(path: &str, msg: &v1::Shape) -> Result<phys::Shape> {
                     sim_coordinate(format!("{path}.polygon.points[{k}].y"), *y)?,
                 ]);
             }
-            phys::geometry::Outline::new(&out)
-                .map_err(|r| invalid(format!("{path}.polygon.points"), r))?;
+            // Whether the outline is a simple polygon is the physics' own check, made once.
             Ok(phys::Shape::Polygon { points: out })
         }
     }
