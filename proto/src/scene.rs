@@ -1,6 +1,9 @@
 //! `Scene` → the core's scene and start configuration, validated.
 
-use crate::error::{FieldError, bounded_id, clip, coordinate, derived_finite, required, size};
+use crate::error::{
+    FieldError, MAX_COORDINATE, bounded_id, clip, coordinate, derived_finite, positive, required,
+    within,
+};
 use crate::v1;
 use std::collections::HashSet;
 use taskspace_core as core;
@@ -137,45 +140,67 @@ pub fn pose_from(path: &str, p: &v1::Pose2) -> Result<core::Pose, FieldError> {
     ))
 }
 
-/// Most points of one polygon outline.
-pub const MAX_POLYGON_POINTS: usize = 256;
-
-/// A footprint: positive sizes within [`MAX_COORDINATE`](crate::error::MAX_COORDINATE), polygons with three to
-/// [`MAX_POLYGON_POINTS`] points and a finite, non-zero area.
-pub fn shape_from(path: &str, s: &v1::Shape) -> Result<core::Shape, FieldError> {
+/// A wire shape read with every length and point finite and within ±`limit`: the reading
+/// both services share. Each adds its own checks on top — the planner [`shape_from`], the
+/// bridge the physics' own validation.
+pub fn shape_within(path: &str, s: &v1::Shape, limit: f64) -> Result<core::Shape, FieldError> {
     let v1::Shape { kind } = s;
-    match required(format!("{path}.kind"), kind.as_ref())? {
-        v1::shape::Kind::Disk(v1::Disk { radius }) => Ok(core::Shape::Disk {
-            radius: size(format!("{path}.disk.radius"), *radius)?,
-        }),
-        v1::shape::Kind::Box(v1::Box { length, width }) => Ok(core::Shape::Box {
-            length: size(format!("{path}.box.length"), *length)?,
-            width: size(format!("{path}.box.width"), *width)?,
-        }),
-        v1::shape::Kind::Polygon(v1::Polygon { points }) => {
-            if points.len() > MAX_POLYGON_POINTS {
-                return Err(FieldError::new(
-                    format!("{path}.polygon.points"),
-                    format!(
-                        "{} points exceed the limit of {MAX_POLYGON_POINTS}",
-                        points.len()
-                    ),
-                ));
-            }
-            let pts = points
+    let length = |field: String, v: f64| within(field, v, limit);
+    Ok(match required(format!("{path}.kind"), kind.as_ref())? {
+        v1::shape::Kind::Disk(v1::Disk { radius }) => core::Shape::Disk {
+            radius: length(format!("{path}.disk.radius"), *radius)?,
+        },
+        v1::shape::Kind::Box(v1::Box { length: l, width }) => core::Shape::Box {
+            length: length(format!("{path}.box.length"), *l)?,
+            width: length(format!("{path}.box.width"), *width)?,
+        },
+        v1::shape::Kind::Polygon(v1::Polygon { points }) => core::Shape::Polygon {
+            points: points
                 .iter()
                 .enumerate()
                 .map(|(i, p)| {
                     let v1::Point2 { x, y } = *p;
                     Ok([
-                        coordinate(format!("{path}.polygon.points[{i}].x"), x)?,
-                        coordinate(format!("{path}.polygon.points[{i}].y"), y)?,
+                        length(format!("{path}.polygon.points[{i}].x"), x)?,
+                        length(format!("{path}.polygon.points[{i}].y"), y)?,
                     ])
                 })
-                .collect::<Result<Vec<_>, FieldError>>()?;
+                .collect::<Result<Vec<_>, FieldError>>()?,
+        },
+    })
+}
+
+/// Most points of one polygon outline.
+pub const MAX_POLYGON_POINTS: usize = 256;
+
+/// A footprint for the planner: [`shape_within`] the physical range, with positive sizes and
+/// polygons of three to [`MAX_POLYGON_POINTS`] points and a finite, non-zero area.
+pub fn shape_from(path: &str, s: &v1::Shape) -> Result<core::Shape, FieldError> {
+    let points = format!("{path}.polygon.points");
+    if let Some(v1::shape::Kind::Polygon(p)) = &s.kind
+        && p.points.len() > MAX_POLYGON_POINTS
+    {
+        return Err(FieldError::new(
+            points,
+            format!(
+                "{} points exceed the limit of {MAX_POLYGON_POINTS}",
+                p.points.len()
+            ),
+        ));
+    }
+    let shape = shape_within(path, s, MAX_COORDINATE)?;
+    match &shape {
+        core::Shape::Disk { radius } => {
+            positive(format!("{path}.disk.radius"), *radius)?;
+        }
+        core::Shape::Box { length, width } => {
+            positive(format!("{path}.box.length"), *length)?;
+            positive(format!("{path}.box.width"), *width)?;
+        }
+        core::Shape::Polygon { points: pts } => {
             if pts.len() < 3 {
                 return Err(FieldError::new(
-                    format!("{path}.polygon.points"),
+                    points,
                     format!("needs at least 3 points, got {}", pts.len()),
                 ));
             }
@@ -185,14 +210,11 @@ pub fn shape_from(path: &str, s: &v1::Shape) -> Result<core::Shape, FieldError> 
                     a[0] * b[1] - b[0] * a[1]
                 })
                 .sum();
-            derived_finite(format!("{path}.polygon.points"), "the area", area2)?;
+            derived_finite(points.clone(), "the area", area2)?;
             if area2.abs() < 1e-12 {
-                return Err(FieldError::new(
-                    format!("{path}.polygon.points"),
-                    "encloses no area",
-                ));
+                return Err(FieldError::new(points, "encloses no area"));
             }
-            Ok(core::Shape::Polygon { points: pts })
         }
     }
+    Ok(shape)
 }

@@ -77,12 +77,6 @@ pub fn check_polygon_points(scene: Option<&v1::Scene>, max: usize) -> Result<()>
     Ok(())
 }
 
-/// A length within the accurate range (at most [`MAX_SIM_COORDINATE`]); that it is a positive
-/// size of at least 1 mm is the physics' own check (`SceneSpec::validate`), made once.
-fn sim_size(field: String, v: f64) -> Result<f64> {
-    Ok(within(field, v, MAX_SIM_COORDINATE)?)
-}
-
 /// A coordinate within the accurate range (±[`MAX_SIM_COORDINATE`]).
 fn sim_coordinate(field: impl Into<String>, v: f64) -> Result<f64> {
     Ok(within(field, v, MAX_SIM_COORDINATE)?)
@@ -118,29 +112,10 @@ pub fn pose_to(p: phys::Pose2) -> v1::Pose2 {
     }
 }
 
+/// A shape for the bridge: the shared reading within the sim's accurate range; positivity, the
+/// 1 mm floor and the outline are the physics' own checks (`SceneSpec::validate`).
 fn shape_from(path: &str, msg: &v1::Shape) -> Result<phys::Shape> {
-    let v1::Shape { kind } = msg;
-    match required(path, kind.as_ref())? {
-        v1::shape::Kind::Disk(v1::Disk { radius }) => Ok(phys::Shape::Disk {
-            radius: sim_size(format!("{path}.disk.radius"), *radius)?,
-        }),
-        v1::shape::Kind::Box(v1::Box { length, width }) => Ok(phys::Shape::Box {
-            length: sim_size(format!("{path}.box.length"), *length)?,
-            width: sim_size(format!("{path}.box.width"), *width)?,
-        }),
-        v1::shape::Kind::Polygon(v1::Polygon { points }) => {
-            let mut out = Vec::with_capacity(points.len());
-            for (k, p) in points.iter().enumerate() {
-                let v1::Point2 { x, y } = p;
-                out.push([
-                    sim_coordinate(format!("{path}.polygon.points[{k}].x"), *x)?,
-                    sim_coordinate(format!("{path}.polygon.points[{k}].y"), *y)?,
-                ]);
-            }
-            // Whether the outline is a simple polygon is the physics' own check, made once.
-            Ok(phys::Shape::Polygon { points: out })
-        }
-    }
+    Ok(crate::scene::shape_within(path, msg, MAX_SIM_COORDINATE)?)
 }
 
 /// A scene from the wire, validated (field paths start with `scene.`). Objects without
