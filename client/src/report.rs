@@ -288,8 +288,12 @@ fn cost_svg(r: &RunRecord) -> String {
 /// A model's Gaussian per primitive, by name.
 type ModelTable = std::collections::BTreeMap<String, crate::scenario::GaussianSpec>;
 
-/// The primitives, in the paper's order (Fig. 5), as the report's columns.
-const PRIMITIVES: [&str; 6] = ["push+x", "push-x", "push+y", "push-y", "rot+", "rot-"];
+/// The primitives' names, in the paper's order (Fig. 5): the report's columns.
+fn primitive_names() -> impl Iterator<Item = &'static str> {
+    taskspace_domain::Primitive::ALL
+        .into_iter()
+        .map(|p| p.name())
+}
 
 /// The three components of a displacement, with the unit each is drawn in.
 const COMPONENTS: [(&str, f64); 3] = [
@@ -332,7 +336,7 @@ fn models_svg(r: &RunRecord) -> String {
     }
     let mut out =
         format!("<svg viewBox=\"0 0 {w} {h}\" width=\"100%\" role=\"img\" aria-label=\"models\">");
-    for (j, p) in PRIMITIVES.iter().enumerate() {
+    for (j, p) in primitive_names().enumerate() {
         let _ = write!(
             out,
             "<text x=\"{:.1}\" y=\"18\" font-size=\"12\" text-anchor=\"middle\" font-weight=\"600\">{p}</text>",
@@ -348,8 +352,8 @@ fn models_svg(r: &RunRecord) -> String {
             esc(name),
             mid + 13.0
         );
-        for (j, p) in PRIMITIVES.iter().enumerate() {
-            let Some(g) = table.get(*p) else { continue };
+        for (j, p) in primitive_names().enumerate() {
+            let Some(g) = table.get(p) else { continue };
             let x0 = label + cw * j as f64;
             let _ = write!(
                 out,

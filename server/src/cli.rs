@@ -1,6 +1,7 @@
 //! The `taskspace-planner` command line, as clap reads it: the binary parses it, and the
 //! container tests check command lines against it (`Cli::try_parse_from`).
 
+use crate::limits;
 use clap::Parser;
 use std::path::PathBuf;
 
@@ -19,22 +20,22 @@ pub struct Cli {
     #[arg(long, default_value = "127.0.0.1:50051")]
     pub listen: String,
     /// Budget of a request that gives none, ms.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = limits::DEFAULT_BUDGET_MS)]
     pub default_budget_ms: u64,
     /// Largest budget a request may have, ms.
-    #[arg(long, default_value_t = 120_000)]
+    #[arg(long, default_value_t = limits::MAX_BUDGET_MS)]
     pub max_budget_ms: u64,
     /// Largest node cap a request may have.
-    #[arg(long, default_value_t = 1_000_000)]
+    #[arg(long, default_value_t = limits::MAX_NODES)]
     pub max_nodes: usize,
     /// Most objects in a scene.
-    #[arg(long, default_value_t = 500)]
+    #[arg(long, default_value_t = limits::MAX_OBJECTS)]
     pub max_objects: usize,
     /// Planning jobs at once (default: twice the cores); more are refused with RESOURCE_EXHAUSTED.
     #[arg(long)]
     pub max_jobs: Option<usize>,
     /// Largest request, bytes.
-    #[arg(long, default_value_t = 16 * 1024 * 1024)]
+    #[arg(long, default_value_t = limits::MAX_MESSAGE_BYTES)]
     pub max_message_bytes: usize,
     /// Most parallel workers one request may ask for (default: the cores).
     #[arg(long)]

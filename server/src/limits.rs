@@ -9,22 +9,37 @@ use taskspace_proto::{ApiError, FieldError, PlanJob, v1};
 /// gain made so far (`options.stall_ms`).
 pub const STALL_FRACTION: f64 = 0.005;
 
-/// Server-side limits; every request is capped by them.
+/// Default of [`Limits::default_budget`], ms.
+pub const DEFAULT_BUDGET_MS: u64 = 2_000;
+/// Default of [`Limits::max_budget`], ms.
+pub const MAX_BUDGET_MS: u64 = 120_000;
+/// Default of [`Limits::max_nodes`].
+pub const MAX_NODES: usize = 1_000_000;
+/// Default of [`Limits::max_objects`].
+pub const MAX_OBJECTS: usize = 500;
+/// Default of [`Limits::max_message_bytes`]: 16 MiB.
+pub const MAX_MESSAGE_BYTES: usize = 16 * 1024 * 1024;
+
+/// Server-side limits; every request is capped by them. Each field's default is the constant
+/// it names (the binary's flags default to the same constants).
 #[derive(Clone, Debug)]
 pub struct Limits {
-    /// Budget of a request that gives none.
+    /// Budget of a request that gives none (default [`DEFAULT_BUDGET_MS`]).
     pub default_budget: Duration,
-    /// Largest budget a request may have (also capped by its gRPC deadline).
+    /// Largest budget a request may have, also capped by its gRPC deadline (default
+    /// [`MAX_BUDGET_MS`]).
     pub max_budget: Duration,
-    /// Node cap of a request that gives none, and the largest it may ask for.
+    /// Node cap of a request that gives none, and the largest it may ask for (default
+    /// [`MAX_NODES`]).
     pub max_nodes: usize,
-    /// Most movable objects and obstacles in one scene.
+    /// Most movable objects and obstacles in one scene (default [`MAX_OBJECTS`]).
     pub max_objects: usize,
-    /// Most parallel workers one request may ask for.
+    /// Most parallel workers one request may ask for (default: the machine's cores).
     pub max_workers: usize,
-    /// Planning jobs running at once; more are refused with RESOURCE_EXHAUSTED.
+    /// Planning jobs running at once; more are refused with RESOURCE_EXHAUSTED (default:
+    /// twice the cores).
     pub max_jobs: usize,
-    /// Largest request message, bytes.
+    /// Largest request message, bytes (default [`MAX_MESSAGE_BYTES`]).
     pub max_message_bytes: usize,
 }
 
@@ -32,13 +47,13 @@ impl Default for Limits {
     fn default() -> Self {
         let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
         Limits {
-            default_budget: Duration::from_secs(2),
-            max_budget: Duration::from_secs(120),
-            max_nodes: 1_000_000,
-            max_objects: 500,
+            default_budget: Duration::from_millis(DEFAULT_BUDGET_MS),
+            max_budget: Duration::from_millis(MAX_BUDGET_MS),
+            max_nodes: MAX_NODES,
+            max_objects: MAX_OBJECTS,
             max_workers: cores,
             max_jobs: 2 * cores,
-            max_message_bytes: 16 * 1024 * 1024,
+            max_message_bytes: MAX_MESSAGE_BYTES,
         }
     }
 }
