@@ -191,10 +191,12 @@ async fn the_grpc_deadline_caps_the_budget() {
 async fn bad_requests_get_invalid_argument_naming_the_field() {
     let server = start_planner(Default::default()).await;
     let mut client = connect(&server.url).await.unwrap();
+    // A node cap, not a time budget: the last request below plans the same on a loaded machine.
     let good = plan_request(
         "tset3",
         v1::PlannerOptions {
-            budget_ms: 50,
+            budget_ms: 20_000,
+            max_nodes: 300,
             ..Default::default()
         },
     );
@@ -307,9 +309,15 @@ async fn bad_requests_get_invalid_argument_naming_the_field() {
             status.message()
         );
     }
-    // The server still plans afterwards.
+    // The server still plans afterwards, and the plan lowers the cost.
     let (_, finished) = collect(client.plan(good).await.unwrap().into_inner()).await;
-    assert_ne!(finished.status, v1::PlannerStatus::Unspecified as i32);
+    let solved = [
+        v1::PlannerStatus::ExactSolution as i32,
+        v1::PlannerStatus::ApproximateSolution as i32,
+    ];
+    assert!(solved.contains(&finished.status), "{finished:?}");
+    let plan = finished.plan.expect("a plan");
+    assert!(!plan.steps.is_empty() && plan.cost < finished.initial_cost);
 }
 
 #[tokio::test]
@@ -378,7 +386,14 @@ async fn a_comma_separated_url_spreads_plans_over_replicas() {
             },
         );
         let (_, finished) = collect(client.plan(r).await.unwrap().into_inner()).await;
-        assert_ne!(finished.status, v1::PlannerStatus::Unspecified as i32);
+        // Planned to its budget by whichever replica took it (10 ms may find nothing better on
+        // a loaded machine, but it is never refused or cancelled).
+        let planned = [
+            v1::PlannerStatus::ExactSolution as i32,
+            v1::PlannerStatus::ApproximateSolution as i32,
+            v1::PlannerStatus::NoImprovement as i32,
+        ];
+        assert!(planned.contains(&finished.status), "{finished:?}");
     }
     // A balancer choosing between equally idle replicas at random leaves one of them empty
     // with probability 2^-29.

@@ -115,6 +115,7 @@ async fn serves_health_and_pushes_objects_through_grpc() {
     assert!(start.objects.iter().all(|o| o.on_table));
 
     // push+x on `a` moves it along +x by about the push distance and shoves `b` too.
+    let called = std::time::Instant::now();
     let out = c
         .apply_primitive(push(&world, "a", v1::Primitive::PushPosX))
         .await
@@ -129,7 +130,12 @@ async fn serves_health_and_pushes_objects_through_grpc() {
     assert!(b.x > 0.425 + 0.03, "b was not pushed along: {b:?}");
     let far = pose_of(&after, "far");
     assert!((far.x - 0.8).abs() < 1e-4 && (far.y - 0.6).abs() < 1e-4);
-    assert!(out.cpu_s > 0.0);
+    // The physics' thread time: some, and no more than the call took from here.
+    assert!(
+        out.cpu_s > 0.0 && out.cpu_s <= called.elapsed().as_secs_f64(),
+        "cpu_s {}",
+        out.cpu_s
+    );
 
     // rot+ turns `far` counter-clockwise.
     let d = c

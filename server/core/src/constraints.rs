@@ -537,8 +537,19 @@ mod tests {
 
     #[test]
     fn obstacles_may_overlap_each_other() {
+        // The two walls cross at (0.8, 0.85): no violation in itself, only what movable
+        // objects touch counts.
         let c = Constraints::new(&scene(), 0.01);
-        assert!(c.is_valid(&[Pose::new(0.2, 0.2, 0.0), Pose::new(0.2, 0.4, 0.0)]));
+        let in_the_corner = [Pose::new(0.2, 0.2, 0.0), Pose::new(0.87, 0.92, 0.0)];
+        assert!(c.violations(&in_the_corner).is_empty());
+        // 4 cm from both walls, the disk (5 cm) overlaps each of them — and that is all: the
+        // walls' own overlap is not a violation.
+        let on_both = [Pose::new(0.2, 0.2, 0.0), Pose::new(0.85, 0.90, 0.0)];
+        let overlap = |k| Violation::Overlap {
+            object: 1,
+            other: Other::Obstacle(k),
+        };
+        assert_eq!(c.violations(&on_both), vec![overlap(0), overlap(1)]);
     }
 
     #[test]
