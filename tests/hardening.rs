@@ -454,10 +454,12 @@ async fn planner_options_out_of_range_and_limits_get_their_codes() {
     };
     let server = start_planner_with(PlannerService::new(limits), Security::default()).await;
     let mut client = connect(&server.url).await.unwrap();
+    // Node-capped: the last request plans the same on a loaded machine.
     let good = plan_request(
         "tset3",
         v1::PlannerOptions {
-            budget_ms: 50,
+            budget_ms: 20_000,
+            max_nodes: 300,
             ..Default::default()
         },
     );
@@ -535,8 +537,21 @@ async fn planner_options_out_of_range_and_limits_get_their_codes() {
             "{prefix}: health"
         );
     }
+    // And it still plans, to the end: the last message is a solution that lowers the cost.
     let mut stream = client.plan(good).await.expect("still plans").into_inner();
-    while stream.message().await.expect("stream").is_some() {}
+    let mut last = None;
+    while let Some(u) = stream.message().await.expect("stream") {
+        last = u.update;
+    }
+    let Some(v1::plan_update::Update::Finished(f)) = last else {
+        panic!("the stream ended without PlanFinished: {last:?}");
+    };
+    assert_eq!(
+        f.status,
+        v1::PlannerStatus::ApproximateSolution as i32,
+        "{f:?}"
+    );
+    assert!(f.plan.expect("a plan").cost < f.initial_cost);
 }
 
 async fn wait_idle(service: &PlannerService, bound: Duration) -> Duration {
