@@ -233,8 +233,7 @@ impl Constraints {
     /// approach to the end.
     pub fn push_valid(&self, poses: &[Pose], i: usize, primitive: Primitive, to: &Pose) -> bool {
         let from = poses[i];
-        let near = self.near_motion(poses, i, &from, to);
-        if !self.pusher_clear_of(i, &from, primitive, poses, &near) {
+        if !self.pusher_clear(i, &from, primitive, poses) {
             return false;
         }
         let travel =
@@ -242,37 +241,8 @@ impl Constraints {
         let steps = (travel / MOTION_RESOLUTION).ceil().max(1.0) as usize;
         (1..=steps).all(|s| {
             let p = from.lerp(to, s as f64 / steps as f64);
-            self.on_table(i, &p)
-                && near.clear_of(
-                    |j| self.objects_overlap(i, &p, j, &poses[j]),
-                    |k| self.overlaps_obstacle(i, &p, k),
-                )
-                && self.pusher_clear_of(i, &p, primitive, poses, &near)
+            self.object_clear(i, &p, poses) && self.pusher_clear(i, &p, primitive, poses)
         }) && self.keeps_clearance(i, &from, to, poses)
-    }
-
-    /// The broad phase of a push's motion: the objects and obstacles that object `i` or the
-    /// pusher beside it can touch anywhere between `from` and `to`. Every point of either
-    /// stays within `reach` of the motion's midpoint — half the travel, plus the farthest the
-    /// pusher's far side gets from the object's origin — so nothing farther needs a test.
-    fn near_motion(&self, poses: &[Pose], i: usize, from: &Pose, to: &Pose) -> Near {
-        let body = &self.bodies[i];
-        let [hx, hy] = body.half_extents;
-        let reach = 0.5 * planar_distance(from, to)
-            + body.radius.max(hx.hypot(hy))
-            + 2.0 * self.pusher_radius;
-        let mid = from.lerp(to, 0.5);
-        Near {
-            objects: (0..poses.len())
-                .filter(|&j| j != i && within(&mid, &poses[j], reach + self.bodies[j].radius))
-                .collect(),
-            obstacles: (0..self.obstacles.len())
-                .filter(|&k| {
-                    let o = &self.obstacles[k];
-                    within(&mid, &o.pose, reach + o.radius)
-                })
-                .collect(),
-        }
     }
 
     /// True when object `i`, moved from `from` to `to`, ends at least the clearance from the
@@ -333,38 +303,20 @@ impl Constraints {
         primitive: Primitive,
         poses: &[Pose],
     ) -> bool {
-        let everything = Near {
-            objects: (0..poses.len()).filter(|&j| j != i).collect(),
-            obstacles: (0..self.obstacles.len()).collect(),
-        };
-        self.pusher_clear_of(i, pose, primitive, poses, &everything)
-    }
-
-    /// [`Self::pusher_clear`] against the objects and obstacles of `near` only.
-    fn pusher_clear_of(
-        &self,
-        i: usize,
-        pose: &Pose,
-        primitive: Primitive,
-        poses: &[Pose],
-        near: &Near,
-    ) -> bool {
         let body = &self.bodies[i];
         let [x, y] = pose.to_world(primitive.pusher_centre(&body.shape, self.pusher_radius));
         let at = Pose::new(x, y, 0.0);
         let r = self.pusher_radius;
-        near.clear_of(
-            |j| {
-                let q = &poses[j];
-                within(&at, q, r + self.bodies[j].radius)
-                    && intersects(&at, &self.pusher, q, &self.bodies[j].collider)
-            },
-            |k| {
-                let o = &self.obstacles[k];
-                within(&at, &o.pose, r + o.radius)
-                    && intersects(&at, &self.pusher, &o.pose, &o.collider)
-            },
-        )
+        let hits_object = poses.iter().enumerate().any(|(j, q)| {
+            j != i
+                && within(&at, q, r + self.bodies[j].radius)
+                && intersects(&at, &self.pusher, q, &self.bodies[j].collider)
+        });
+        let hits_obstacle = self.obstacles.iter().any(|o| {
+            within(&at, &o.pose, r + o.radius)
+                && intersects(&at, &self.pusher, &o.pose, &o.collider)
+        });
+        !hits_object && !hits_obstacle
     }
 
     /// Penetrations of object `i` at `pose` into the others and the obstacles, each as
@@ -410,19 +362,6 @@ impl Constraints {
             probe(Other::Obstacle(k), &o.pose, &o.collider, o.radius);
         }
         out
-    }
-}
-
-/// The objects and obstacles near a motion, by index (see [`Constraints::push_valid`]).
-struct Near {
-    objects: Vec<usize>,
-    obstacles: Vec<usize>,
-}
-
-impl Near {
-    /// True when no near object hits (`object(j)`) and no near obstacle hits (`obstacle(k)`).
-    fn clear_of(&self, object: impl Fn(usize) -> bool, obstacle: impl Fn(usize) -> bool) -> bool {
-        !self.objects.iter().any(|&j| object(j)) && !self.obstacles.iter().any(|&k| obstacle(k))
     }
 }
 
