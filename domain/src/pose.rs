@@ -15,8 +15,9 @@ pub struct Pose {
     pub theta: f64,
 }
 
-/// A displacement (dx, dy, dθ) in an object's own frame at the start of a push (Eq. 8).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+/// A displacement (dx, dy, dθ) in an object's own frame at the start of a push (Eq. 8): what
+/// the planner's models predict and what the sim's camera reports.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Displacement {
     /// Along the object's own x axis (m).
     pub dx: f64,

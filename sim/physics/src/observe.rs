@@ -8,40 +8,9 @@ use serde::{Deserialize, Serialize};
 use crate::geometry::wrap_angle;
 use crate::scene::Pose2;
 
-/// A displacement `(dx, dy, dtheta)` in the object's own frame at the start of a push.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct Displacement {
-    /// Along the object's own x axis at the start, meters.
-    pub dx: f64,
-    /// Along the object's own y axis at the start, meters.
-    pub dy: f64,
-    /// Change of heading, radians counter-clockwise, wrapped into `(-pi, pi]`.
-    pub dtheta: f64,
-}
-
-impl Displacement {
-    /// The displacement that takes `before` to `after`, expressed in `before`'s frame (Eq. 8):
-    /// the inverse of the planar prediction `x' = x + cos(theta) dx - sin(theta) dy`, ….
-    pub fn between(before: Pose2, after: Pose2) -> Self {
-        let (s, c) = before.theta.sin_cos();
-        let (ex, ey) = (after.x - before.x, after.y - before.y);
-        Self {
-            dx: c * ex + s * ey,
-            dy: -s * ex + c * ey,
-            dtheta: wrap_angle(after.theta - before.theta),
-        }
-    }
-
-    /// Applies this displacement to a pose (the forward model of the scenario format).
-    pub fn apply(&self, pose: Pose2) -> Pose2 {
-        let (s, c) = pose.theta.sin_cos();
-        Pose2::new(
-            pose.x + c * self.dx - s * self.dy,
-            pose.y + s * self.dx + c * self.dy,
-            pose.theta + self.dtheta,
-        )
-    }
-}
+/// A displacement `(dx, dy, dtheta)` in the object's own frame at the start of a push (Eq. 8):
+/// the domain's, computed with [`Pose2::displacement_to`].
+pub use taskspace_domain::Displacement;
 
 /// One object as the camera sees it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -117,14 +86,14 @@ mod tests {
     use super::*;
 
     #[test]
-    fn displacement_is_in_the_start_frame_and_inverts_apply() {
+    fn displacement_is_in_the_start_frame_and_inverts_compose() {
         let before = Pose2::new(1.0, 1.0, std::f64::consts::FRAC_PI_2);
         let after = Pose2::new(1.0, 1.05, std::f64::consts::FRAC_PI_2 + 0.1);
-        let d = Displacement::between(before, after);
+        let d = before.displacement_to(&after);
         assert!(
             (d.dx - 0.05).abs() < 1e-12 && d.dy.abs() < 1e-12 && (d.dtheta - 0.1).abs() < 1e-12
         );
-        let back = d.apply(before);
+        let back = before.compose(&d);
         assert!((back.x - after.x).abs() < 1e-12 && (back.y - after.y).abs() < 1e-12);
     }
 

@@ -505,7 +505,7 @@ impl World {
         let cpu_s = started.elapsed().as_secs_f64();
         let observation = self.observe();
         let displacement =
-            report.map(|(i, before)| Displacement::between(before, observation.objects[i].pose));
+            report.map(|(i, before)| before.displacement_to(&observation.objects[i].pose));
         Ok(PushOutcome {
             displacement,
             observation,
