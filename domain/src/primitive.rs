@@ -113,6 +113,8 @@ mod tests {
         assert_eq!(Primitive::PushNegY.contact(&s), ([0.0, 0.1], [0.0, -1.0]));
         let (c, d) = Primitive::RotPos.contact(&s);
         assert!((c[0] - 0.16).abs() < 1e-12 && c[1] == -0.1 && d == [0.0, 1.0]);
+        let (c, d) = Primitive::RotNeg.contact(&s);
+        assert!((c[0] - 0.16).abs() < 1e-12 && c[1] == 0.1 && d == [0.0, -1.0]);
         let p = Primitive::PushPosX.pusher_centre(&s, 0.01);
         assert!((p[0] + 0.21).abs() < 1e-12 && p[1] == 0.0);
     }

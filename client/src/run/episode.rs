@@ -50,6 +50,7 @@ pub(super) struct Episode<'a> {
     /// the loop to a target).
     target: BTreeMap<String, Pose>,
     target_cost: f64,
+    /// True once a plan has committed the loop to a target.
     committed: bool,
     /// The record (index into `plans`) of the plan being executed.
     executing: usize,

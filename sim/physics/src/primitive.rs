@@ -38,20 +38,6 @@ mod tests {
     use super::*;
 
     #[test]
-    fn contacts_are_the_domain_s_fig_5() {
-        let s = Shape::Box {
-            length: 0.2,
-            width: 0.1,
-        };
-        assert_eq!(Primitive::PushPosX.contact(&s), ([-0.1, 0.0], [1.0, 0.0]));
-        assert_eq!(Primitive::PushNegY.contact(&s), ([0.0, 0.05], [0.0, -1.0]));
-        let (p, d) = Primitive::RotPos.contact(&s);
-        assert!((p[0] - 0.08).abs() < 1e-12 && p[1] == -0.05 && d == [0.0, 1.0]);
-        let (p, d) = Primitive::RotNeg.contact(&s);
-        assert!((p[0] - 0.08).abs() < 1e-12 && p[1] == 0.05 && d == [0.0, -1.0]);
-    }
-
-    #[test]
     fn tip_path_starts_before_the_face_in_the_table_frame() {
         let s = Shape::Box {
             length: 0.2,
