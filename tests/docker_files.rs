@@ -1,1236 +1,549 @@
-//! What can be checked about the container files without a Docker engine (the compose file
-//! is read with a YAML crate).
-//!
-//! - Every command line in `docker-compose.yml` (service commands, healthcheck tests) and in
-//!   the Dockerfile's CMD / HEALTHCHECK / ENTRYPOINT is accepted by its binary's own clap
-//!   definition (`Cli::try_parse_from`, exported from each binary's library).
-//! - Ports and service names agree between the compose file, the Dockerfile's EXPOSE, the
-//!   listen addresses, the health probes and the demo's URLs.
-//! - Every path the Dockerfile COPYs exists in the build context and is not excluded by
-//!   `.dockerignore`; every workspace member's sources reach the build; `target/` stays out.
-//! - `scripts/compose-local.sh` runs the same commands as the compose file, with the container
-//!   addresses mapped to loopback.
-//! - The image's ENTRYPOINT is `docker/entrypoint.sh`, which `exec`s its command: as given when
-//!   started as non-root, as the owner of the report folder when started as root (run here on
-//!   the host: for real as root, with `setpriv`; else the non-root path only); the compose demo
-//!   starts as root by default so that its report belongs to the owner of ./out.
-//! - The Dockerfile needs no registry frontend (no `# syntax=` line), ships binaries without
-//!   debug info, and adds its user without `--system`.
+//! What can be checked about the container files without a Docker engine (the Dockerfile is
+//! read with a BuildKit-compatible parser, the compose file with a YAML crate):
+//! - every command line of `docker-compose.yml` (commands, healthcheck tests) and of the
+//!   Dockerfile (CMD, HEALTHCHECK, ENTRYPOINT) is accepted by its binary's own clap definition
+//!   (`Cli::try_parse_from`, exported from each binary's library);
+//! - ports and service names agree between the compose file, the Dockerfile's EXPOSE, the
+//!   listen addresses, the health probes and the demo's URLs;
+//! - every path the Dockerfile COPYs is in the build context and not excluded by
+//!   `.dockerignore`; every workspace member's sources reach the build; `target/` stays out;
+//! - `scripts/compose-local.sh` runs the compose file's commands, on loopback addresses;
+//! - the image's ENTRYPOINT, `docker/entrypoint.sh`, `exec`s its command: as given when started
+//!   as non-root, as the owner of the report folder when started as root (run here: for real as
+//!   root, with `setpriv`, else the non-root path only); the compose demo starts as root;
+//! - the Dockerfile has no `# syntax=` line, strips debug info, adds its user without `--system`.
 
+use globset::{GlobBuilder, GlobMatcher};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const BINARIES: [&str; 3] = ["taskspace", "taskspace-planner", "taskspace-sim"];
+/// The servers: compose service, binary, port (the README's and the scripts'), the demo's flag.
+const SERVERS: [(&str, &str, u16, &str); 2] = [
+    ("planner", "taskspace-planner", 50051, "--planner"),
+    ("sim", "taskspace-sim", 50052, "--sim"),
+];
 /// The image's ENTRYPOINT, on PATH in the image, and the script it is copied from.
 const ENTRYPOINT: &str = "taskspace-entrypoint";
 const ENTRYPOINT_SRC: &str = "docker/entrypoint.sh";
-
-fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("tests/ has a parent")
-        .to_path_buf()
-}
+/// The workspace: the build context, and where the paths below are relative to.
+const ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
 
 fn read(rel: &str) -> String {
-    let p = workspace().join(rel);
+    let p = Path::new(ROOT).join(rel);
     std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("reading {}: {e}", p.display()))
 }
-
-// ---------------------------------------------------------------------------------------------
-// The binaries' command lines
 
 /// Checks an exec-form command line (`[BIN, ARG...]`) with the binary's own clap definition,
 /// exported from its library: what the binary would accept, without building or running it.
 fn check_argv(argv: &[String]) -> Result<(), String> {
     use clap::Parser;
-    let bin = argv.first().ok_or("empty command")?.as_str();
-    let parsed = match bin {
+    let parsed = match argv.first().ok_or("no command")?.as_str() {
         "taskspace" => taskspace_client::cli::Cli::try_parse_from(argv).map(drop),
         "taskspace-planner" => taskspace_server::cli::Cli::try_parse_from(argv).map(drop),
         "taskspace-sim" => taskspace_sim::cli::Cli::try_parse_from(argv).map(drop),
-        _ => {
-            return Err(format!(
-                "{argv:?}: `{bin}` is not one of the image's binaries {BINARIES:?}"
-            ));
-        }
+        bin => return Err(format!("{argv:?}: `{bin}` is not one of {BINARIES:?}")),
     };
     parsed.map_err(|e| format!("{argv:?}: clap refuses it: {e}"))
 }
 
-// ---------------------------------------------------------------------------------------------
-// The Dockerfile
-
-#[derive(Debug, Default)]
+// The Dockerfile ------------------------------------------------------------------------------
+#[derive(Default)]
 struct Stage {
     from: String,
     name: Option<String>,
-    workdir: String,
-    /// (sources, destination as written, workdir at that point) of COPYs from the context.
-    copies: Vec<(Vec<String>, String, String)>,
+    workdir: PathBuf,
+    /// COPYs from the build context: (source, destination made absolute).
+    copies: Vec<(String, PathBuf)>,
     copies_from_stages: Vec<String>,
     runs: Vec<String>,
-    expose: Vec<u16>,
+    expose: Vec<String>,
     user: Option<String>,
-    cmd: Option<Vec<String>>,
-    entrypoint: Option<Vec<String>>,
-    healthcheck: Option<Vec<String>>,
+    cmd: Vec<String>,
+    entrypoint: Vec<String>,
+    healthcheck: Vec<String>,
 }
 
-fn exec_form(rest: &str, what: &str) -> Vec<String> {
-    let rest = rest.trim();
-    assert!(
-        rest.starts_with('['),
-        "Dockerfile {what} must be in exec form (a JSON array) so it can be checked: {rest}"
-    );
-    let v: serde_json::Value =
-        serde_json::from_str(rest).unwrap_or_else(|e| panic!("Dockerfile {what} {rest}: {e}"));
-    v.as_array()
-        .unwrap_or_else(|| panic!("Dockerfile {what}: not an array"))
-        .iter()
-        .map(|x| {
-            x.as_str()
-                .unwrap_or_else(|| panic!("Dockerfile {what}: not a string: {x}"))
-                .to_string()
-        })
-        .collect()
-}
-
-fn parse_dockerfile(text: &str) -> Vec<Stage> {
-    let mut logical = Vec::new();
-    let mut cur = String::new();
-    for line in text.lines() {
-        let t = line.trim();
-        if cur.is_empty() && (t.is_empty() || t.starts_with('#')) {
-            continue;
-        }
-        if !cur.is_empty() && t.starts_with('#') {
-            continue;
-        }
-        match t.strip_suffix('\\') {
-            Some(head) => {
-                cur.push_str(head);
-                cur.push(' ');
-            }
-            None => {
-                cur.push_str(t);
-                logical.push(std::mem::take(&mut cur));
-            }
-        }
-    }
-    assert!(cur.is_empty(), "Dockerfile ends inside a continued line");
+/// The Dockerfile's earlier stages and its runtime (last) stage.
+fn dockerfile() -> (Vec<Stage>, Stage) {
+    use parse_dockerfile::{Command as C, HealthcheckArguments as H, Instruction as I, Source};
+    let text = read("Dockerfile");
+    let file = parse_dockerfile::parse(&text).expect("the Dockerfile parses");
+    // A `# syntax=` line makes BuildKit pull its frontend from a registry (built-in: RUN --mount).
+    let syntax = file.parser_directives.syntax.as_ref();
+    assert!(syntax.is_none(), "Dockerfile: a `# syntax=` line");
+    let word = |s: &parse_dockerfile::UnescapedString| s.value.to_string();
+    // A command as Docker runs it: the exec form as is, the shell form as `/bin/sh -c TEXT`.
+    let argv = |c: &C| match c {
+        C::Exec(v) => v.value.iter().map(word).collect(),
+        C::Shell(s) => vec!["/bin/sh".into(), "-c".into(), s.value.replace("\\\n", " ")],
+        other => panic!("Dockerfile: {other:?}"),
+    };
+    let path = |p: &Source| match p {
+        Source::Path(p) => word(p),
+        _ => panic!("Dockerfile: COPY of a here-document"),
+    };
     let mut stages: Vec<Stage> = Vec::new();
-    for l in logical {
-        let (ins, rest) = l.split_once(' ').unwrap_or((&l, ""));
-        let ins = ins.to_ascii_uppercase();
-        if ins == "FROM" {
-            let toks: Vec<&str> = rest.split_whitespace().collect();
-            let name = match toks.as_slice() {
-                [_, as_, n] if as_.eq_ignore_ascii_case("as") => Some(n.to_string()),
-                [_] => None,
-                _ => panic!("Dockerfile: FROM {rest}: unexpected form"),
-            };
-            stages.push(Stage {
-                from: toks[0].to_string(),
-                name,
-                workdir: "/".into(),
-                ..Stage::default()
-            });
-            continue;
-        }
-        let s = stages
-            .last_mut()
-            .unwrap_or_else(|| panic!("Dockerfile: {ins} before FROM"));
-        match ins.as_str() {
-            "WORKDIR" => {
-                let w = rest.trim();
-                s.workdir = if w.starts_with('/') {
-                    w.to_string()
-                } else {
-                    format!("{}/{w}", s.workdir.trim_end_matches('/'))
-                };
-            }
-            "COPY" | "ADD" => {
-                assert_eq!(ins, "COPY", "Dockerfile: use COPY, not ADD");
-                let mut toks: Vec<String> = Vec::new();
-                let mut from = None;
-                for t in rest.split_whitespace() {
-                    if let Some(f) = t.strip_prefix("--from=") {
-                        from = Some(f.to_string());
-                    } else if t.starts_with("--") {
-                        // --chown, --chmod, --link: no effect on what is read.
-                    } else {
-                        toks.push(t.to_string());
+    for st in file.stages() {
+        let mut s = Stage {
+            from: word(&st.from.image),
+            name: st.from.as_.as_ref().map(|(_, n)| word(n)),
+            workdir: "/".into(),
+            ..Stage::default()
+        };
+        for i in st.instructions {
+            match i {
+                I::Workdir(w) => s.workdir = s.workdir.join(word(&w.arguments)),
+                I::Add(_) => panic!("Dockerfile: use COPY, not ADD"),
+                I::Copy(c) => {
+                    let dest = s.workdir.join(word(&c.dest));
+                    let src = c.src.iter().map(|p| (path(p), dest.clone()));
+                    match c.options.iter().find(|f| f.name.value == "from") {
+                        Some(f) => s.copies_from_stages.extend(f.value.as_ref().map(word)),
+                        None => s.copies.extend(src),
                     }
                 }
-                assert!(
-                    toks.len() >= 2 && !toks[0].starts_with('['),
-                    "Dockerfile: COPY {rest}: use `COPY SRC... DEST`"
-                );
-                let dest = toks.pop().expect("two tokens");
-                match from {
-                    Some(f) => s.copies_from_stages.push(f),
-                    None => s.copies.push((toks, dest, s.workdir.clone())),
-                }
+                I::Run(r) => s.runs.push(argv(&r.arguments).join(" ")),
+                I::Expose(e) => s.expose.extend(e.arguments.iter().map(word)),
+                I::User(u) => s.user = Some(word(&u.arguments)),
+                I::Cmd(c) => s.cmd = argv(&c.arguments),
+                I::Entrypoint(e) => s.entrypoint = argv(&e.arguments),
+                I::Healthcheck(h) => match &h.arguments {
+                    H::Cmd { arguments, .. } => s.healthcheck = argv(arguments),
+                    _ => s.healthcheck.clear(),
+                },
+                _ => {}
             }
-            "RUN" => s.runs.push(rest.to_string()),
-            "EXPOSE" => s.expose.extend(rest.split_whitespace().map(|p| {
-                p.trim_end_matches("/tcp")
-                    .parse::<u16>()
-                    .unwrap_or_else(|e| panic!("Dockerfile: EXPOSE {p}: {e}"))
-            })),
-            "USER" => s.user = Some(rest.trim().to_string()),
-            "CMD" => s.cmd = Some(exec_form(rest, "CMD")),
-            "ENTRYPOINT" => s.entrypoint = Some(exec_form(rest, "ENTRYPOINT")),
-            "HEALTHCHECK" => {
-                let at = rest
-                    .find(" CMD ")
-                    .map(|i| i + 1)
-                    .or_else(|| rest.starts_with("CMD ").then_some(0))
-                    .unwrap_or_else(|| panic!("Dockerfile: HEALTHCHECK {rest}: no CMD"));
-                s.healthcheck = Some(exec_form(&rest[at + 4..], "HEALTHCHECK CMD"));
-            }
-            _ => {}
         }
+        stages.push(s);
     }
     assert!(stages.len() >= 2, "the Dockerfile must be multi-stage");
-    stages
+    let run = stages.pop().expect("stages");
+    (stages, run)
 }
 
-fn dockerfile() -> Vec<Stage> {
-    parse_dockerfile(&read("Dockerfile"))
-}
-
-/// The runtime stage's main command: ENTRYPOINT + CMD, except that the image's own wrapper
-/// ENTRYPOINT (which `exec`s its arguments; see `the_entrypoint_*`) is left out, so what is
-/// checked against the binaries is the command it runs.
+/// The runtime's ENTRYPOINT + CMD, less the image's own wrapper ENTRYPOINT (which `exec`s its
+/// arguments; see `the_entrypoint_*`): the command checked against the binaries.
 fn main_command(run: &Stage) -> Vec<String> {
-    let mut main = match &run.entrypoint {
-        Some(e) if e.len() == 1 && e[0] == ENTRYPOINT => Vec::new(),
-        Some(e) => e.clone(),
-        None => Vec::new(),
-    };
-    main.extend(run.cmd.clone().unwrap_or_default());
-    main
+    let wrapper = usize::from(run.entrypoint == [ENTRYPOINT]);
+    [&run.entrypoint[wrapper..], &run.cmd].concat()
 }
 
-// ---------------------------------------------------------------------------------------------
-// .dockerignore (moby's rules: paths relative to the context, `*` `?` within a segment, `**`
-// any number of segments, `!` re-includes, the last matching pattern wins, and a pattern that
-// matches a folder excludes everything in it).
+// .dockerignore -------------------------------------------------------------------------------
+// moby's rules: paths relative to the context, `*` `?` within a segment, `**` any number of
+// segments, `!` re-includes, the last matching pattern wins, and a pattern that matches a folder
+// excludes everything in it. globset matches one pattern; the rest is here.
+struct Ignore(Vec<(bool, GlobMatcher)>);
 
-struct Ignore(Vec<(bool, Vec<String>)>);
-
-fn glob_segment(p: &[u8], s: &[u8]) -> bool {
-    match (p.first(), s.first()) {
-        (None, None) => true,
-        (Some(b'*'), _) => glob_segment(&p[1..], s) || (!s.is_empty() && glob_segment(p, &s[1..])),
-        (Some(b'?'), Some(_)) => glob_segment(&p[1..], &s[1..]),
-        (Some(a), Some(b)) if a == b => glob_segment(&p[1..], &s[1..]),
-        _ => false,
-    }
-}
-
-fn glob_path(p: &[String], s: &[&str]) -> bool {
-    match p.first() {
-        None => s.is_empty(),
-        Some(x) if x == "**" => glob_path(&p[1..], s) || (!s.is_empty() && glob_path(p, &s[1..])),
-        Some(x) => {
-            !s.is_empty()
-                && glob_segment(x.as_bytes(), s[0].as_bytes())
-                && glob_path(&p[1..], &s[1..])
-        }
-    }
+/// A path or pattern as moby cleans it: no leading `/`, no `.` or empty segments.
+fn clean(p: &str) -> String {
+    let segments = p.split('/').filter(|s| !s.is_empty() && *s != ".");
+    segments.collect::<Vec<_>>().join("/")
 }
 
 impl Ignore {
     fn parse(text: &str) -> Ignore {
-        Ignore(
-            text.lines()
-                .map(str::trim)
-                .filter(|l| !l.is_empty() && !l.starts_with('#'))
-                .map(|l| {
-                    let (neg, p) = match l.strip_prefix('!') {
-                        Some(p) => (true, p.trim()),
-                        None => (false, l),
-                    };
-                    let segs = p
-                        .trim_start_matches('/')
-                        .split('/')
-                        .filter(|s| !s.is_empty() && *s != ".")
-                        .map(String::from)
-                        .collect();
-                    (neg, segs)
-                })
-                .collect(),
-        )
+        let lines = text.lines().map(str::trim);
+        let lines = lines.filter(|l| !l.is_empty() && !l.starts_with('#'));
+        let pattern = |l: &str| {
+            let (neg, p) = l.strip_prefix('!').map_or((false, l), |p| (true, p.trim()));
+            let glob = GlobBuilder::new(&clean(p)).literal_separator(true).build();
+            (neg, glob.expect(".dockerignore: a glob").compile_matcher())
+        };
+        Ignore(lines.map(pattern).collect())
     }
     fn excluded(&self, rel: &str) -> bool {
-        let segs: Vec<&str> = rel
-            .split('/')
-            .filter(|s| !s.is_empty() && *s != ".")
-            .collect();
-        let mut out = false;
-        for (neg, pat) in &self.0 {
-            if (1..=segs.len()).any(|k| glob_path(pat, &segs[..k])) {
-                out = !neg;
+        let path = clean(rel);
+        let hit = |m: &GlobMatcher| Path::new(&path).ancestors().any(|a| m.is_match(a));
+        let last = self.0.iter().rev().find(|(_, m)| hit(m));
+        last.is_some_and(|(neg, _)| !neg)
+    }
+    /// Asserts what it excludes and keeps (paths separated by spaces).
+    fn assert(&self, excluded: &str, kept: &str) {
+        for (paths, out) in [(excluded, true), (kept, false)] {
+            for p in paths.split_whitespace() {
+                assert_eq!(self.excluded(p), out, ".dockerignore excludes {p}?");
             }
         }
-        out
     }
 }
 
-/// Every file under `dir` (relative to the workspace), skipping any `target` folder.
+/// Every file under `rel`, skipping any `target` folder.
 fn files_under(rel: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut stack = vec![rel.trim_end_matches('/').to_string()];
-    while let Some(d) = stack.pop() {
-        let p = workspace().join(&d);
-        if p.is_file() {
-            out.push(d);
-            continue;
-        }
-        for e in std::fs::read_dir(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display())) {
-            let e = e.expect("dir entry");
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name == "target" {
-                continue;
-            }
-            stack.push(format!("{d}/{name}"));
-        }
-    }
-    out
+    let Ok(entries) = std::fs::read_dir(Path::new(ROOT).join(rel)) else {
+        return vec![rel.into()];
+    };
+    let names = entries.map(|e| e.expect("entry").file_name().to_string_lossy().into_owned());
+    let under = |n| files_under(&format!("{rel}/{n}"));
+    names.filter(|n| n != "target").flat_map(under).collect()
 }
 
-/// The workspace members listed in the root Cargo.toml.
-fn workspace_members() -> Vec<String> {
-    let text = read("Cargo.toml");
-    let start = text.find("members").expect("Cargo.toml lists members");
-    let open = start + text[start..].find('[').expect("members = [");
-    let close = open + text[open..].find(']').expect("members = [...]");
-    text[open + 1..close]
-        .split(',')
-        .map(|m| m.trim().trim_matches('"').to_string())
-        .filter(|m| !m.is_empty())
-        .collect()
-}
-
-// ---------------------------------------------------------------------------------------------
-// The compose file, read into what the checks need
-
+// The compose file ----------------------------------------------------------------------------
+// Read in the forms the checks need (exec-form `command` lists, `["CMD", ...]` health tests,
+// long-form `depends_on`): any other form fails to read.
+#[derive(serde::Deserialize, Default)]
+#[serde(default)]
 struct Service {
-    name: String,
-    argv: Vec<String>,
-    health: Option<Vec<String>>,
-    health_disabled: bool,
-    ports: Vec<(u16, u16)>,
-    volumes: Vec<(String, String)>,
-    depends_healthy: Vec<String>,
-    build: Option<String>,
-    image: Option<String>,
-    user: Option<String>,
-}
-
-/// docker-compose.yml as far as these checks read it (a YAML crate reads the file).
-#[derive(serde::Deserialize)]
-struct ComposeFile {
-    services: BTreeMap<String, ComposeService>,
-}
-
-#[derive(serde::Deserialize)]
-struct ComposeService {
-    command: Option<serde_yaml_ng::Value>,
-    healthcheck: Option<Healthcheck>,
-    #[serde(default)]
+    command: Vec<String>,
+    healthcheck: Healthcheck,
     ports: Vec<String>,
-    #[serde(default)]
     volumes: Vec<String>,
-    depends_on: Option<serde_yaml_ng::Value>,
+    depends_on: BTreeMap<String, BTreeMap<String, String>>,
     build: Option<String>,
     image: Option<String>,
     user: Option<String>,
 }
 
-#[derive(serde::Deserialize)]
+#[derive(serde::Deserialize, Default)]
+#[serde(default)]
 struct Healthcheck {
     test: Option<Vec<String>>,
-    #[serde(default)]
     disable: bool,
 }
 
-fn compose() -> Vec<Service> {
-    let file: ComposeFile = serde_yaml_ng::from_str(&read("docker-compose.yml"))
-        .unwrap_or_else(|e| panic!("docker-compose.yml: {e}"));
-    file.services
-        .into_iter()
-        .map(|(name, s)| service(name, s))
-        .collect()
+fn compose() -> BTreeMap<String, Service> {
+    let text = read("docker-compose.yml");
+    let file: serde_yaml_ng::Value = serde_yaml_ng::from_str(&text).expect("YAML");
+    let services = file["services"].clone();
+    serde_yaml_ng::from_value(services).expect("docker-compose.yml services")
 }
 
-/// One compose service, checked for the forms these tests need (exec-form commands, `CMD`
-/// health tests, long-form `depends_on`).
-fn service(name: String, s: ComposeService) -> Service {
-    let argv: Vec<String> = match s.command {
-        Some(c @ serde_yaml_ng::Value::Sequence(_)) => {
-            serde_yaml_ng::from_value(c).unwrap_or_else(|e| panic!("service {name}: command: {e}"))
-        }
-        Some(other) => panic!(
-            "service {name}: command must be an exec-form list so it can be checked, got {other:?}"
-        ),
-        None => panic!("service {name}: no command (the image's CMD is the planner's)"),
-    };
-    let health_disabled = s.healthcheck.as_ref().is_some_and(|h| h.disable);
-    let health = s.healthcheck.and_then(|h| h.test).map(|v| {
-        assert_eq!(
-            v.first().map(String::as_str),
-            Some("CMD"),
-            "service {name}: healthcheck.test must be [\"CMD\", ...] so it can be checked"
-        );
-        v[1..].to_vec()
-    });
-    let port = |p: &String| {
-        // [IP:]HOST:CONTAINER
-        let (h, c) = p
-            .rsplit_once(':')
-            .map(|(ip_h, c)| (ip_h.rsplit(':').next().unwrap_or(ip_h), c))
-            .unwrap_or_else(|| panic!("service {name}: port {p} must be [IP:]HOST:CONTAINER"));
-        let num = |x: &str| {
-            x.trim_end_matches("/tcp")
-                .parse::<u16>()
-                .unwrap_or_else(|e| panic!("service {name}: port {p}: {e}"))
-        };
-        (num(h), num(c))
-    };
-    let volume = |v: &String| {
-        let (host, container) = v
-            .split_once(':')
-            .unwrap_or_else(|| panic!("service {name}: volume {v} must be HOST:CONTAINER"));
-        let container = container.split(':').next().unwrap_or(container);
-        (host.to_string(), container.to_string())
-    };
-    let depends_healthy = match s.depends_on {
-        None => Vec::new(),
-        Some(serde_yaml_ng::Value::Mapping(m)) => m
-            .iter()
-            .filter(|(_, c)| c.get("condition").and_then(|c| c.as_str()) == Some("service_healthy"))
-            .filter_map(|(k, _)| k.as_str().map(String::from))
-            .collect(),
-        Some(_) => panic!("service {name}: depends_on must be the long form with conditions"),
-    };
-    Service {
-        argv,
-        health,
-        health_disabled,
-        ports: s.ports.iter().map(port).collect(),
-        volumes: s.volumes.iter().map(volume).collect(),
-        depends_healthy,
-        build: s.build,
-        image: s.image,
-        user: s.user,
-        name,
+impl Service {
+    /// Its command, then its own health probe (its healthcheck test less the `CMD`) if any.
+    fn command_lines(&self) -> Vec<&[String]> {
+        let cmd = ["CMD".to_string()];
+        let test = self.healthcheck.test.as_deref();
+        let probe = test.map(|t| t.strip_prefix(&cmd).expect("test: [\"CMD\", ...]"));
+        [&self.command[..]].into_iter().chain(probe).collect()
+    }
+    /// The host path of the volume mounted at `container`.
+    fn mount(&self, container: &str) -> Option<&str> {
+        let mut mounts = self.volumes.iter().filter_map(|v| v.split_once(':'));
+        let (host, _) = mounts.find(|(_, c)| c.split(':').next() == Some(container))?;
+        Some(host.trim_end_matches('/'))
     }
 }
 
-/// The value of `--flag VALUE` or `--flag=VALUE` in an argument list.
-fn flag<'a>(argv: &'a [String], name: &str) -> Option<&'a str> {
-    argv.iter().enumerate().find_map(|(i, a)| {
-        if a == name {
-            argv.get(i + 1).map(String::as_str)
-        } else {
-            a.strip_prefix(name).and_then(|r| r.strip_prefix('='))
-        }
-    })
+/// The value of `--flag VALUE` or `--flag=VALUE` in an argument list, which must have it.
+fn flag<'a>(argv: &'a [String], name: &str) -> &'a str {
+    let value = |(i, a): (usize, &'a String)| match a.strip_prefix(name)? {
+        "" => argv.get(i + 1).map(String::as_str),
+        rest => rest.strip_prefix('='),
+    };
+    let value = argv.iter().enumerate().find_map(value);
+    value.unwrap_or_else(|| panic!("{argv:?} has no {name}"))
 }
 
 /// `HOST:PORT` or `http://HOST:PORT` → (host, port).
-fn host_port(addr: &str) -> (String, u16) {
-    let a = addr
-        .strip_prefix("http://")
-        .or_else(|| addr.strip_prefix("https://"))
-        .unwrap_or(addr)
-        .trim_end_matches('/');
-    let (h, p) = a
-        .rsplit_once(':')
-        .unwrap_or_else(|| panic!("{addr}: no port"));
-    (
-        h.to_string(),
-        p.parse().unwrap_or_else(|e| panic!("{addr}: {e}")),
-    )
+fn host_port(addr: &str) -> (&str, u16) {
+    let a = addr.split_once("://").map_or(addr, |(_, a)| a);
+    let (h, p) = a.trim_end_matches('/').rsplit_once(':').unwrap_or((a, ""));
+    (h, p.parse().unwrap_or_else(|e| panic!("{addr}: {e}")))
 }
 
-/// The port a server command listens on.
-fn listen_port(argv: &[String]) -> Option<u16> {
-    flag(argv, "--listen").map(|l| host_port(l).1)
+/// `$VAR`, `${VAR}` and `${VAR:-default}` (the default when VAR is unset) from `vars`, as sh and
+/// compose substitute them; unknown variables are kept.
+fn expand(s: &str, vars: &BTreeMap<String, String>) -> String {
+    shellexpand::env_with_context_no_errors(s, |v| vars.get(v)).into_owned()
 }
-
-// ---------------------------------------------------------------------------------------------
-// The checks
 
 #[test]
 fn every_command_line_is_accepted_by_its_binary() {
-    let mut problems = Vec::new();
-    let mut checked = 0;
-    for s in compose() {
-        for argv in std::iter::once(&s.argv).chain(s.health.as_ref()) {
-            checked += 1;
-            if let Err(e) = check_argv(argv) {
-                problems.push(format!("docker-compose.yml service {}: {e}", s.name));
-            }
-        }
+    let (_, run) = dockerfile();
+    let check = |what: &str, argv: &[String]| check_argv(argv).map_err(|e| format!("{what}: {e}"));
+    let mut results = vec![check("Dockerfile CMD/ENTRYPOINT", &main_command(&run))];
+    results.push(check("Dockerfile HEALTHCHECK", &run.healthcheck));
+    for (name, s) in &compose() {
+        let what = format!("docker-compose.yml service {name}");
+        results.extend(s.command_lines().into_iter().map(|l| check(&what, l)));
     }
-    let stages = dockerfile();
-    let run = stages.last().expect("a stage");
-    let main = main_command(run);
-    assert!(
-        !main.is_empty(),
-        "the runtime stage has no CMD / ENTRYPOINT"
-    );
-    for (what, argv) in [
-        ("CMD/ENTRYPOINT", Some(main)),
-        ("HEALTHCHECK", run.healthcheck.clone()),
-    ] {
-        let argv = argv.unwrap_or_else(|| panic!("the runtime stage has no {what}"));
-        checked += 1;
-        if let Err(e) = check_argv(&argv) {
-            problems.push(format!("Dockerfile {what}: {e}"));
-        }
-    }
-    assert!(problems.is_empty(), "{}", problems.join("\n"));
-    assert!(checked >= 7, "only {checked} command lines found");
+    assert!(results.len() >= 7, "{} command lines only", results.len());
+    let errors: Vec<String> = results.into_iter().filter_map(Result::err).collect();
+    assert!(errors.is_empty(), "{}", errors.join("\n"));
 }
 
 #[test]
-fn health_checks_use_the_probe_of_the_binary_they_watch() {
-    let stages = dockerfile();
-    let run = stages.last().expect("a stage");
-    let main = main_command(run);
-    let image_health = run.healthcheck.clone().expect("Dockerfile HEALTHCHECK");
-    let check = |who: &str, server: &[String], probe: &[String]| {
-        assert_eq!(
-            probe.first(),
-            server.first(),
-            "{who}: the health probe must be the served binary's own (each checks its own service name)"
-        );
-        assert_eq!(
-            probe.get(1).map(String::as_str),
-            Some("probe"),
-            "{who}: {probe:?} is not a probe"
-        );
-        let (host, port) = host_port(
-            flag(probe, "--addr").unwrap_or_else(|| panic!("{who}: probe without --addr")),
-        );
-        assert!(
-            host == "127.0.0.1" || host == "localhost",
-            "{who}: a healthcheck runs inside the container: probe 127.0.0.1, not {host}"
-        );
-        assert_eq!(
-            Some(port),
-            listen_port(server),
-            "{who}: the probe's port is not the one {server:?} listens on"
-        );
-    };
-    check("Dockerfile", &main, &image_health);
-    for s in compose() {
-        match (&s.health, s.health_disabled) {
-            (Some(h), _) => check(&format!("service {}", s.name), &s.argv, h),
-            (None, true) => {}
-            // Inherits the image's HEALTHCHECK: only right if it serves what that probes.
-            (None, false) => check(
-                &format!("service {} (image HEALTHCHECK)", s.name),
-                &s.argv,
-                &image_health,
-            ),
-        }
-    }
-}
-
-#[test]
-fn ports_and_service_names_agree() {
+fn ports_service_names_and_health_probes_agree() {
     let services = compose();
-    let by_name: BTreeMap<&str, &Service> = services.iter().map(|s| (s.name.as_str(), s)).collect();
-    for name in ["planner", "sim", "demo"] {
-        assert!(
-            by_name.contains_key(name),
-            "docker-compose.yml has no service {name}"
-        );
+    let (_, run) = dockerfile();
+    let main = main_command(&run);
+    let demo = services.get("demo").expect("a demo service");
+    let (argv, expose) = (&demo.command, &run.expose);
+    assert_eq!(argv[..2], ["taskspace", "run"], "the demo");
+    // Each server listens beyond loopback on its port (the README's and the scripts'), published
+    // and EXPOSEd; the demo reaches it by its service name and port, once it is healthy.
+    for (name, bin, port, url_flag) in SERVERS {
+        let s = services.get(name).expect("a server's service");
+        let listen = host_port(flag(&s.command, "--listen"));
+        let url = host_port(flag(argv, url_flag));
+        let got = (s.command.first().map(|b| &b[..]), listen, url);
+        let want = (Some(bin), ("0.0.0.0", port), (name, port));
+        assert_eq!(got, want, "{name}: (binary, --listen, demo {url_flag})");
+        let pair = format!(":{port}:{port}");
+        let published = s.ports.iter().any(|p| format!(":{p}").ends_with(&pair));
+        assert!(published, "{name}: {:?} lacks {port}:{port}", s.ports);
+        assert!(expose.contains(&port.to_string()), "EXPOSE lacks {port}");
+        let wait = demo.depends_on.get(name).and_then(|d| d.get("condition"));
+        let waits = wait.is_some_and(|c| c == "service_healthy");
+        assert!(waits, "the demo must wait for {name}: service_healthy");
+        let health = s.healthcheck.test.is_some() || !s.healthcheck.disable;
+        assert!(health, "{name}: no healthcheck to wait for");
     }
-    let stages = dockerfile();
-    let run = stages.last().expect("a stage");
-
-    // The servers: listening beyond loopback, on a published port the image EXPOSEs.
-    for (name, bin, port) in [
-        ("planner", "taskspace-planner", 50051),
-        ("sim", "taskspace-sim", 50052),
-    ] {
-        let s = by_name[name];
-        assert_eq!(
-            s.argv.first().map(String::as_str),
-            Some(bin),
-            "service {name} runs {bin}"
-        );
-        let listen =
-            flag(&s.argv, "--listen").unwrap_or_else(|| panic!("service {name}: no --listen"));
-        let (host, p) = host_port(listen);
-        assert_eq!(
-            host, "0.0.0.0",
-            "service {name}: a container must listen on 0.0.0.0, not {host}"
-        );
-        assert_eq!(
-            p, port,
-            "service {name}: the README and scripts use port {port}"
-        );
-        assert!(
-            s.ports.contains(&(port, port)),
-            "service {name}: port {port} is not published as {port}:{port} (ports {:?})",
-            s.ports
-        );
-        assert!(
-            run.expose.contains(&port),
-            "Dockerfile EXPOSE {:?} lacks {port}",
-            run.expose
-        );
+    // The image's default command serves on 0.0.0.0, on a port it EXPOSEs.
+    let (host, port) = host_port(flag(&main, "--listen"));
+    let exposed = host == "0.0.0.0" && expose.contains(&port.to_string());
+    assert!(exposed, "CMD: {host}:{port}, EXPOSE {expose:?}");
+    // Each health probe is the served binary's own (each checks its own service name), at
+    // 127.0.0.1 (in the container), on its listen port; no probe: the image's, unless disabled.
+    let image = &run.healthcheck[..];
+    let mut probes = vec![("Dockerfile".into(), &main, image)];
+    for (name, s) in &services {
+        let own = s.command_lines().get(1).copied();
+        if let Some(p) = own.or((!s.healthcheck.disable).then_some(image)) {
+            probes.push((format!("service {name}"), &s.command, p));
+        }
+        // One image for all, built rather than pulled.
+        let built = s.build.as_deref() == Some(".") && s.image == demo.image;
+        assert!(built, "{name}: must `build: .` the demo's image");
     }
-    // The image's default command serves the planner on its exposed port.
-    let main = main_command(run);
-    let p = listen_port(&main).expect("the default CMD listens");
-    assert!(
-        run.expose.contains(&p),
-        "CMD listens on {p}, EXPOSE {:?}",
-        run.expose
-    );
-    assert_eq!(
-        host_port(flag(&main, "--listen").expect("--listen")).0,
-        "0.0.0.0"
-    );
-
-    // The demo: reaches each server by its service name and listen port, after both are healthy.
-    let demo = by_name["demo"];
-    assert_eq!(
-        demo.argv.get(..2),
-        Some(&["taskspace".to_string(), "run".to_string()][..])
-    );
-    for (url_flag, bin) in [
-        ("--planner", "taskspace-planner"),
-        ("--sim", "taskspace-sim"),
-    ] {
-        let url = flag(&demo.argv, url_flag).unwrap_or_else(|| panic!("demo: no {url_flag}"));
-        let (host, port) = host_port(url);
-        let target = by_name
-            .get(host.as_str())
-            .unwrap_or_else(|| panic!("demo {url_flag} {url}: `{host}` is not a compose service"));
-        assert_eq!(
-            target.argv.first().map(String::as_str),
-            Some(bin),
-            "demo {url_flag} {url}: {host} does not run {bin}"
-        );
-        assert_eq!(
-            Some(port),
-            listen_port(&target.argv),
-            "demo {url_flag} {url}: {host} listens elsewhere"
-        );
-        assert!(
-            demo.depends_healthy.contains(&host),
-            "demo must wait for {host} with condition: service_healthy (has {:?})",
-            demo.depends_healthy
-        );
-        assert!(
-            target.health.is_some() || !target.health_disabled,
-            "{host} has no healthcheck to wait for"
-        );
+    for (who, server, probe) in probes {
+        let (host, port) = host_port(flag(probe, "--addr"));
+        let local = host == "127.0.0.1" || host == "localhost";
+        let listen = host_port(flag(server, "--listen")).1;
+        let got = (probe.first(), probe.get(1).map(|p| &p[..]), local, port);
+        let want = (server.first(), Some("probe"), true, listen);
+        assert_eq!(got, want, "{who}: (binary, probe, at 127.0.0.1, port)");
     }
-    // Its report goes to a mounted ./out.
-    let report = flag(&demo.argv, "--report").expect("demo --report");
-    let mount = demo
-        .volumes
-        .iter()
-        .find(|(_, c)| c == report)
-        .unwrap_or_else(|| {
-            panic!(
-                "demo --report {report} is not a mounted volume ({:?})",
-                demo.volumes
-            )
-        });
-    assert_eq!(
-        mount.0.trim_end_matches('/'),
-        "./out",
-        "the report lands in ./out"
-    );
-    // The scenario it runs is in the image, relative to the runtime WORKDIR.
-    let scenario = demo.argv.get(2).expect("demo scenario");
-    assert!(
-        workspace().join(scenario).is_file(),
-        "{scenario} does not exist"
-    );
-    let in_image = format!("{}/{scenario}", run.workdir.trim_end_matches('/'));
-    let copied = run.copies.iter().any(|(srcs, dest, wd)| {
-        let dest = if dest.starts_with('/') {
-            dest.clone()
-        } else {
-            format!("{}/{dest}", wd.trim_end_matches('/'))
-        };
-        srcs.iter().any(|src| {
-            let rel = scenario.strip_prefix(&format!("{}/", src.trim_end_matches('/')));
-            rel.is_some_and(|r| in_image == format!("{}/{r}", dest.trim_end_matches('/')))
-        })
-    });
-    assert!(
-        copied,
-        "the runtime stage does not COPY {scenario} to {in_image}"
-    );
-
-    // One image for all, built rather than pulled.
-    for s in &services {
-        assert_eq!(
-            s.build.as_deref(),
-            Some("."),
-            "service {}: build: . (else compose tries to pull {:?})",
-            s.name,
-            s.image
-        );
-        assert_eq!(
-            s.image, services[0].image,
-            "service {}: one image for all services",
-            s.name
-        );
-    }
+    // The scenario the demo runs is in the image, relative to the runtime WORKDIR.
+    let (scenario, in_image) = (&argv[2], run.workdir.join(&argv[2]));
+    assert!(Path::new(ROOT).join(scenario).is_file(), "no {scenario}");
+    let under = |src: &String| Path::new(scenario).strip_prefix(clean(src)).ok();
+    let puts = |(s, dest): &(_, PathBuf)| under(s).is_some_and(|r| dest.join(r) == in_image);
+    assert!(run.copies.iter().any(puts), "no COPY to {in_image:?}");
 }
 
 #[test]
-fn dockerfile_builds_in_rust_runs_slim_as_non_root() {
-    let stages = dockerfile();
-    let (build, run) = (&stages[0], stages.last().expect("a stage"));
+fn dockerfile_builds_lean_in_rust_and_runs_slim_as_non_root() {
+    let (stages, run) = dockerfile();
+    let build = &stages[0];
     // The build image is an official Rust image new enough for the workspace.
+    let minor = |v: &str| v.strip_prefix("1.")?.split(['.', '-']).next()?.parse().ok();
+    let manifest: toml_edit::DocumentMut = read("Cargo.toml").parse().expect("Cargo.toml");
+    let rust = manifest["workspace"]["package"]["rust-version"].as_str();
+    let want: u32 = rust.and_then(minor).expect("rust-version = \"1.N\"");
     let (image, tag) = build.from.split_once(':').expect("a tagged build image");
-    assert_eq!(image, "rust", "build in the official rust image");
-    let want_minor: u32 = read("Cargo.toml")
-        .lines()
-        .find_map(|l| l.strip_prefix("rust-version = \"1."))
-        .and_then(|r| r.split(['.', '"']).next())
-        .and_then(|m| m.parse().ok())
-        .expect("workspace rust-version = \"1.N\"");
-    if let Some(minor) = tag.strip_prefix("1.") {
-        let minor: u32 = minor
-            .split(['.', '-'])
-            .next()
-            .and_then(|m| m.parse().ok())
-            .expect("rust:1.N");
-        assert!(
-            minor >= want_minor,
-            "rust:{tag} is older than the workspace's rust 1.{want_minor}"
-        );
-    } else {
-        assert!(
-            tag == "1" || tag.starts_with("1-") || tag == "latest" || tag.starts_with("bookworm"),
-            "rust:{tag}?"
-        );
-    }
-    // It builds every binary that the image's commands and the compose file run.
-    let cargo = build
-        .runs
-        .iter()
-        .find(|r| r.contains("cargo build"))
-        .expect("a cargo build RUN");
-    assert!(cargo.contains("--release"), "build in release: {cargo}");
-    for b in BINARIES {
-        assert!(
-            cargo.contains(&format!("--bin {b} ")) || cargo.ends_with(&format!("--bin {b}")),
-            "the build does not build {b}"
-        );
-    }
-    // The runtime is slim Debian, takes only the binaries from the build, runs as non-root.
-    assert!(
-        run.from.starts_with("debian:") && run.from.ends_with("-slim"),
-        "runtime image {}",
-        run.from
-    );
-    assert_eq!(
-        run.copies_from_stages,
-        vec![build.name.clone().expect("named build stage")]
-    );
+    let floating = ["1", "latest"].contains(&tag) || tag.starts_with("1-");
+    let floating = floating || tag.starts_with("bookworm");
+    let new_enough = image == "rust" && minor(tag).map_or(floating, |m| m >= want);
+    assert!(new_enough, "{}: not rust 1.{want} or newer", build.from);
+    // It builds in release, without debug info (most of their size), every binary run.
+    let cargo = build.runs.iter().find(|r| r.contains("cargo build"));
+    let cargo = cargo.expect("a cargo build RUN");
+    let words: Vec<&str> = cargo.split_whitespace().collect();
+    let bin = |b: &&str| words.windows(2).any(|w| w == ["--bin", b]);
+    let bins = BINARIES.iter().all(bin) && words.contains(&"--release");
+    assert!(bins, "not --release --bin each of {BINARIES:?}: {cargo}");
+    let lean = ["DEBUG=false", "STRIP=debuginfo", "STRIP=symbols"];
+    let lean = lean.map(|x| format!("CARGO_PROFILE_RELEASE_{x}"));
+    let lean = lean.iter().any(|x| cargo.contains(x)) || cargo.contains("strip --strip-debug");
+    assert!(lean, "the binaries carry debug info: {cargo}");
+    // The runtime is slim Debian, takes only the binaries from the build, runs as non-root, and
+    // its user is not a --system one (useradd warns of a uid above SYS_UID_MAX).
+    let slim = run.from.starts_with("debian:") && run.from.ends_with("-slim");
+    assert!(slim, "runtime image {}", run.from);
+    let from_build = [build.name.clone().unwrap_or_default()];
+    assert_eq!(run.copies_from_stages, from_build, "COPY --from");
+    let tools = "apt-get install|cargo|rustc|gcc|build-essential";
     for r in &run.runs {
-        for tool in [
-            "apt-get install",
-            "cargo",
-            "rustc",
-            "gcc",
-            "build-essential",
-        ] {
-            assert!(
-                !r.contains(tool),
-                "the runtime stage installs or runs build tools: {r}"
-            );
-        }
+        let builds = tools.split('|').any(|t| r.contains(t));
+        assert!(!builds, "the runtime stage has build tools: {r}");
+        let adds = r.contains("useradd") || r.contains("groupadd");
+        let system = r.contains("--system") || r.split_whitespace().any(|w| w == "-r");
+        assert!(!(adds && system), "a --system account: {r}");
     }
-    let user = run.user.as_deref().expect("USER in the runtime stage");
-    let who = user.split(':').next().unwrap_or(user);
-    assert!(who != "root" && who != "0", "the runtime runs as root");
+    let user = run.user.as_deref().unwrap_or("root");
+    let root = ["root", "0"].contains(&user.split(':').next().unwrap_or(user));
+    assert!(!root, "the runtime runs as {user}");
 }
 
 #[test]
-fn build_context_has_what_the_dockerfile_copies() {
+fn build_context_has_what_the_dockerfile_copies_and_no_build_output() {
     let ignore = Ignore::parse(&read(".dockerignore"));
-    let stages = dockerfile();
-    let mut covered: Vec<String> = Vec::new();
-    for s in &stages {
-        for (srcs, dest, _) in &s.copies {
-            for src in srcs {
-                assert!(
-                    !src.contains(['*', '?']),
-                    "COPY {src}: globs are not checked here"
-                );
-                let rel = src.trim_start_matches("./").trim_end_matches('/');
-                let p = workspace().join(rel);
-                assert!(
-                    p.exists(),
-                    "COPY {src} {dest}: {} does not exist",
-                    p.display()
-                );
-                assert!(
-                    !ignore.excluded(rel),
-                    "COPY {src}: .dockerignore excludes it"
-                );
-                let files = files_under(rel);
-                let kept = files.iter().filter(|f| !ignore.excluded(f)).count();
-                assert!(
-                    kept > 0,
-                    "COPY {src}: .dockerignore excludes everything in it"
-                );
-                covered.push(rel.to_string());
-            }
-        }
+    let (stages, run) = dockerfile();
+    let copies = stages.iter().chain([&run]).flat_map(|s| &s.copies);
+    let sources: Vec<String> = copies.map(|(src, _)| clean(src)).collect();
+    for src in &sources {
+        let exists = !src.contains(['*', '?']) && Path::new(ROOT).join(src).exists();
+        assert!(exists, "COPY {src}: no such path (globs unchecked)");
+        let kept = !ignore.excluded(src) && files_under(src).iter().any(|f| !ignore.excluded(f));
+        assert!(kept, "COPY {src}: .dockerignore excludes it (or all in it)");
     }
     // cargo needs every member's manifest and sources, and the lock file for --locked.
-    let needed = |f: &str| {
-        f.ends_with(".rs")
-            || f.ends_with("Cargo.toml")
-            || f.ends_with(".proto")
-            || f == "Cargo.lock"
-    };
-    let mut wanted: Vec<String> = vec!["Cargo.toml".into(), "Cargo.lock".into()];
-    for m in workspace_members() {
-        wanted.extend(files_under(&m).into_iter().filter(|f| needed(f)));
+    let manifest: toml_edit::DocumentMut = read("Cargo.toml").parse().expect("Cargo.toml");
+    let members = manifest["workspace"]["members"].as_array();
+    let members = members.expect("workspace.members").iter();
+    let files = members.flat_map(|m| files_under(m.as_str().expect("a path")));
+    let need =
+        |f: &String| f.ends_with(".rs") || f.ends_with(".proto") || f.ends_with("Cargo.toml");
+    let top = ["Cargo.toml".to_string(), "Cargo.lock".into()];
+    for f in files.filter(need).chain(top) {
+        let copied = sources.iter().any(|c| Path::new(&f).starts_with(c));
+        let reaches = copied && !ignore.excluded(&f);
+        assert!(reaches, "{f}: cargo needs it: not COPYed or ignored");
     }
-    for f in wanted {
-        let in_copy = covered
-            .iter()
-            .any(|c| f == *c || f.starts_with(&format!("{c}/")));
-        assert!(
-            in_copy,
-            "{f} is needed by cargo but no COPY brings it into the build stage"
-        );
-        assert!(
-            !ignore.excluded(&f),
-            "{f} is needed by cargo but .dockerignore excludes it"
-        );
-    }
-}
-
-#[test]
-fn dockerignore_keeps_build_output_and_vcs_out() {
-    let ignore = Ignore::parse(&read(".dockerignore"));
-    for p in [
-        "target",
-        "target/debug/taskspace",
-        "target/release/taskspace-planner",
-        "server/target/x",
-        "out/index.html",
-        ".git",
-        ".git/HEAD",
-    ] {
-        assert!(ignore.excluded(p), ".dockerignore does not exclude {p}");
-    }
-    for p in [
-        "Cargo.toml",
-        "Cargo.lock",
-        "scenarios/clean.json",
-        "proto/taskspace/v1",
-        "server/src/main.rs",
-    ] {
-        assert!(!ignore.excluded(p), ".dockerignore excludes {p}");
-    }
-}
-
-/// Shell words of `line` (quotes removed), `$VAR` / `${VAR}` expanded from `vars`.
-fn shell_words(line: &str, vars: &BTreeMap<String, String>) -> Vec<String> {
-    let mut words = Vec::new();
-    let mut cur = String::new();
-    let (mut sq, mut dq, mut any) = (false, false, false);
-    let mut chars = line.chars().peekable();
-    while let Some(c) = chars.next() {
-        match c {
-            '\'' if !dq => {
-                sq = !sq;
-                any = true;
-            }
-            '"' if !sq => {
-                dq = !dq;
-                any = true;
-            }
-            '$' if !sq => {
-                let braced = chars.peek() == Some(&'{');
-                if braced {
-                    chars.next();
-                }
-                let mut name = String::new();
-                while let Some(&n) = chars.peek() {
-                    if n.is_ascii_alphanumeric() || n == '_' {
-                        name.push(n);
-                        chars.next();
-                    } else {
-                        break;
-                    }
-                }
-                if braced {
-                    for n in chars.by_ref() {
-                        if n == '}' {
-                            break;
-                        }
-                    }
-                }
-                match vars.get(&name) {
-                    Some(v) => cur.push_str(v),
-                    None => {
-                        cur.push('$');
-                        cur.push_str(&name);
-                    }
-                }
-            }
-            c if c.is_whitespace() && !sq && !dq => {
-                if !cur.is_empty() || any {
-                    words.push(std::mem::take(&mut cur));
-                }
-                any = false;
-            }
-            c => cur.push(c),
-        }
-    }
-    if !cur.is_empty() || any {
-        words.push(cur);
-    }
-    words
+    // Build output, reports and VCS stay out.
+    ignore.assert(
+        "target target/debug/taskspace target/release/taskspace-planner server/target/x \
+         out/index.html .git .git/HEAD",
+        "Cargo.toml Cargo.lock scenarios/clean.json proto/taskspace/v1 server/src/main.rs",
+    );
 }
 
 #[test]
 fn compose_local_script_runs_what_compose_runs() {
     let text = read("scripts/compose-local.sh");
-    // Defaults of VAR="${VAR:-default}".
+    // Its `NAME=VALUE` lines, with the environment unset (so their defaults).
     let mut vars = BTreeMap::new();
-    for l in text.lines() {
-        if let Some((name, rest)) = l.split_once("=\"${")
-            && let Some(default) = rest
-                .strip_prefix(&format!("{name}:-"))
-                .and_then(|r| r.strip_suffix("}\""))
-        {
-            vars.insert(name.to_string(), default.to_string());
+    for (name, value) in text.lines().filter_map(|l| l.split_once('=')) {
+        if name.chars().all(|c| c == '_' || c.is_ascii_alphanumeric()) {
+            vars.insert(name.to_string(), expand(value.trim_matches('"'), &vars));
         }
     }
-    vars.insert("BIN".into(), "@BIN".into());
     // Invocations of the binaries: `"$BIN/NAME" ARGS...` up to a redirection or `&`.
+    let bin = format!("{}/", vars.get("BIN").expect("the script sets BIN"));
+    let stop = |w: &&String| w.starts_with(['>', '&', '|', ';', ')']) || w.starts_with("2>");
+    let mut runs: Vec<Vec<String>> = Vec::new();
     let joined = text.replace("\\\n", " ");
-    let mut invocations: Vec<Vec<String>> = Vec::new();
-    for line in joined
-        .lines()
-        .map(str::trim)
-        .filter(|l| !l.starts_with('#') && !l.starts_with("echo"))
-    {
-        let words = shell_words(line, &vars);
-        if let Some(at) = words.iter().position(|w| w.starts_with("@BIN/")) {
-            let argv: Vec<String> = std::iter::once(words[at]["@BIN/".len()..].to_string())
-                .chain(
-                    words[at + 1..]
-                        .iter()
-                        .take_while(|w| {
-                            !w.starts_with(['>', '&', '|', ';', ')']) && !w.starts_with("2>")
-                        })
-                        .cloned(),
-                )
-                .collect();
-            invocations.push(argv);
-        }
+    for line in joined.lines().filter(|l| !l.trim().starts_with("echo")) {
+        let words = shlex::split(line).unwrap_or_default();
+        let words = words.iter().map(|w| expand(w, &vars));
+        let words: Vec<String> = words.skip_while(|w| !w.starts_with(&bin)).collect();
+        let argv = words.iter().take_while(|w| !stop(w));
+        runs.push(argv.map(|w| w.replace(&bin, "")).collect());
     }
-    // What compose runs, with the container network mapped onto loopback.
+    runs.retain(|r| !r.is_empty());
+    // What compose runs, with the container network and volumes mapped onto loopback and ./.
     let services = compose();
-    let names: Vec<&str> = services.iter().map(|s| s.name.as_str()).collect();
-    let demo_out = services
-        .iter()
-        .flat_map(|s| s.volumes.iter())
-        .map(|(h, c)| (c.clone(), h.trim_start_matches("./").to_string()))
-        .collect::<Vec<_>>();
-    let local = |argv: &[String]| -> Vec<String> {
-        argv.iter()
-            .map(|a| {
-                let mut a = a.replace("0.0.0.0:", "127.0.0.1:");
-                for n in &names {
-                    a = a.replace(&format!("://{n}:"), "://127.0.0.1:");
-                }
-                for (c, h) in &demo_out {
-                    if a == *c {
-                        a = h.clone();
-                    }
-                }
-                a
-            })
-            .collect()
+    let local = |a: &String| {
+        let mut a = a.replace("0.0.0.0:", "127.0.0.1:");
+        for n in services.keys() {
+            a = a.replace(&format!("://{n}:"), "://127.0.0.1:");
+        }
+        let host = services.values().find_map(|s| s.mount(&a));
+        host.map_or(a.clone(), |h| h.trim_start_matches("./").into())
     };
-    let mut missing = Vec::new();
-    for s in &services {
-        for argv in std::iter::once(&s.argv).chain(s.health.as_ref()) {
-            let want = local(argv);
-            if !invocations.contains(&want) {
-                missing.push(format!("service {}: {want:?}", s.name));
-            }
-        }
-    }
-    assert!(
-        missing.is_empty(),
-        "scripts/compose-local.sh does not run (with its default ports):\n{}\nit runs:\n{invocations:#?}",
-        missing.join("\n")
-    );
-    assert!(
-        text.contains("trap"),
-        "the script must stop the servers on exit (trap)"
-    );
-}
-
-/// `${VAR:-default}` → `default` (what compose substitutes when VAR is unset); other text kept.
-fn compose_defaults(s: &str) -> String {
-    let mut out = String::new();
-    let mut rest = s;
-    while let Some(at) = rest.find("${") {
-        out.push_str(&rest[..at]);
-        let Some(end) = rest[at..].find('}') else {
-            out.push_str(&rest[at..]);
-            return out;
-        };
-        let inner = &rest[at + 2..at + end];
-        out.push_str(inner.split_once(":-").map_or("", |(_, d)| d));
-        rest = &rest[at + end + 1..];
-    }
-    out.push_str(rest);
-    out
-}
-
-#[test]
-fn the_entrypoint_is_the_shipped_script_and_the_demo_starts_as_root() {
-    let stages = dockerfile();
-    let run = stages.last().expect("a stage");
-    assert_eq!(
-        run.entrypoint.as_deref(),
-        Some(&[ENTRYPOINT.to_string()][..]),
-        "the runtime stage's ENTRYPOINT must be [\"{ENTRYPOINT}\"] ({ENTRYPOINT_SRC})"
-    );
-    let installed_at = format!("/usr/local/bin/{ENTRYPOINT}");
-    let installed = run.copies.iter().any(|(srcs, dest, wd)| {
-        let dest = if dest.starts_with('/') {
-            dest.clone()
-        } else {
-            format!("{}/{dest}", wd.trim_end_matches('/'))
-        };
-        srcs.iter()
-            .any(|s| s.trim_start_matches("./") == ENTRYPOINT_SRC)
-            && dest == installed_at
-    });
-    assert!(
-        installed,
-        "the runtime stage must COPY {ENTRYPOINT_SRC} to {installed_at}"
-    );
-    let script = read(ENTRYPOINT_SRC);
-    assert!(
-        script.starts_with("#!/bin/sh\n"),
-        "{ENTRYPOINT_SRC}: a POSIX sh script (the slim image has no bash guarantee)"
-    );
-    assert!(
-        script.contains("exec \"$@\"") && script.contains("exec $as_owner \"$@\""),
-        "{ENTRYPOINT_SRC} must exec its command, so that the command is PID 1 and gets SIGTERM"
-    );
-    // The folder whose owner it runs as is where compose mounts ./out for the demo's report.
-    assert!(
-        script.contains("${TASKSPACE_OUT:-/out}"),
-        "{ENTRYPOINT_SRC}: the report folder defaults to /out"
-    );
-    let services = compose();
-    let demo = services
-        .iter()
-        .find(|s| s.name == "demo")
-        .expect("a demo service");
-    assert_eq!(
-        flag(&demo.argv, "--report"),
-        Some("/out"),
-        "the demo writes to /out, the folder the entrypoint takes the owner of"
-    );
-    let user = demo.user.as_deref().map(compose_defaults);
-    assert!(
-        matches!(user.as_deref(), Some("0:0" | "0" | "root" | "root:root")),
-        "demo user {:?} (unset: {user:?}): must default to root, so that the entrypoint runs \
-         it as the owner of ./out and the report is the caller's",
-        demo.user
-    );
-    for s in services.iter().filter(|s| s.name != "demo") {
-        assert!(
-            s.user.is_none(),
-            "service {}: the servers run as the image's non-root USER",
-            s.name
-        );
-    }
-}
-
-/// Runs the entrypoint script with `TASKSPACE_OUT=out`: (exit code, stdout, stderr, its pid).
-fn entrypoint(out: &Path, argv: &[&str]) -> (Option<i32>, String, String, u32) {
-    let child = Command::new("sh")
-        .arg(workspace().join(ENTRYPOINT_SRC))
-        .args(argv)
-        .env("TASKSPACE_OUT", out)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("sh runs");
-    let pid = child.id();
-    let o = child.wait_with_output().expect("entrypoint ends");
-    (
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout).trim().to_string(),
-        String::from_utf8_lossy(&o.stderr).into_owned(),
-        pid,
-    )
+    let lines = services.values().flat_map(Service::command_lines);
+    let lines = lines.map(|l| l.iter().map(local).collect::<Vec<_>>());
+    let missing: Vec<_> = lines.filter(|l| !runs.contains(l)).collect();
+    let why = "scripts/compose-local.sh does not run (with its default ports)";
+    assert!(missing.is_empty(), "{why} {missing:#?}\nit runs {runs:#?}");
+    assert!(text.contains("trap"), "it must stop the servers on exit");
 }
 
 #[test]
 fn the_entrypoint_runs_the_command_as_the_owner_of_the_report_folder() {
     use std::os::unix::fs::{MetadataExt, PermissionsExt, chown};
-    let id = |flag: &str| {
-        let o = Command::new("id").arg(flag).output().expect("id runs");
-        String::from_utf8_lossy(&o.stdout).trim().to_string()
-    };
-    let dir = std::env::temp_dir().join(format!("taskspace-entrypoint-{}", std::process::id()));
+    // It is the shipped script, in POSIX sh (the slim image has no bash guarantee), and execs
+    // its command (which is then PID 1 and gets SIGTERM), as given or as the folder's owner.
+    let (_, image) = dockerfile();
+    let installed = Path::new("/usr/local/bin").join(ENTRYPOINT);
+    let shipped = |(s, d): &(String, _)| clean(s) == ENTRYPOINT_SRC && *d == installed;
+    let shipped = image.entrypoint == [ENTRYPOINT] && image.copies.iter().any(shipped);
+    assert!(shipped, "ENTRYPOINT: not {ENTRYPOINT_SRC} as {ENTRYPOINT}");
+    let script = read(ENTRYPOINT_SRC);
+    let musts = "exec \"$@\"|exec $as_owner \"$@\"|${TASKSPACE_OUT:-/out}";
+    let lacks: Vec<_> = musts.split('|').filter(|w| !script.contains(w)).collect();
+    let sh = script.starts_with("#!/bin/sh\n");
+    assert!(sh && lacks.is_empty(), "{ENTRYPOINT_SRC} lacks {lacks:?}");
+    // The demo writes to /out, the folder's default; it starts as root by default (so that the
+    // entrypoint runs it as the owner of ./out); the servers run as the image's non-root USER.
+    let services = compose();
+    let demo = services.get("demo").expect("a demo service");
+    assert_eq!(demo.mount("/out"), Some("./out"), "the demo's volumes");
+    assert_eq!(flag(&demo.command, "--report"), "/out");
+    let user = expand(demo.user.as_deref().unwrap_or_default(), &BTreeMap::new());
+    let root = ["0:0", "0", "root", "root:root"].contains(&&*user);
+    assert!(root, "demo user {:?} is {user} by default", demo.user);
+    for (name, s) in services.iter().filter(|(n, _)| *n != "demo") {
+        assert!(s.user.is_none(), "service {name}: a user of its own");
+    }
+    // Run on the host, with `TASKSPACE_OUT=dir`: (exit code, stdout, stderr). The command shows
+    // its parent, this process if each step `exec`s, and its user, group and groups.
+    let pid = std::process::id();
+    let dir = std::env::temp_dir().join(format!("taskspace-entrypoint-{pid}"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("temp folder");
-    let show = ["sh", "-c", "echo $$ $(id -u) $(id -g) $(id -G)"];
-
-    let (code, _, err, _) = entrypoint(&dir, &[]);
+    let text = |b: &[u8]| String::from_utf8_lossy(b).trim().to_string();
+    let run = |argv: &[&str]| {
+        let mut cmd = Command::new("sh");
+        cmd.arg(Path::new(ROOT).join(ENTRYPOINT_SRC)).args(argv);
+        let o = cmd.env("TASKSPACE_OUT", &dir).output().expect("sh runs");
+        (o.status.code(), text(&o.stdout), text(&o.stderr))
+    };
+    let mode = |m| std::fs::set_permissions(&dir, PermissionsExt::from_mode(m));
+    let show = ["sh", "-c", "echo $PPID $(id -u) $(id -g) $(id -G)"];
+    let (code, _, err) = run(&[]);
     assert_eq!(code, Some(2), "no command: {err}");
-
-    let me = id("-u");
-    let has_setpriv = Command::new("setpriv").arg("--version").output().is_ok();
-    if me != "0" || !has_setpriv {
-        // Not root (or no util-linux): the command runs as is, as this user.
-        let (code, out, err, pid) = entrypoint(&dir, &show);
-        assert_eq!(code, Some(0), "{err}");
-        let want = format!("{pid} {me} {} ", id("-g"));
-        assert!(
-            out.starts_with(&want),
-            "want `{want}...` (exec'd, same user), got `{out}`"
-        );
+    let direct = Command::new("sh").args(&show[1..]).output();
+    let direct = text(&direct.expect("sh runs").stdout);
+    let as_root = direct.split(' ').nth(1) == Some("0");
+    if !as_root || Command::new("setpriv").arg("--version").output().is_err() {
+        // Not root (or no util-linux): the command runs as is, as this user, in the same process.
+        let (code, out, err) = run(&show);
+        assert_eq!((code, out), (Some(0), direct), "stderr: {err}");
         eprintln!("(not root or no setpriv: only the non-root path of {ENTRYPOINT_SRC} was run)");
     } else {
         // Root, folder owned by 1000:1000: the command runs as 1000:1000, no other groups,
         // in the same process (exec), and what it writes belongs to 1000:1000.
         chown(&dir, Some(1000), Some(1000)).expect("chown");
-        let (code, out, err, pid) = entrypoint(&dir, &show);
-        assert_eq!(code, Some(0), "{err}");
-        assert_eq!(out, format!("{pid} 1000 1000 1000"), "stderr: {err}");
-        let (code, _, err, _) = entrypoint(&dir, &["sh", "-c", "echo x > \"$TASKSPACE_OUT/f\""]);
-        assert_eq!(code, Some(0), "{err}");
+        let (code, out, err) = run(&show);
+        let want = (Some(0), format!("{pid} 1000 1000 1000"));
+        assert_eq!((code, out), want, "stderr: {err}");
+        run(&["sh", "-c", "echo x > \"$TASKSPACE_OUT/f\""]);
         let m = std::fs::metadata(dir.join("f")).expect("the command wrote f");
-        assert_eq!((m.uid(), m.gid()), (1000, 1000));
-        std::fs::remove_file(dir.join("f")).expect("rm f");
+        assert_eq!((m.uid(), m.gid()), (1000, 1000), "its file's owner");
         // An owner who cannot write it: refused, with what to do, and the command not run.
-        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o500)).expect("chmod");
-        let (code, out, err, _) = entrypoint(&dir, &show);
-        assert_eq!(code, Some(1), "stdout `{out}`, stderr {err}");
-        assert!(out.is_empty() && err.contains("chmod u+rwx out"), "{err}");
+        mode(0o500).expect("chmod");
+        let (code, out, err) = run(&show);
+        let refused = out.is_empty() && err.contains("chmod u+rwx out");
+        assert!(code == Some(1) && refused, "{code:?} `{out}` {err}");
         // Root's folder: stays root, and says how to get files of your own.
-        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o755)).expect("chmod");
+        mode(0o755).expect("chmod");
         chown(&dir, Some(0), Some(0)).expect("chown");
-        let (code, out, err, pid) = entrypoint(&dir, &show);
-        assert_eq!(code, Some(0), "{err}");
-        assert!(out.starts_with(&format!("{pid} 0 0")), "{out}");
-        assert!(err.contains("mkdir -p out"), "{err}");
+        let (code, out, err) = run(&show);
+        let root = out.starts_with(&format!("{pid} 0 0")) && err.contains("mkdir -p out");
+        assert!(code == Some(0) && root, "{code:?} `{out}` {err}");
     }
     std::fs::remove_dir_all(&dir).expect("rm temp folder");
 }
 
+// The checkers themselves can fail ------------------------------------------------------------
 #[test]
-fn dockerfile_needs_no_registry_frontend_and_ships_no_debug_info() {
-    let text = read("Dockerfile");
-    let syntax = text.lines().find(|l| {
-        l.strip_prefix('#')
-            .map(|r| r.trim_start().to_ascii_lowercase())
-            .is_some_and(|r| r.starts_with("syntax") && r[6..].trim_start().starts_with('='))
-    });
-    assert!(
-        syntax.is_none(),
-        "Dockerfile: `{}` makes BuildKit pull its frontend from a registry; the built-in one has RUN --mount",
-        syntax.unwrap_or_default()
-    );
-    let stages = dockerfile();
-    let cargo = stages[0]
-        .runs
-        .iter()
-        .find(|r| r.contains("cargo build"))
-        .expect("a cargo build RUN");
-    assert!(
-        [
-            "CARGO_PROFILE_RELEASE_DEBUG=false",
-            "CARGO_PROFILE_RELEASE_STRIP=debuginfo",
-            "CARGO_PROFILE_RELEASE_STRIP=symbols",
-            "strip --strip-debug",
-        ]
-        .iter()
-        .any(|x| cargo.contains(x)),
-        "the image's binaries must not carry debug info (most of their size): {cargo}"
-    );
-    let run = stages.last().expect("a stage");
-    for r in run
-        .runs
-        .iter()
-        .filter(|r| r.contains("useradd") || r.contains("groupadd"))
-    {
-        assert!(
-            !r.contains("--system") && !r.split_whitespace().any(|w| w == "-r"),
-            "a --system account with a uid above SYS_UID_MAX makes useradd warn: {r}"
-        );
+fn the_checkers_refuse_what_they_should() {
+    let good = "taskspace-planner --listen 0.0.0.0:50051; taskspace-sim serve --listen \
+                0.0.0.0:50052; taskspace run scenarios/clean.json --planner http://p:1 --report /out";
+    let bad = "taskspace-planner --lsten 0.0.0.0:50051; taskspace-planner serve --listen \
+               0.0.0.0:50051; taskspace-sim probe --listen 127.0.0.1:50052; taskspace-sim \
+               --listen; taskspace run; taskspace run a.json b.json; taskspace run a.json \
+               --server http://x:1; grpcurl -plaintext localhost:50051 list";
+    for (lines, ok) in [(good, true), (bad, false)] {
+        for l in lines.split("; ") {
+            let argv: Vec<String> = l.split_whitespace().map(String::from).collect();
+            assert_eq!(check_argv(&argv).is_ok(), ok, "accepted? {l}");
+        }
     }
-}
-
-// ---------------------------------------------------------------------------------------------
-// The checkers themselves can fail.
-
-#[test]
-fn check_argv_refuses_what_the_binaries_do_not_have() {
-    let v = |s: &str| s.split_whitespace().map(String::from).collect::<Vec<_>>();
-    assert!(check_argv(&v("taskspace-planner --listen 0.0.0.0:50051")).is_ok());
-    assert!(check_argv(&v("taskspace-sim serve --listen 0.0.0.0:50052")).is_ok());
-    assert!(
-        check_argv(&v(
-            "taskspace run scenarios/clean.json --planner http://p:1 --report /out"
-        ))
-        .is_ok()
-    );
-    for bad in [
-        "taskspace-planner --lsten 0.0.0.0:50051",
-        "taskspace-planner serve --listen 0.0.0.0:50051",
-        "taskspace-sim probe --listen 127.0.0.1:50052",
-        "taskspace-sim --listen",
-        "taskspace run",
-        "taskspace run a.json b.json",
-        "taskspace run a.json --server http://x:1",
-        "grpcurl -plaintext localhost:50051 list",
-    ] {
-        assert!(check_argv(&v(bad)).is_err(), "accepted: {bad}");
-    }
-}
-
-#[test]
-fn the_dockerignore_matcher_follows_the_rules() {
-    let i = Ignore::parse("target\n**/*.tmp\nout/*\n!out/keep\n/data\n");
-    assert!(i.excluded("target/x/y"));
-    assert!(
-        !i.excluded("sim/target"),
-        "`target` matches at the top only"
-    );
-    assert!(i.excluded("a/b/c.tmp") && i.excluded("c.tmp"));
-    assert!(i.excluded("out/x") && !i.excluded("out/keep"));
-    assert!(i.excluded("data/mit-push/README.md"));
-    assert!(!i.excluded("scenarios/clean.json"));
+    // The .dockerignore matcher: `target` only at the top, `**` any number of segments, a folder's
+    // match excludes its contents, `!` re-includes, patterns are cleaned, `?` is one character.
+    let i = Ignore::parse("target\n**/*.tmp\nout/*\n!out/keep\n/data\n./x/\n!y\ny/z?\n");
+    let out = "target/x/y c.tmp a/b/c.tmp a/b.tmp/c/d out/x data/mit-push/README.md x/y y/z1";
+    i.assert(out, "sim/target out out/keep y y/z12 scenarios/clean.json");
+    // The last match wins, even on a parent folder.
+    Ignore::parse("!out/keep\nout\n").assert("out/keep", "");
+    // The readers of variables (as sh and compose expand them), flags and addresses.
+    let vars = BTreeMap::from([("A".to_string(), "1".to_string())]);
+    assert_eq!(expand("$A:${A}/${B:-2}${A:-3}$B", &vars), "1:1/21$B");
+    let argv = ["--x=1", "--xy", "2"].map(String::from);
+    assert_eq!((flag(&argv, "--x"), flag(&argv, "--xy")), ("1", "2"));
+    assert_eq!(host_port("http://p:1/"), ("p", 1));
 }
