@@ -61,9 +61,10 @@ pub struct RunSettings {
     pub min_gain: f64,
     /// Whether repairs send the remaining pushes as a warm start.
     pub warm_start: bool,
-    /// Whether the first plan is followed by a repair from the same start toward its target,
-    /// adopted when it reaches the target in fewer pushes. Off by default: on 40 jittered
-    /// tset6 starts it saved no pushes (162 vs 160 median) and cost 3 points of planning share.
+    /// Whether the first plan is followed by a repair from the same start toward its target
+    /// (on [`Self::straighten_budget_ms`]), adopted only when it reaches the target in fewer
+    /// pushes. On by default; it is adopted on about one tset6 start in five, and on 40 starts
+    /// the medians with and without it (160 and 156–165 pushes) are within run-to-run noise.
     pub straighten: bool,
     /// Budget of the straighten repair, ms.
     pub straighten_budget_ms: u64,
