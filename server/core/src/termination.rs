@@ -145,10 +145,19 @@ pub const BEHIND_PATIENCE: f64 = 3.0;
 /// than this share of the gain from its start to that minimum.
 pub const BEHIND_FRACTION: f64 = 0.03;
 
+/// A search is far behind while its best cost is above the cheapest minimum it knows of by
+/// more than this share of the gain from its start to that minimum: its connects have not
+/// reached the minimum at all (TSet 6 starts whose first plan ends a sixth of the way short).
+pub const FAR_BEHIND_FRACTION: f64 = 0.10;
+
+/// How much longer a stall takes while the search is far behind ([`FAR_BEHIND_FRACTION`]).
+pub const FAR_BEHIND_PATIENCE: f64 = 8.0;
+
 /// A stall detector: the search has stalled once its best cost has not improved by a
 /// meaningful amount for `window` — [`BEHIND_PATIENCE`] times as long while it is behind a
 /// minimum it knows of (DIRECTGD found it; a connect may yet reach it, as connects do in jumps),
-/// and that many times shorter once it is there (only another minimum can beat it).
+/// [`FAR_BEHIND_PATIENCE`] times while far behind, and [`BEHIND_PATIENCE`] times shorter once
+/// it is there (only another minimum can beat it).
 /// An improvement is meaningful when it lowers the best cost by at least `min_fraction` of the
 /// gain made so far over the first cost seen (the start), and by more than [`GAIN_EPS`]. Shared by
 /// clones, so parallel workers stall together on the global best.
@@ -197,9 +206,13 @@ impl Stall {
             s.since = now;
         }
         let minimum = at.known_minimum;
+        let behind = best_cost - minimum;
+        let gain = (initial - minimum).max(0.0);
         let window = if !minimum.is_finite() {
             self.window
-        } else if best_cost - minimum > BEHIND_FRACTION * (initial - minimum).max(0.0) {
+        } else if behind > FAR_BEHIND_FRACTION * gain {
+            self.window.mul_f64(FAR_BEHIND_PATIENCE)
+        } else if behind > BEHIND_FRACTION * gain {
             self.window.mul_f64(BEHIND_PATIENCE)
         } else {
             self.window.div_f64(BEHIND_PATIENCE)
@@ -279,11 +292,27 @@ mod tests {
             ..Progress::at(1, 1.0)
         };
         assert!(!s.check_at(&behind, ms(0)));
-        // Past the window, but 5.0 above a minimum 5.0 below the start: not yet…
-        assert!(!s.check_at(&behind, ms(30)));
-        assert!(!s.check_at(&behind, ms(59)));
-        // …until three windows have passed.
-        assert!(s.check_at(&behind, ms(60)));
+        // Past the window, but 5.0 above a minimum 5.0 below the start — far behind: not yet…
+        assert!(!s.check_at(&behind, ms(60)));
+        assert!(!s.check_at(&behind, ms(159)));
+        // …until eight windows have passed.
+        assert!(s.check_at(&behind, ms(160)));
+        // 5 % of the minimum's gain above it (behind, not far): three windows.
+        let b = Stall::new(Duration::from_millis(20), 0.01);
+        let near = Progress {
+            known_minimum: -4.0,
+            ..Progress::at(1, -3.75)
+        };
+        assert!(!b.check_at(
+            &Progress {
+                best_cost: 1.0,
+                ..near
+            },
+            ms(0)
+        ));
+        assert!(!b.check_at(&near, ms(0)), "the gain resets the clock");
+        assert!(!b.check_at(&near, ms(59)));
+        assert!(b.check_at(&near, ms(60)));
         // Within 3 % of the minimum's gain the search is there: a third of the window.
         let t = Stall::new(Duration::from_millis(30), 0.01);
         let there = Progress {
