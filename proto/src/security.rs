@@ -2,7 +2,7 @@
 //! token checked by an interceptor on the Planner and Bridge services. Both are off unless
 //! configured; health and reflection stay open for probes.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tonic::transport::{Identity, ServerTlsConfig};
 
@@ -63,6 +63,36 @@ fn read(path: &Path) -> Result<Vec<u8>, SecurityError> {
         path: path.display().to_string(),
         source,
     })
+}
+
+/// The TLS and bearer-token flags of both service binaries (both off by default), flattened
+/// into each binary's clap definition.
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct SecurityArgs {
+    /// Serve TLS with this certificate chain (PEM); needs --tls-key.
+    #[arg(long)]
+    pub tls_cert: Option<PathBuf>,
+    /// The certificate's private key (PEM).
+    #[arg(long)]
+    pub tls_key: Option<PathBuf>,
+    /// Require `authorization: Bearer TOKEN` on every call but the health checks.
+    #[arg(long, env = "TASKSPACE_TOKEN", hide_env_values = true)]
+    pub token: Option<String>,
+    /// Read the token from the first line of this file (wins over --token).
+    #[arg(long)]
+    pub token_file: Option<PathBuf>,
+}
+
+impl SecurityArgs {
+    /// The security these flags ask for (see [`Security::from_flags`]).
+    pub fn load(&self) -> Result<Security, SecurityError> {
+        Security::from_flags(
+            self.tls_cert.as_deref(),
+            self.tls_key.as_deref(),
+            self.token.as_deref(),
+            self.token_file.as_deref(),
+        )
+    }
 }
 
 impl Security {

@@ -3,7 +3,6 @@
 
 use crate::limits;
 use clap::Parser;
-use std::path::PathBuf;
 
 /// `taskspace-planner`: serve, or probe a server.
 #[derive(Parser)]
@@ -42,24 +41,7 @@ pub struct Cli {
     pub max_workers: Option<usize>,
     /// TLS and token.
     #[command(flatten)]
-    pub security: SecurityArgs,
-}
-
-/// TLS and bearer-token flags (both off by default).
-#[derive(clap::Args)]
-pub struct SecurityArgs {
-    /// Serve TLS with this certificate chain (PEM); needs --tls-key.
-    #[arg(long)]
-    pub tls_cert: Option<PathBuf>,
-    /// The certificate's private key (PEM).
-    #[arg(long)]
-    pub tls_key: Option<PathBuf>,
-    /// Require `authorization: Bearer TOKEN` on the Planner (health stays open).
-    #[arg(long, env = "TASKSPACE_TOKEN", hide_env_values = true)]
-    pub token: Option<String>,
-    /// Read the token from the first line of this file (wins over --token).
-    #[arg(long)]
-    pub token_file: Option<PathBuf>,
+    pub security: taskspace_proto::security::SecurityArgs,
 }
 
 /// The subcommands.

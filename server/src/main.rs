@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 use taskspace_proto::serving;
 use taskspace_server::cli::{Cli, Command};
-use taskspace_server::{Limits, PlannerService, Security, serve_with};
+use taskspace_server::{Limits, PlannerService, serve_with};
 use tracing_subscriber::EnvFilter;
 
 #[tokio::main]
@@ -34,13 +34,7 @@ async fn main() -> anyhow::Result<ExitCode> {
     if let Some(w) = cli.max_workers {
         limits.max_workers = w.max(1);
     }
-    let a = &cli.security;
-    let security = Security::from_flags(
-        a.tls_cert.as_deref(),
-        a.tls_key.as_deref(),
-        a.token.as_deref(),
-        a.token_file.as_deref(),
-    )?;
+    let security = cli.security.load()?;
     let listener = tokio::net::TcpListener::bind(&cli.listen).await?;
     let addr = listener.local_addr()?;
     serving::warn_exposure(addr, &security, "plan");

@@ -2,7 +2,6 @@
 //! container tests check command lines against it (`Cli::try_parse_from`).
 
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
 use taskspace_physics::mit;
 
 /// `taskspace-sim`: serve, replay the MIT pushes, bench, or probe a server.
@@ -34,18 +33,9 @@ pub struct Cli {
     /// Most points of one polygon outline.
     #[arg(long, default_value_t = crate::service::MAX_POLYGON_POINTS)]
     pub max_polygon_points: usize,
-    /// Serve TLS with this certificate chain (PEM); needs --tls-key.
-    #[arg(long)]
-    pub tls_cert: Option<PathBuf>,
-    /// The certificate's private key (PEM).
-    #[arg(long)]
-    pub tls_key: Option<PathBuf>,
-    /// Require `authorization: Bearer TOKEN` on the Bridge (health stays open).
-    #[arg(long, env = "TASKSPACE_TOKEN", hide_env_values = true)]
-    pub token: Option<String>,
-    /// Read the token from the first line of this file (wins over --token).
-    #[arg(long)]
-    pub token_file: Option<PathBuf>,
+    /// TLS and token.
+    #[command(flatten)]
+    pub security: taskspace_proto::security::SecurityArgs,
     /// A subcommand (none: serve).
     #[command(subcommand)]
     pub command: Option<Command>,

@@ -102,12 +102,7 @@ fn serve(listen: &str, cli: &Cli) -> anyhow::Result<ExitCode> {
         max_sim_seconds: cli.max_sim_seconds,
         max_polygon_points: cli.max_polygon_points,
     };
-    let security = taskspace_sim::Security::from_flags(
-        cli.tls_cert.as_deref(),
-        cli.tls_key.as_deref(),
-        cli.token.as_deref(),
-        cli.token_file.as_deref(),
-    )?;
+    let security = cli.security.load()?;
     runtime()?.block_on(async {
         let listener = tokio::net::TcpListener::bind(listen)
             .await
