@@ -9,8 +9,8 @@
 //!   `.dockerignore`; every workspace member's sources reach the build; `target/` stays out;
 //! - `scripts/compose-local.sh` runs the compose file's commands, on loopback addresses;
 //! - the image's ENTRYPOINT, `docker/entrypoint.sh`, `exec`s its command: as given when started
-//!   as non-root, as the owner of the report folder when started as root (run here: for real as
-//!   root, with `setpriv`, else the non-root path only); the compose demo starts as root;
+//!   as non-root, as the owner of the report folder when started as root (run here: as root,
+//!   both paths for real with `setpriv`; else the non-root path only); the demo starts as root;
 //! - the Dockerfile has no `# syntax=` line, strips debug info, adds its user without `--system`.
 
 use globset::{GlobBuilder, GlobMatcher};
@@ -500,6 +500,13 @@ fn the_entrypoint_runs_the_command_as_the_owner_of_the_report_folder() {
         let (code, out, err) = run(&show);
         let want = (Some(0), format!("{pid} 1000 1000 1000"));
         assert_eq!((code, out), want, "stderr: {err}");
+        // Started as non-root (setpriv here too): as given, in the same process (exec).
+        let mut o = Command::new("setpriv");
+        o.args(["--reuid=1000", "--regid=1000", "--clear-groups", "--", "sh"]);
+        o.arg(Path::new(ROOT).join(ENTRYPOINT_SRC)).args(show);
+        let o = o.env("TASKSPACE_OUT", &dir).output().expect("setpriv runs");
+        let non_root = (o.status.code(), text(&o.stdout));
+        assert_eq!(non_root, want, "as non-root: {}", text(&o.stderr));
         run(&["sh", "-c", "echo x > \"$TASKSPACE_OUT/f\""]);
         let m = std::fs::metadata(dir.join("f")).expect("the command wrote f");
         assert_eq!((m.uid(), m.gid()), (1000, 1000), "its file's owner");
