@@ -3,7 +3,7 @@
 
 use std::collections::BTreeMap;
 use taskspace_client::learn::{self, LearnSettings, stopping::StoppingRule};
-use taskspace_client::plan::{PlanSettings, connect, connect_bridge};
+use taskspace_client::plan::{connect, connect_bridge};
 use taskspace_client::run::{RunSettings, Services, run_loop};
 use taskspace_client::scenario::Pose;
 use taskspace_proto::v1;
@@ -105,20 +105,9 @@ async fn learn_plan_execute_replan_on_tset3() {
     }
 
     let run = RunSettings {
-        // A node cap rather than a time budget: the same seeds give the same run on any machine.
-        plan: PlanSettings {
-            budget_ms: 20_000,
-            max_nodes: 1500,
-            stall_ms: None,
-            ..RunSettings::default().plan
-        },
-        repair_budget_ms: 20_000,
-        repair_stall_ms: None,
-        // Not the default: this run also pins the straighten repair.
+        // This run also pins the straighten repair.
         straighten: true,
-        push_budget: 150,
-        sim: noise,
-        ..Default::default()
+        ..taskspace_tests::node_capped_run(noise)
     };
     let record = run_loop(
         &mut services,

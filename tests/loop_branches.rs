@@ -4,7 +4,7 @@
 //! off the table. Every run must end with a complete record, whatever the branch.
 
 use taskspace_client::learn::{self, LearnSettings, stopping::StoppingRule};
-use taskspace_client::plan::{PlanSettings, connect, connect_bridge};
+use taskspace_client::plan::{connect, connect_bridge};
 use taskspace_client::run::{RunRecord, RunSettings, Services, run_loop};
 use taskspace_client::scenario::{ModelsFile, Scenario};
 use taskspace_proto::v1;
@@ -72,19 +72,9 @@ fn rand_suffix() -> u64 {
 /// turns on only the branch it forces.
 fn settings() -> RunSettings {
     RunSettings {
-        plan: PlanSettings {
-            budget_ms: 20_000,
-            max_nodes: 1500,
-            stall_ms: None,
-            ..RunSettings::default().plan
-        },
-        repair_budget_ms: 20_000,
-        repair_stall_ms: None,
         straighten: false,
         escalate: false,
-        push_budget: 150,
-        sim: noise(),
-        ..Default::default()
+        ..taskspace_tests::node_capped_run(noise())
     }
 }
 

@@ -95,3 +95,23 @@ pub async fn start_sim_with(
     })
     .await
 }
+
+/// Closed-loop settings capped by nodes rather than time — the same seeds give the same run on
+/// any machine — with a 150-push budget and the bridge settings `sim`; straighten and escalate
+/// as by default, for each test to set.
+pub fn node_capped_run(sim: v1::SimSettings) -> taskspace_client::run::RunSettings {
+    use taskspace_client::run::RunSettings;
+    RunSettings {
+        plan: taskspace_client::plan::PlanSettings {
+            budget_ms: 20_000,
+            max_nodes: 1500,
+            stall_ms: None,
+            ..RunSettings::default().plan
+        },
+        repair_budget_ms: 20_000,
+        repair_stall_ms: None,
+        push_budget: 150,
+        sim,
+        ..Default::default()
+    }
+}
