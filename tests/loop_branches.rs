@@ -1,7 +1,8 @@
 //! The closed loop's branches, each forced and pinned end to end on real servers: a push far
 //! from its prediction (drift), a run cut short by its push budget, a plan that runs out with
-//! no stall window (stalled), an invalid start mended by a recovery push, and an object pushed
-//! off the table. Every run must end with a complete record, whatever the branch.
+//! no stall window (stalled), pushes that fall short corrected toward their waypoints, an
+//! invalid start mended by a recovery push, and an object pushed off the table. Every run
+//! must end with a complete record, whatever the branch.
 
 use taskspace_client::learn::{self, LearnSettings, stopping::StoppingRule};
 use taskspace_client::plan::{connect, connect_bridge};
@@ -172,10 +173,53 @@ async fn with_no_stall_window_the_loop_stops_stalled_when_its_plan_runs_out() {
     );
     assert_eq!(record.plans.len(), 1, "no replan");
     assert_eq!(
-        record.steps.len(),
+        record.steps.len() - record.summary.corrections,
         record.plans[0].pushes,
         "the loop stopped when the first plan ran out, not before or after"
     );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_push_that_falls_short_of_its_waypoint_is_followed_by_corrections() {
+    let s = scenario("tset3");
+    let mut b = bench(&s).await;
+    // The models were learned with 5 cm pushes; the run's bridge pushes 3.5 cm: every push
+    // lands 30 % short of its waypoint, and feedback alone would fall further behind each step.
+    let short = |corrections| RunSettings {
+        sim: v1::SimSettings {
+            push_distance: Some(0.035),
+            ..noise()
+        },
+        on_path: 0.2,
+        corrections,
+        drift_position: 1.0,
+        drift_angle: 10.0,
+        max_plans: 3,
+        push_budget: 60,
+        ..settings()
+    };
+    let record = run(&mut b, &s, &short(2)).await;
+    assert_complete(&s, &record);
+    let steps = &record.steps;
+    let m = &record.summary;
+    assert_eq!(m.corrections, steps.iter().filter(|s| s.correction).count());
+    assert!(m.corrections > 0, "short pushes are corrected");
+    for (k, w) in steps.windows(3).enumerate() {
+        assert!(
+            !(w[0].correction && w[1].correction && w[2].correction),
+            "at most two corrections per waypoint (steps {k}..{})",
+            k + 2
+        );
+    }
+    for (k, w) in steps.windows(2).enumerate() {
+        if w[1].correction {
+            assert_eq!(w[1].object, w[0].object, "step {}: the same object", k + 1);
+        }
+    }
+    let record = run(&mut b, &s, &short(0)).await;
+    assert_complete(&s, &record);
+    assert_eq!(record.summary.corrections, 0, "none when they are off");
+    assert!(record.steps.iter().all(|s| !s.correction));
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -507,6 +507,7 @@ mod tests {
             drift: 0.001,
             turn_error: 0.0,
             replan,
+            correction: false,
         };
         let g = |dx: f64| GaussianSpec {
             mean: [dx, 0.0, 0.0],
@@ -519,6 +520,7 @@ mod tests {
                 scenario: "two <plates>".into(),
                 pushes: 2,
                 replans: 1,
+                corrections: 0,
                 initial_cost: 0.0,
                 final_cost: -1.0,
                 target_cost: -1.0,

@@ -23,6 +23,10 @@ const LIVELOCK_STALLS: usize = 5;
 /// See [`LIVELOCK_STALLS`].
 const LIVELOCK_PLANS: usize = 6;
 
+/// A correction push must be predicted to bring its object at least this much nearer its
+/// waypoint, in pushes.
+const CORRECTION_GAIN: f64 = 0.1;
+
 /// A target that moved this far (m) from the kept one is a different arrangement.
 const SWITCH_DISTANCE: f64 = 0.03;
 
@@ -58,6 +62,8 @@ pub(super) struct Episode<'a> {
     steps: Vec<StepRecord>,
     plans: Vec<PlanRecord>,
     recoveries: usize,
+    /// Correction pushes spent on the current waypoint.
+    corrections: usize,
     /// A short repair that missed the kept target, held while it is asked again escalated:
     /// the cheaper of the two is adopted.
     missed: Option<Plan>,
@@ -81,12 +87,13 @@ impl<'a> Episode<'a> {
         bar: Option<&'a indicatif::ProgressBar>,
     ) -> anyhow::Result<Episode<'a>> {
         let wire_models = models.to_wire("models")?;
-        let judge = Judge::new(&crate::plan::request(
+        let mut judge = Judge::new(&crate::plan::request(
             scenario,
             wire_models.clone(),
             None,
             &settings.plan,
         ))?;
+        judge.set_clearance(settings.feedback_clearance);
         let created = services
             .bridge
             .create_world(v1::CreateWorldRequest {
@@ -117,6 +124,7 @@ impl<'a> Episode<'a> {
             steps: Vec::new(),
             plans: Vec::new(),
             recoveries: 0,
+            corrections: 0,
             missed: None,
             recovering: false,
             best: (initial_cost, 0, 0),
@@ -154,6 +162,8 @@ impl<'a> Episode<'a> {
             match self.next() {
                 Next::Done => return Ok(Stop::Converged),
                 Next::Push(step) => {
+                    // A push toward a plan's waypoint (not a recovery or a polishing push).
+                    let tracked = !self.remaining.is_empty() && !self.recovering;
                     let (stop, surprise) = self.execute_step(&step).await?;
                     if let Some(stop) = stop {
                         return Ok(stop);
@@ -163,6 +173,8 @@ impl<'a> Episode<'a> {
                         if let Some(stop) = self.replan(why).await? {
                             return Ok(stop);
                         }
+                    } else if tracked {
+                        self.correct(step);
                     }
                 }
                 Next::Replan(w) => {
@@ -172,6 +184,30 @@ impl<'a> Episode<'a> {
                     }
                 }
             }
+        }
+    }
+
+    /// After a push toward `step`'s waypoint that left its object short of it, the same
+    /// waypoint again — up to [`RunSettings::corrections`] times, while a push is predicted to
+    /// bring the object nearer — so the lag of pushes that cannot quite reach their waypoints
+    /// (a plate turned off its planned axes) does not pile up into a repair.
+    fn correct(&mut self, step: PlannedStep) {
+        let off = self
+            .judge
+            .off_path(&self.observed, &step.object, &step.predicted);
+        let nearer = |(_, after): (_, f64)| after < off - CORRECTION_GAIN;
+        if off > self.settings.on_path
+            && self.corrections < self.settings.corrections
+            && self.judge.valid(&self.observed)
+            && self
+                .judge
+                .track(&self.observed, &step.object, &step.predicted)
+                .is_some_and(nearer)
+        {
+            self.corrections += 1;
+            self.remaining.push_front(step);
+        } else {
+            self.corrections = 0;
         }
     }
 
@@ -383,6 +419,7 @@ impl<'a> Episode<'a> {
             self.target_cost = plan.cost;
         }
         self.committed = true;
+        self.corrections = 0;
         self.remaining = plan.steps.into();
         self.recovering = false;
         self.polish_from = None;
@@ -401,6 +438,7 @@ impl<'a> Episode<'a> {
         };
         self.recoveries += 1;
         self.recovering = true;
+        self.corrections = 0;
         let predicted = self
             .judge
             .predict(&self.observed, &object, primitive, 1.0)?;
@@ -472,6 +510,7 @@ impl<'a> Episode<'a> {
             drift,
             turn_error,
             replan: false,
+            correction: self.corrections > 0,
         });
         self.show(observed_cost, drift);
         if let Some(lost) = observation.objects.iter().find(|o| !o.on_table) {
@@ -528,6 +567,7 @@ impl<'a> Episode<'a> {
             scenario: self.scenario.name.clone(),
             pushes: self.steps.len(),
             replans: self.plans.len().saturating_sub(1),
+            corrections: self.steps.iter().filter(|s| s.correction).count(),
             initial_cost: self.initial_cost,
             final_cost: end.cost,
             target_cost: self.target_cost,

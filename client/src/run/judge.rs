@@ -1,11 +1,12 @@
 //! The loop's own judgement of a state, with the planner core and the learned models: the
-//! objective, the constraints (with the plans' clearance), and one-push predictions (Eq. 7).
+//! objective, the constraints (with the feedback clearance), and one-push predictions (Eq. 7).
 //! The loop uses it to re-predict the remaining plan from each observed state, which needs no
 //! round trip to the planner.
 
 use crate::scenario::Scenario;
 use std::collections::BTreeMap;
-use taskspace_core::fraction::{best_fraction, best_partial};
+use taskspace_core::fraction::best_partial;
+use taskspace_core::track::{off_path, toward};
 use taskspace_core::{Action, Pose, Primitive, Problem};
 use taskspace_proto::{PlanJob, v1};
 
@@ -36,6 +37,12 @@ impl Judge {
             problem: job.problem,
             min_fraction: job.options.min_fraction,
         })
+    }
+
+    /// Makes every push the judge proposes keep `clearance` (m) from edges and other objects,
+    /// instead of the plans' clearance it was built with.
+    pub fn set_clearance(&mut self, clearance: f64) {
+        self.problem.set_clearance(clearance);
     }
 
     /// The poses in the problem's object order; objects not observed keep their start pose.
@@ -129,11 +136,25 @@ impl Judge {
         best.map(|(_, id, p)| (id, p))
     }
 
-    /// Feedback toward a waypoint: of the valid pushes of `object` from its observed pose —
-    /// each primitive at the fraction of its length that lands nearest — the one whose
-    /// prediction lands nearest `waypoint` (a world pose the plan predicted), with its distance
-    /// from the waypoint in pushes (position over the object's longest push, plus turn over
-    /// its largest turn; disks have no turn). `None` when no push is valid.
+    /// How far `object`'s observed pose is from `waypoint`, in pushes (the core's
+    /// [`off_path`]); infinite for an unknown object.
+    pub fn off_path(
+        &self,
+        observed: &BTreeMap<String, Pose>,
+        object: &str,
+        waypoint: &Pose,
+    ) -> f64 {
+        self.index(object).map_or(f64::INFINITY, |i| {
+            let w = Pose::new(waypoint.x, waypoint.y, waypoint.theta);
+            off_path(&self.problem, i, &self.poses(observed)[i], &w)
+        })
+    }
+
+    /// Feedback toward a waypoint (the core's [`toward`]): of the valid pushes of `object` from
+    /// its observed pose — each primitive at the fraction of its length that lands nearest —
+    /// the one whose prediction lands nearest `waypoint` (a world pose the plan predicted),
+    /// with its distance from the waypoint in pushes (position over the object's longest push,
+    /// plus turn over its largest turn). `None` when no push is valid.
     pub fn track(
         &self,
         observed: &BTreeMap<String, Pose>,
@@ -141,38 +162,15 @@ impl Judge {
         waypoint: &Pose,
     ) -> Option<(Push, f64)> {
         let i = self.index(object)?;
-        let poses = self.poses(observed);
-        let model = &self.problem.models[i];
-        let step = model.max_translation().max(1e-9);
-        let turn = model.max_turn().max(1e-9);
-        let disk = matches!(
-            self.problem.scene.objects[i].shape,
-            taskspace_core::Shape::Disk { .. }
-        );
         let w = Pose::new(waypoint.x, waypoint.y, waypoint.theta);
-        let off = |to: &Pose| {
-            let d = (to.x - w.x).hypot(to.y - w.y) / step;
-            if disk {
-                d
-            } else {
-                d + taskspace_core::pose::wrap_angle(to.theta - w.theta).abs() / turn
-            }
-        };
-        let mut best: Option<(Push, f64)> = None;
-        for p in Primitive::ALL {
-            let (fraction, d) = best_fraction(self.min_fraction, |f| {
-                off(&model.predict_fraction(&poses[i], p, f))
-            });
-            let action = Action::partial(i, p, fraction);
-            let to = self.problem.predict(&poses, action);
-            if best.as_ref().is_some_and(|b| d >= b.1)
-                || !self.problem.push_valid(&poses, action, &to)
-            {
-                continue;
-            }
-            best = Some((self.push(action, &to), d));
-        }
-        best
+        let t = toward(
+            &self.problem,
+            &self.poses(observed),
+            i,
+            &w,
+            self.min_fraction,
+        )?;
+        Some((self.push(t.action, &t.to), t.off))
     }
 
     fn push(&self, action: Action, to: &Pose) -> Push {
@@ -318,6 +316,48 @@ mod tests {
         let (push, off) = j.track(&observed, "eraser", &waypoint).unwrap();
         assert_eq!(push.fraction, 1.0);
         assert!(off > 0.3, "{off}");
+    }
+
+    #[test]
+    fn with_the_feedback_clearance_an_object_a_little_inside_the_plans_can_follow_its_route() {
+        // The eraser (5.5 cm wide) along the table's near edge, 1 cm from it: inside the plans'
+        // 1.5 cm, so a push along the edge — the route a plan made at 1.5 cm — breaks their
+        // clearance.
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/clean.json");
+        let s = Scenario::load(&path).unwrap();
+        let settings = PlanSettings {
+            clearance: Some(crate::run::EXECUTION_CLEARANCE),
+            ..Default::default()
+        };
+        let mut j =
+            Judge::new(&request(&s, s.reference_models().unwrap(), None, &settings)).unwrap();
+        let mut observed: BTreeMap<String, Pose> = s
+            .objects
+            .iter()
+            .filter(|o| o.movable)
+            .map(|o| (o.id.clone(), o.pose))
+            .collect();
+        observed.insert(
+            "eraser".into(),
+            Pose {
+                x: 0.3,
+                y: 0.0275 + 0.01,
+                theta: 0.0,
+            },
+        );
+        let waypoint = ahead(&j, &observed, "eraser", 0.5);
+        let planned = j.track(&observed, "eraser", &waypoint);
+        assert!(
+            planned.as_ref().is_none_or(|(_, off)| *off > 0.3),
+            "with the plans' clearance the route is blocked: {planned:?}"
+        );
+        j.set_clearance(crate::run::FEEDBACK_CLEARANCE);
+        let (push, off) = j.track(&observed, "eraser", &waypoint).unwrap();
+        assert_eq!(push.primitive, Primitive::PushPosX);
+        assert!(
+            off < 0.01,
+            "with the feedback clearance it follows it: {off}"
+        );
     }
 
     #[test]

@@ -30,6 +30,11 @@ pub use stop::{Stop, Why};
 /// their prediction (m).
 pub const EXECUTION_CLEARANCE: f64 = 0.015;
 
+/// Room the pushes the loop executes must keep (m): less than its plans keep, so an object that
+/// landed a few millimetres toward a neighbour can still follow a route planned at
+/// [`EXECUTION_CLEARANCE`] from it — with the same clearance the route would be blocked.
+pub const FEEDBACK_CLEARANCE: f64 = 0.005;
+
 /// The bridge's push distance when its settings give none (m), as `SimSettings.push_distance`
 /// documents: a step of fraction f is executed as a push of f × this.
 pub const DEFAULT_PUSH_DISTANCE: f64 = 0.05;
@@ -53,6 +58,14 @@ pub struct RunSettings {
     /// Repair when the best push toward the next waypoint still lands this far from it, in
     /// pushes (see the feedback in `next`).
     pub max_off_path: f64,
+    /// After a push, an object still farther than this from its waypoint (in pushes) is pushed
+    /// toward it again, rather than on to its next waypoint with the lag…
+    pub on_path: f64,
+    /// …up to this many times per waypoint (0: never).
+    pub corrections: usize,
+    /// Room every executed push keeps from edges and other objects (m); see
+    /// [`FEEDBACK_CLEARANCE`].
+    pub feedback_clearance: f64,
     /// Tolerance on the target's cost, as a share of the gain from the start's cost to the
     /// target's: the loop converges within it and repairs when the remaining plan would miss it.
     pub tolerance: f64,
@@ -98,6 +111,9 @@ impl Default for RunSettings {
             drift_position: 0.02,
             drift_angle: 0.25,
             max_off_path: 1.5,
+            on_path: 0.5,
+            corrections: 2,
+            feedback_clearance: FEEDBACK_CLEARANCE,
             tolerance: 0.025,
             min_gain: 0.25,
             max_plans: 25,

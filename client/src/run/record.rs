@@ -31,6 +31,9 @@ pub struct StepRecord {
     pub turn_error: f64,
     /// True if a replan followed this push.
     pub replan: bool,
+    /// True for a correction: a push toward the same waypoint as the push before, which had
+    /// left its object short of it.
+    pub correction: bool,
 }
 
 /// One plan the planner returned.
@@ -71,6 +74,8 @@ pub struct Summary {
     pub pushes: usize,
     /// Plans after the first.
     pub replans: usize,
+    /// Of the pushes, corrections toward a waypoint an earlier push fell short of.
+    pub corrections: usize,
     /// The observed start's cost.
     pub initial_cost: f64,
     /// The final observed state's cost, judged by `Planner.Evaluate`.
@@ -114,9 +119,10 @@ pub struct RunRecord {
 /// The one-screen summary.
 pub fn format_summary(s: &Summary) -> String {
     format!(
-        "{}: {} pushes, {} replans, cost {:.4} -> {:.4} (observed, {}; target {:.4}), stopped: {}\n  learning {:.1} s ({} pushes), planning {:.2} s, executing {:.2} s\n",
+        "{}: {} pushes ({} corrections), {} replans, cost {:.4} -> {:.4} (observed, {}; target {:.4}), stopped: {}\n  learning {:.1} s ({} pushes), planning {:.2} s, executing {:.2} s\n",
         s.scenario,
         s.pushes,
+        s.corrections,
         s.replans,
         s.initial_cost,
         s.final_cost,

@@ -31,6 +31,7 @@ pub mod shape;
 pub mod status;
 pub mod termination;
 pub mod tolerance;
+pub mod track;
 pub mod tree;
 
 pub use taskspace_domain::{pose, primitive, table};
