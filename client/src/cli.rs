@@ -114,6 +114,13 @@ pub struct RunCommand {
     /// Replan when an object is this far from its prediction (m).
     #[arg(long, default_value_t = 0.02)]
     pub drift: f64,
+    /// Room the plans keep from edges and other objects, for execution error (m).
+    #[arg(long, default_value_t = crate::run::EXECUTION_CLEARANCE, value_parser = metres)]
+    pub clearance: f64,
+    /// Room every executed push keeps (m): less than `--clearance`, so an object a little off
+    /// its route can still follow it.
+    #[arg(long, default_value_t = crate::run::FEEDBACK_CLEARANCE, value_parser = metres)]
+    pub feedback_clearance: f64,
     /// Models to use instead of learning.
     #[arg(long)]
     pub models: Option<PathBuf>,
@@ -231,5 +238,14 @@ impl LearnArgs {
             sim: self.sim_settings(seed),
             ..Default::default()
         }
+    }
+}
+
+/// A length in metres: finite and not negative.
+fn metres(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(m) if m.is_finite() && m >= 0.0 => Ok(m),
+        Ok(m) => Err(format!("must be a finite length of at least 0 m, got {m}")),
+        Err(e) => Err(e.to_string()),
     }
 }

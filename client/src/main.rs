@@ -146,6 +146,8 @@ async fn exec_run(args: RunCommand, security: &plan::ClientSecurity) -> anyhow::
         budget_ms,
         push_budget,
         drift,
+        clearance,
+        feedback_clearance,
         models,
         models_out,
         report,
@@ -183,10 +185,12 @@ async fn exec_run(args: RunCommand, security: &plan::ClientSecurity) -> anyhow::
         plan: plan::PlanSettings {
             budget_ms,
             seed,
+            clearance: Some(clearance),
             ..run::RunSettings::default().plan
         },
         push_budget,
         drift_position: drift,
+        feedback_clearance,
         sim: learning.sim_settings(seed.wrapping_add(2)),
         ..Default::default()
     };

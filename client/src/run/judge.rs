@@ -320,9 +320,9 @@ mod tests {
 
     #[test]
     fn with_the_feedback_clearance_an_object_a_little_inside_the_plans_can_follow_its_route() {
-        // The eraser (5.5 cm wide) along the table's near edge, 1 cm from it: inside the plans'
-        // 1.5 cm, so a push along the edge — the route a plan made at 1.5 cm — breaks their
-        // clearance.
+        // The eraser (5.5 cm wide) along the table's near edge, half the plans' clearance from
+        // it: a push along the edge — a route planned at their clearance, which the eraser
+        // drifted off — breaks their clearance, but not the feedback's.
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/clean.json");
         let s = Scenario::load(&path).unwrap();
         let settings = PlanSettings {
@@ -341,7 +341,7 @@ mod tests {
             "eraser".into(),
             Pose {
                 x: 0.3,
-                y: 0.0275 + 0.01,
+                y: 0.0275 + 0.5 * crate::run::EXECUTION_CLEARANCE,
                 theta: 0.0,
             },
         );

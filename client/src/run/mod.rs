@@ -27,13 +27,17 @@ pub use record::{PlanRecord, RunRecord, StepRecord, Summary, format_summary};
 pub use stop::{Stop, Why};
 
 /// Room the loop's plans keep from edges and other objects, for the pushes that land off
-/// their prediction (m).
-pub const EXECUTION_CLEARANCE: f64 = 0.015;
+/// their prediction (m). Feedback re-aims every push from the observed pose, so execution error
+/// does not pile up along a plan and the margin need only cover a push or two of it: on tset6
+/// (`taskspace bench --loop --seeds 40`), 1.5 cm made plans of 130–145 pushes and a median of 136
+/// executed at 90 % success, 0.75 cm 116 at 100 %, and 0.5 cm 108 but two final states with
+/// objects touching.
+pub const EXECUTION_CLEARANCE: f64 = 0.0075;
 
-/// Room the pushes the loop executes must keep (m): less than its plans keep, so an object that
-/// landed a few millimetres toward a neighbour can still follow a route planned at
-/// [`EXECUTION_CLEARANCE`] from it — with the same clearance the route would be blocked.
-pub const FEEDBACK_CLEARANCE: f64 = 0.005;
+/// Room the pushes the loop executes must keep (m): a third of what its plans keep, so an
+/// object that landed a few millimetres toward a neighbour can still follow a route planned at
+/// [`EXECUTION_CLEARANCE`] from it — with the plans' clearance that route would be blocked.
+pub const FEEDBACK_CLEARANCE: f64 = 0.0025;
 
 /// The bridge's push distance when its settings give none (m), as `SimSettings.push_distance`
 /// documents: a step of fraction f is executed as a push of f × this.
