@@ -6,7 +6,7 @@
 use crate::scenario::{Reference, Scenario};
 use std::sync::Mutex;
 use std::time::Duration;
-use taskspace_core::{Observer, Plan, Problem, Stats, Termination, pose::wrap_angle};
+use taskspace_core::{Observer, Plan, Primitive, Problem, Stats, Termination, pose::wrap_angle};
 use taskspace_proto::PlanJob;
 use taskspace_proto::v1;
 
@@ -23,6 +23,8 @@ pub struct Sample {
     pub pushes: usize,
     /// Its push efficiency.
     pub efficiency: f64,
+    /// The efficiency a plan to the same final poses could reach at best ([`axis_ceiling`]).
+    pub ceiling: f64,
 }
 
 /// What one run produced.
@@ -70,6 +72,39 @@ pub fn push_efficiency(problem: &Problem, plan: &Plan) -> f64 {
     bound / plan.len() as f64
 }
 
+/// The push efficiency of a plan to `plan`'s final poses that moved every object along its own
+/// axes without waste: the straight-line bound of [`push_efficiency`] over the *axis bound* —
+/// per object, its way in its start frame as |dx| over its push±x and |dy| over its push±y,
+/// plus its net turn over its rot± (none for a disk, whose turn nothing measures). A diagonal
+/// way costs up to √2 times the straight line when pushed along axes, so this estimates what the
+/// primitives allow for the arrangement the plan reached. An estimate, not a strict bound: rot±
+/// also translate, and a turn on the way changes which axes point where.
+pub fn axis_ceiling(problem: &Problem, plan: &Plan) -> f64 {
+    let mut straight = 0.0;
+    let mut axes = 0.0;
+    for (i, (a, b)) in problem.start.poses.iter().zip(&plan.end).enumerate() {
+        let m = &problem.models[i];
+        let turn = wrap_angle(b.theta - a.theta).abs();
+        straight +=
+            (a.distance(b) / m.max_translation().max(1e-12)).max(turn / m.max_turn().max(1e-12));
+        let (dx, dy) = (b.x - a.x, b.y - a.y);
+        let (c, s) = (a.theta.cos(), a.theta.sin());
+        let along = |p: Primitive, f: fn(&taskspace_core::Displacement) -> f64| {
+            f(&m.primitive(p).mean).abs().max(1e-12)
+        };
+        axes += (c * dx + s * dy).abs() / along(Primitive::PushPosX, |d| d.dx)
+            + (c * dy - s * dx).abs() / along(Primitive::PushPosY, |d| d.dy);
+        if !problem.scene.objects[i].shape.is_rotationally_symmetric() {
+            axes += turn / along(Primitive::RotPos, |d| d.dtheta);
+        }
+    }
+    if axes <= 0.0 {
+        1.0
+    } else {
+        (straight / axes).min(1.0)
+    }
+}
+
 struct Recorder<'a> {
     problem: &'a Problem,
     samples: Mutex<Vec<Sample>>,
@@ -83,6 +118,7 @@ impl Observer for Recorder<'_> {
             nodes: stats.nodes,
             pushes: plan.len(),
             efficiency: push_efficiency(self.problem, plan),
+            ceiling: axis_ceiling(self.problem, plan),
         };
         self.samples
             .lock()
@@ -158,6 +194,8 @@ pub struct Row {
     pub pushes_90: Option<f64>,
     /// Median push efficiency of the plan at 95 % (else the final plan).
     pub efficiency: Option<f64>,
+    /// Median [`axis_ceiling`] of the same plans.
+    pub ceiling: Option<f64>,
     /// Median pushes and gap closed of the final plan.
     pub final_pushes: Option<f64>,
     /// Median share of the gap the final plans closed.
@@ -198,10 +236,9 @@ pub fn bench_scenario(
         .iter()
         .filter_map(|r| r.first_closing(reference, 0.9))
         .collect();
-    let eff = runs
+    let judged: Vec<&Sample> = runs
         .iter()
         .filter_map(|r| r.first_closing(reference, 0.95).or(r.samples.last()))
-        .map(|x| x.efficiency)
         .collect();
     Ok(Row {
         scenario: s.name.clone(),
@@ -211,7 +248,8 @@ pub fn bench_scenario(
         reached,
         nodes_90: median(at90.iter().map(|x| x.nodes as f64).collect()),
         pushes_90: median(at90.iter().map(|x| x.pushes as f64).collect()),
-        efficiency: median(eff),
+        efficiency: median(judged.iter().map(|x| x.efficiency).collect()),
+        ceiling: median(judged.iter().map(|x| x.ceiling).collect()),
         final_pushes: median(
             runs.iter()
                 .filter_map(|r| r.samples.last())
@@ -229,7 +267,7 @@ pub fn format_rows(rows: &[Row]) -> String {
             .map_or("-".to_string(), |x| format!("{x:.d$}"))
     };
     let mut out = format!(
-        "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>7} {:>6}\n",
+        "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>7} {:>6}\n",
         "scenario",
         "gd",
         "seeds",
@@ -239,12 +277,13 @@ pub fn format_rows(rows: &[Row]) -> String {
         "nodes90",
         "push90",
         "eff",
+        "ceil",
         "pushes",
         "gap"
     );
     for r in rows {
         out += &format!(
-            "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>7} {:>6}\n",
+            "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>7} {:>6}\n",
             r.scenario,
             if r.gd { "on" } else { "off" },
             r.seeds,
@@ -254,9 +293,57 @@ pub fn format_rows(rows: &[Row]) -> String {
             f(r.nodes_90, 0),
             f(r.pushes_90, 0),
             f(r.efficiency, 2),
+            f(r.ceiling, 2),
             f(r.final_pushes, 0),
             f(r.final_gap, 3),
         );
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tset6() -> Problem {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/tset6.json");
+        let s = Scenario::load(&path).unwrap();
+        PlanJob::try_from(&request_of(&s).unwrap()).unwrap().problem
+    }
+
+    /// A plan that moves object `i` by `way` in its own start frame, and nothing else.
+    fn moved(p: &Problem, i: usize, way: [f64; 2]) -> Plan {
+        let mut end = p.start.poses.clone();
+        let a = end[i];
+        let (c, s) = (a.theta.cos(), a.theta.sin());
+        end[i].x += c * way[0] - s * way[1];
+        end[i].y += s * way[0] + c * way[1];
+        let cost = p.objective.cost(&end);
+        Plan {
+            steps: Vec::new(),
+            end,
+            cost,
+        }
+    }
+
+    #[test]
+    fn a_way_along_an_axis_can_be_pushed_straight_and_a_diagonal_cannot() {
+        let p = tset6();
+        let plate = p
+            .scene
+            .objects
+            .iter()
+            .position(|o| o.class == "plate")
+            .unwrap();
+        let along = axis_ceiling(&p, &moved(&p, plate, [0.09, 0.0]));
+        assert!((along - 1.0).abs() < 1e-9, "{along}");
+        // 45° in the plate's frame: its push±x (4.5 cm) and push±y (4.05 cm) each cover 1/√2
+        // of the way.
+        let d = 0.09;
+        let diagonal = axis_ceiling(&p, &moved(&p, plate, [d / 2f64.sqrt(), d / 2f64.sqrt()]));
+        let push = p.models[plate].max_translation();
+        let want = (d / push) / (d / 2f64.sqrt() / 0.045 + d / 2f64.sqrt() / 0.0405);
+        assert!((diagonal - want).abs() < 1e-3, "{diagonal} vs {want}");
+        assert!(diagonal < 0.7);
+    }
 }

@@ -166,6 +166,12 @@ pub struct BenchCommand {
     /// With --loop: write each run's report (index.html, run.json) to DIR/SCENARIO-SEED/.
     #[arg(long)]
     pub report: Option<PathBuf>,
+    /// With --loop: the plans' clearance (m), as `run --clearance`.
+    #[arg(long, default_value_t = crate::run::EXECUTION_CLEARANCE, value_parser = metres)]
+    pub clearance: f64,
+    /// With --loop: the executed pushes' clearance (m), as `run --feedback-clearance`.
+    #[arg(long, default_value_t = crate::run::FEEDBACK_CLEARANCE, value_parser = metres)]
+    pub feedback_clearance: f64,
 }
 
 /// The arguments of `taskspace generate`.

@@ -224,10 +224,22 @@ async fn exec_bench(args: BenchCommand) -> anyhow::Result<()> {
         json,
         closed_loop,
         report,
+        clearance,
+        feedback_clearance,
     } = args;
     let refs = scenario::load_references(&reference)?;
     if closed_loop {
-        return bench_closed_loop(scenarios, seeds, &refs, json, report.as_deref()).await;
+        let defaults = run::RunSettings::default();
+        let settings = run::RunSettings {
+            plan: plan::PlanSettings {
+                clearance: Some(clearance),
+                ..defaults.plan.clone()
+            },
+            feedback_clearance,
+            ..defaults
+        };
+        return bench_closed_loop(scenarios, seeds, &refs, json, report.as_deref(), &settings)
+            .await;
     }
     let settings = PlannerBench {
         seeds,
@@ -339,6 +351,7 @@ async fn bench_closed_loop(
     refs: &std::collections::BTreeMap<String, scenario::Reference>,
     json: bool,
     report: Option<&std::path::Path>,
+    settings: &run::RunSettings,
 ) -> anyhow::Result<()> {
     let files = if scenarios.is_empty() {
         ["tset3", "clean", "obst", "tset6"]
@@ -367,7 +380,7 @@ async fn bench_closed_loop(
             &s,
             r,
             seeds,
-            &run::RunSettings::default(),
+            settings,
             Some(&bar),
             report,
         )
