@@ -66,8 +66,8 @@ pub struct PlanCommand {
     /// Parallel trees.
     #[arg(long, default_value_t = 1)]
     pub workers: u32,
-    /// Clearance pushes keep from edges and other objects, m (default: the server's; the
-    /// closed loop asks for 0.015).
+    /// Clearance pushes keep from edges and other objects, m (default: the server's, 0.005; the
+    /// closed loop asks for 0.0075).
     #[arg(long)]
     pub clearance: Option<f64>,
     /// Model file (default: the scenario's reference models).
