@@ -45,7 +45,7 @@ td,th{{padding:.15rem .5rem;border-bottom:1px solid #eee;text-align:right}} th:f
 </style></head><body>
 <h1>{name}</h1><p class="sub">{summary}</p>
 <div class="cards">
-<div class="card"><b>{pushes}</b><span>pushes executed</span></div>
+<div class="card"><b>{pushes}</b><span>pushes executed ({corrections} corrections)</span></div>
 <div class="card"><b>{replans}</b><span>replans</span></div>
 <div class="card"><b>{c0:.3} → {c1:.3}</b><span>observed cost</span></div>
 <div class="card"><b>{valid}</b><span>final state</span></div>
@@ -56,6 +56,7 @@ td,th{{padding:.15rem .5rem;border-bottom:1px solid #eee;text-align:right}} th:f
         name = esc(&s.name),
         summary = esc(&s.summary),
         pushes = m.pushes,
+        corrections = m.corrections,
         replans = m.replans,
         c0 = m.initial_cost,
         c1 = m.final_cost,
@@ -520,7 +521,7 @@ mod tests {
                 scenario: "two <plates>".into(),
                 pushes: 2,
                 replans: 1,
-                corrections: 0,
+                corrections: 1,
                 initial_cost: 0.0,
                 final_cost: -1.0,
                 target_cost: -1.0,
@@ -557,6 +558,7 @@ mod tests {
         );
         assert!(page.contains("&lt;script&gt;") && page.contains("two &lt;plates&gt;"));
         assert!(page.contains("a &amp; b") && page.contains("converged &lt;now&gt;"));
+        assert!(page.contains("<b>2</b><span>pushes executed (1 corrections)</span>"));
     }
 
     #[test]
