@@ -1,8 +1,9 @@
 //! The closed loop's branches, each forced and pinned end to end on real servers: a push far
-//! from its prediction (drift), a run cut short by its push budget, a plan that runs out with
-//! no stall window (stalled), pushes that fall short corrected toward their waypoints, an
-//! invalid start mended by a recovery push, and an object pushed off the table. Every run
-//! must end with a complete record, whatever the branch.
+//! from its prediction (drift), a repair that misses the kept target (which stays), a run cut
+//! short by its push budget, a plan that runs out with no stall window (stalled), pushes that
+//! fall short corrected toward their waypoints, an invalid start mended by a recovery push,
+//! and an object pushed off the table. Every run must end with a complete record, whatever the
+//! branch.
 
 use taskspace_client::learn::{self, LearnSettings, stopping::StoppingRule};
 use taskspace_client::plan::{connect, connect_bridge};
@@ -132,6 +133,44 @@ async fn a_push_far_from_its_prediction_is_a_drift_replan() {
         );
         assert!(record.steps[k - 1].drift > 1e-4);
     }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_repair_that_misses_the_kept_target_does_not_move_it() {
+    let s = scenario("tset3");
+    let mut b = bench(&s).await;
+    // A repair after every push, and a tolerance of 1e-3 on the target's cost, which repairs
+    // from drifted states miss.
+    let settings = RunSettings {
+        drift_position: 1e-4,
+        tolerance: 0.0,
+        max_plans: 6,
+        ..settings()
+    };
+    let record = run(&mut b, &s, &settings).await;
+    assert_complete(&s, &record);
+    let first = record.plans[0].predicted_cost;
+    let missed = record
+        .plans
+        .iter()
+        .skip(1)
+        .filter(|p| p.pushes > 0 && p.predicted_cost > first + 1e-3)
+        .count();
+    assert!(
+        missed > 0,
+        "some repair missed the target: {:?}",
+        record.plans
+    );
+    let cheapest = record
+        .plans
+        .iter()
+        .filter(|p| p.pushes > 0)
+        .map(|p| p.predicted_cost)
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(
+        record.summary.target_cost, cheapest,
+        "the target is the cheapest plan's, never a missed repair's"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

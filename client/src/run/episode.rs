@@ -394,8 +394,8 @@ impl<'a> Episode<'a> {
         request
     }
 
-    /// Makes `plan` the remaining plan, keeping the target unless the plan is cheaper or the
-    /// kept target proved out of reach; `Some` when no plan is worth executing.
+    /// Makes `plan` the remaining plan, keeping the target unless the plan is cheaper (a plan
+    /// that misses the target does not move it); `Some` when no plan is worth executing.
     fn adopt(&mut self, why: Why, plan: Plan) -> Option<Stop> {
         let now = self.judge.cost(&self.observed);
         let gain = now - plan.cost;
@@ -413,8 +413,11 @@ impl<'a> Episode<'a> {
                 Stop::NoGain
             });
         }
-        let reached = self.reaches_target(&plan);
-        if why == Why::First || plan.cost < self.target_cost || !reached {
+        // A repair that misses the kept target is executed — it lowers the cost — but the
+        // target stays, and the next repair aims at it again from wherever this one left the
+        // objects: settling for the missed plan's end committed a tset6 run to −3.28 where the
+        // kept target was −4.14, one start in fourteen.
+        if why == Why::First || plan.cost < self.target_cost {
             self.target = plan.target.clone();
             self.target_cost = plan.cost;
         }

@@ -86,7 +86,7 @@ pub struct RunSettings {
     /// Budget of the straighten repair, ms.
     pub straighten_budget_ms: u64,
     /// Whether a repair that does not reach the kept target is asked again with the first
-    /// plan's budget before the loop settles for a costlier target.
+    /// plan's budget before the loop executes the cheaper of the two.
     pub escalate: bool,
     /// Stop when this many pushes in a row have not lowered the best observed cost by the
     /// least gain: the cost is random-walking on execution noise.

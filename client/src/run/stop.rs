@@ -63,7 +63,7 @@ pub enum Why {
     /// Straight routes to the first plan's target, from the same start.
     Straighten,
     /// A repair did not reach the kept target within its short budget: asked again with the
-    /// first plan's budget before the loop settles for a costlier target.
+    /// first plan's budget before the loop executes the cheaper of the two.
     Escalated,
 }
 
