@@ -57,19 +57,19 @@ pub fn push_efficiency(problem: &Problem, plan: &Plan) -> f64 {
     if plan.is_empty() {
         return 1.0;
     }
-    let bound: f64 = problem
+    straight_line_bound(problem, plan) / plan.len() as f64
+}
+
+/// Σ over objects of the straight-line pushes from the start to `plan`'s final pose.
+fn straight_line_bound(problem: &Problem, plan: &Plan) -> f64 {
+    problem
         .start
         .poses
         .iter()
         .zip(&plan.end)
         .zip(&problem.models)
-        .map(|((a, b), m)| {
-            let moves = a.distance(b) / m.max_translation().max(1e-12);
-            let turns = wrap_angle(b.theta - a.theta).abs() / m.max_turn().max(1e-12);
-            moves.max(turns)
-        })
-        .sum();
-    bound / plan.len() as f64
+        .map(|((a, b), m)| m.straight_line_pushes(a, b))
+        .sum()
 }
 
 /// The push efficiency of a plan to `plan`'s final poses that moved every object along its own
@@ -80,28 +80,23 @@ pub fn push_efficiency(problem: &Problem, plan: &Plan) -> f64 {
 /// primitives allow for the arrangement the plan reached. An estimate, not a strict bound: rot±
 /// also translate, and a turn on the way changes which axes point where.
 pub fn axis_ceiling(problem: &Problem, plan: &Plan) -> f64 {
-    let mut straight = 0.0;
     let mut axes = 0.0;
     for (i, (a, b)) in problem.start.poses.iter().zip(&plan.end).enumerate() {
         let m = &problem.models[i];
-        let turn = wrap_angle(b.theta - a.theta).abs();
-        straight +=
-            (a.distance(b) / m.max_translation().max(1e-12)).max(turn / m.max_turn().max(1e-12));
         let (dx, dy) = (b.x - a.x, b.y - a.y);
         let (c, s) = (a.theta.cos(), a.theta.sin());
-        let along = |p: Primitive, f: fn(&taskspace_core::Displacement) -> f64| {
-            f(&m.primitive(p).mean).abs().max(1e-12)
-        };
-        axes += (c * dx + s * dy).abs() / along(Primitive::PushPosX, |d| d.dx)
-            + (c * dy - s * dx).abs() / along(Primitive::PushPosY, |d| d.dy);
+        let mean = |p: Primitive| m.primitive(p).mean;
+        axes += (c * dx + s * dy).abs() / mean(Primitive::PushPosX).dx.abs().max(1e-12)
+            + (c * dy - s * dx).abs() / mean(Primitive::PushPosY).dy.abs().max(1e-12);
         if !problem.scene.objects[i].shape.is_rotationally_symmetric() {
-            axes += turn / along(Primitive::RotPos, |d| d.dtheta);
+            axes += wrap_angle(b.theta - a.theta).abs()
+                / mean(Primitive::RotPos).dtheta.abs().max(1e-12);
         }
     }
     if axes <= 0.0 {
         1.0
     } else {
-        (straight / axes).min(1.0)
+        (straight_line_bound(problem, plan) / axes).min(1.0)
     }
 }
 

@@ -52,11 +52,7 @@ impl Judge {
             .objects
             .iter()
             .zip(&self.problem.start.poses)
-            .map(|(o, start)| {
-                observed
-                    .get(&o.id)
-                    .map_or(*start, |p| Pose::new(p.x, p.y, p.theta))
-            })
+            .map(|(o, start)| observed.get(&o.id).map_or(*start, |p| *p))
             .collect()
     }
 
@@ -145,8 +141,7 @@ impl Judge {
         waypoint: &Pose,
     ) -> f64 {
         self.index(object).map_or(f64::INFINITY, |i| {
-            let w = Pose::new(waypoint.x, waypoint.y, waypoint.theta);
-            off_path(&self.problem, i, &self.poses(observed)[i], &w)
+            off_path(&self.problem, i, &self.poses(observed)[i], waypoint)
         })
     }
 
@@ -162,12 +157,11 @@ impl Judge {
         waypoint: &Pose,
     ) -> Option<(Push, f64)> {
         let i = self.index(object)?;
-        let w = Pose::new(waypoint.x, waypoint.y, waypoint.theta);
         let t = toward(
             &self.problem,
             &self.poses(observed),
             i,
-            &w,
+            waypoint,
             self.min_fraction,
         )?;
         Some((self.push(t.action, &t.to), t.off))

@@ -1,7 +1,8 @@
 //! Action models: how an object responds to each primitive (Sect. III-B).
 
-use crate::pose::{Displacement, Pose};
+use crate::pose::{Displacement, Pose, wrap_angle};
 use crate::primitive::Primitive;
+use crate::tolerance::MIN_STEP;
 
 /// The Gaussian over one primitive's displacement in the object's own frame (Eq. 8–10).
 #[derive(Clone, Debug, PartialEq)]
@@ -84,6 +85,14 @@ impl ActionModel {
             .iter()
             .map(|m| m.mean.dtheta.abs())
             .fold(0.0, f64::max)
+    }
+
+    /// The straight-line lower bound on pushes from `a` to `b`: the larger of the distance over
+    /// the longest push and the net turn over the largest turn.
+    pub fn straight_line_pushes(&self, a: &Pose, b: &Pose) -> f64 {
+        let moves = a.distance(b) / self.max_translation().max(MIN_STEP);
+        let turns = wrap_angle(b.theta - a.theta).abs() / self.max_turn().max(MIN_STEP);
+        moves.max(turns)
     }
 }
 

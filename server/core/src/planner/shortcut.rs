@@ -8,7 +8,7 @@ use crate::planner::route::{Route, RouteSettings, route};
 use crate::pose::Pose;
 use crate::primitive::Primitive;
 use crate::problem::Problem;
-use crate::tolerance::{COST_EPS, MIN_STEP};
+use crate::tolerance::COST_EPS;
 use crate::tree::Action;
 
 /// A shorter plan, every step valid, no costlier than `plan` but for re-routes that give back
@@ -61,7 +61,7 @@ fn reroute_objects(
                 .expect("states holds the start");
             let pushes = actions.iter().filter(|a| a.object == i).count() as f64;
             (
-                pushes - straight_line_pushes(problem, i, &start[i], &end[i]),
+                pushes - problem.models[i].straight_line_pushes(&start[i], &end[i]),
                 i,
             )
         })
@@ -123,15 +123,6 @@ fn polish(problem: &Problem, actions: &mut Vec<Action>, poses: &mut [Pose], i: u
         actions.push(action);
         poses[i] = to;
     }
-}
-
-/// The straight-line lower bound on pushes from `a` to `b` for object `i`: the larger of
-/// distance over its longest push and turn over its largest turn.
-fn straight_line_pushes(problem: &Problem, i: usize, a: &Pose, b: &Pose) -> f64 {
-    let m = &problem.models[i];
-    let moves = a.distance(b) / m.max_translation().max(MIN_STEP);
-    let turns = crate::pose::wrap_angle(b.theta - a.theta).abs() / m.max_turn().max(MIN_STEP);
-    moves.max(turns)
 }
 
 /// Replays `actions` from `poses`; the end configuration if every push stays valid.
