@@ -276,7 +276,7 @@ impl World {
             tip_collider,
             sim_time: 0.0,
         };
-        // Let the objects find their contacts with the table, then put them to sleep.
+        // Let the objects find their contacts with the table and come to rest.
         let settling = StepBound {
             max_sim_s: None,
             ..bound.clone()
@@ -584,8 +584,10 @@ impl World {
         Ok(())
     }
 
-    /// Steps until every awake object is (nearly) at rest for a few steps, then puts them to
-    /// sleep so that later pushes stay cheap.
+    /// Steps until every awake object is (nearly) at rest for a few steps, then stops them.
+    /// They fall asleep by rapier's own rule (0.2 s at rest, [`add_object`]): put to sleep by
+    /// hand, a body could lose its contacts with the table and fall through it when the next
+    /// push woke it.
     fn settle(&mut self, bound: &StepBound, t0: f64) -> Result<()> {
         let dt = self.settings.dt;
         let quiet_needed = (0.05 / dt).ceil() as usize;
@@ -616,7 +618,6 @@ impl World {
             {
                 rb.set_linvel(Vector::ZERO, false);
                 rb.set_angvel(Vector::ZERO, false);
-                rb.sleep();
             }
         }
         Ok(())
@@ -990,6 +991,41 @@ mod tests {
         assert!(b.x - 0.525 > 0.03, "b {b:?}");
         assert!(b.x - a.x >= 0.119, "overlap {a:?} {b:?}");
         assert!(out.observation.objects.iter().all(|o| o.on_table));
+    }
+
+    #[test]
+    fn objects_woken_by_a_push_stay_on_the_table() {
+        // Six pushes on tset6's start, found by a random-push stress run: while `settle` put
+        // bodies to sleep by hand, rapier lost the sleeping plate's contacts with the table
+        // and the next push that woke it let it fall through the middle of the table (74 of
+        // 6000 random pushes; 2 of 40 closed-loop runs of tset6 ended "object lost").
+        let path = format!("{}/../../scenarios/tset6.json", env!("CARGO_MANIFEST_DIR"));
+        let scene = SceneSpec::from_scenario_json(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let settings = WorldSettings {
+            position_noise: 0.002,
+            angle_noise: 0.01,
+            seed: 7,
+            ..WorldSettings::default()
+        };
+        let mut w = World::new(scene, settings).unwrap();
+        let pushes = [
+            ("plate-3", Primitive::PushNegX, 0.047),
+            ("plate-1", Primitive::PushNegX, 0.050),
+            ("plate-1", Primitive::PushNegY, 0.035),
+            ("plate-4", Primitive::RotNeg, 0.050),
+            ("plate-4", Primitive::PushNegX, 0.050),
+            ("plate-3", Primitive::RotPos, 0.050),
+        ];
+        for (k, (id, primitive, distance)) in pushes.into_iter().enumerate() {
+            let out = w.apply_primitive(id, primitive, Some(distance)).unwrap();
+            for o in &out.observation.objects {
+                assert!(
+                    o.on_table,
+                    "push {k} ({id} {primitive}): {} fell at {:?}",
+                    o.id, o.pose
+                );
+            }
+        }
     }
 
     #[test]
