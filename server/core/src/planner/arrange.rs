@@ -5,11 +5,13 @@
 //! Each round routes one object: the first, in dependency order ([`routing_order`]), whose
 //! route search reaches its target. It is then *settled* on the target with pushes of a chosen
 //! length, so that it does not sit a push's tolerance into a neighbour's target (packed minima
-//! leave a centimetre between footprints). When no object can reach its target, the object
-//! most in the others' way — sitting on a pending object's target or straight way there, done
-//! or not — goes to a *buffer*: a free pose off every pending target and way, chosen for the
-//! least detour. Only when no buffer helps does an object take a partial route (nearer its
-//! target, RRT-CONNECT's old fallback).
+//! leave a centimetre between footprints). When no object can reach its target, an object
+//! in the others' way — sitting on a pending object's target or straight way there, done or
+//! not — goes to a *buffer*: a free pose off every pending target and way. Of every blocker's
+//! candidate buffers (random, and beside its own straight way, where a buffer is progress
+//! rather than a move out and back), the one it costs the least extra detour wins. Only when
+//! no buffer helps does an object take a partial route (nearer its target, RRT-CONNECT's old
+//! fallback).
 
 use crate::fraction::best_fraction;
 use crate::metric::planar_distance;
@@ -21,11 +23,18 @@ use crate::pose::Pose;
 use crate::primitive::Primitive;
 use crate::tolerance::LENGTH_EPS;
 use crate::tree::Action;
+use rand::Rng;
 
 /// Random poses drawn when looking for a buffer for one object.
 const BUFFER_SAMPLES: usize = 96;
-/// Buffer poses (the least detours) a route is searched to before giving up on an object.
+/// Of those, poses drawn near the blocker's own straight way to its target ([`Search::on_the_way`]).
+const BUFFER_WAY_SAMPLES: usize = 32;
+/// How far sideways of its straight way an on-the-way buffer may lie (m).
+const BUFFER_WAY_SPREAD: f64 = 0.12;
+/// Buffer poses (the least detours) kept for each blocker and the object it blocks.
 const BUFFER_ROUTES: usize = 3;
+/// Buffer routes searched, over all blockers, before no buffer is taken.
+const BUFFER_ROUTES_TRIED: usize = 8;
 /// Room a buffer leaves beside the pending objects' ways (m): a buffer that only just clears
 /// a way boxes the object in once it is there.
 const BUFFER_MARGIN: f64 = 0.03;
@@ -149,8 +158,11 @@ impl Search<'_> {
     }
 
     /// Moves one object that sits in the way of a pending one — on its target or its straight
-    /// way there — to a buffer, at most once per object and arrangement; returns the node
-    /// reached and the object moved.
+    /// way there — to a buffer, at most once per object and arrangement: over every such
+    /// blocker, the candidate buffers ([`Search::buffer_spots`]) that sit in the fewest other
+    /// ways, then cost the least detour beyond the blocker's straight way to its target, are
+    /// routed to in turn (at most [`BUFFER_ROUTES_TRIED`]); returns the node reached and the
+    /// object moved.
     fn buffer_blocker(
         &mut self,
         at: usize,
@@ -158,8 +170,9 @@ impl Search<'_> {
         order: &[usize],
         buffered: &mut [bool],
     ) -> Option<(usize, usize)> {
+        let config = self.tree.config(at).to_vec();
+        let mut candidates: Vec<(usize, f64, usize, Pose)> = Vec::new();
         for &i in order {
-            let config = self.tree.config(at).to_vec();
             let blockers: Vec<usize> = (0..config.len())
                 .filter(|&j| {
                     j != i
@@ -169,15 +182,20 @@ impl Search<'_> {
                 })
                 .collect();
             for j in blockers {
-                if self.should_stop() {
-                    return None;
+                let direct = planar_distance(&config[j], &target[j]);
+                for (blocks, detour, spot) in self.buffer_spots(&config, target, order, i, j) {
+                    candidates.push((blocks, detour - direct, j, spot));
                 }
-                for spot in self.buffer_spots(&config, target, order, i, j) {
-                    if let Route::Reached(path) = self.route_object(at, j, &spot) {
-                        buffered[j] = true;
-                        return Some((self.add_path(at, path), j));
-                    }
-                }
+            }
+        }
+        candidates.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        for (_, _, j, spot) in candidates.into_iter().take(BUFFER_ROUTES_TRIED) {
+            if self.should_stop() {
+                return None;
+            }
+            if let Route::Reached(path) = self.route_object(at, j, &spot) {
+                buffered[j] = true;
+                return Some((self.add_path(at, path), j));
             }
         }
         None
@@ -194,11 +212,12 @@ impl Search<'_> {
                 .objects_overlap(i, &target[i], j, &config[j])
     }
 
-    /// Up to [`BUFFER_ROUTES`] free poses for object `j`, which blocks object `i`: clear of
-    /// every object and off `i`'s target and way; among those, the fewest other pending
-    /// objects' targets and ways sat in first (a crowded table may leave no spot off all of
-    /// them), then the least detour (from where `j` is, to the buffer, on to its target). `j`
-    /// keeps its orientation (turning costs pushes).
+    /// Up to [`BUFFER_ROUTES`] free poses for object `j`, which blocks object `i`, each with
+    /// the number of other pending objects' targets and ways it sits in and its detour (from
+    /// where `j` is, to the buffer, on to its target): drawn at random and beside `j`'s own
+    /// way ([`Search::on_the_way`]), clear of every object and off `i`'s target and way; the
+    /// fewest ways sat in first (a crowded table may leave no spot off all of them), then the
+    /// least detour. `j` keeps its orientation (turning costs pushes).
     fn buffer_spots(
         &mut self,
         config: &[Pose],
@@ -206,10 +225,14 @@ impl Search<'_> {
         pending: &[usize],
         i: usize,
         j: usize,
-    ) -> Vec<Pose> {
+    ) -> Vec<(usize, f64, Pose)> {
         let mut spots: Vec<(usize, f64, Pose)> = Vec::new();
-        for _ in 0..BUFFER_SAMPLES {
-            let mut p = random_pose(self.problem, j, self.rng);
+        for k in 0..BUFFER_SAMPLES + BUFFER_WAY_SAMPLES {
+            let mut p = if k < BUFFER_SAMPLES {
+                random_pose(self.problem, j, self.rng)
+            } else {
+                self.on_the_way(&config[j], &target[j])
+            };
             p.theta = config[j].theta;
             let constraints = &self.problem.constraints;
             let in_the_way =
@@ -228,11 +251,25 @@ impl Search<'_> {
             spots.push((blocks, detour, p));
         }
         spots.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        spots.truncate(BUFFER_ROUTES);
         spots
-            .into_iter()
-            .take(BUFFER_ROUTES)
-            .map(|(_, _, p)| p)
-            .collect()
+    }
+
+    /// A pose near the straight way from `from` to `to`: a point a random share of the way
+    /// along it, moved sideways by up to [`BUFFER_WAY_SPREAD`]. A buffer there costs the
+    /// object no detour — it is progress, not a move out and back.
+    fn on_the_way(&mut self, from: &Pose, to: &Pose) -> Pose {
+        let u = self.rng.random_range(0.0..1.0);
+        let side = self
+            .rng
+            .random_range(-BUFFER_WAY_SPREAD..=BUFFER_WAY_SPREAD);
+        let (dx, dy) = (to.x - from.x, to.y - from.y);
+        let len = dx.hypot(dy).max(LENGTH_EPS);
+        Pose::new(
+            from.x + u * dx - side * dy / len,
+            from.y + u * dy + side * dx / len,
+            from.theta,
+        )
     }
 
     /// RRT-CONNECT's fallback: the first object of `order` whose route gets it nearer its
@@ -352,6 +389,29 @@ mod tests {
             "both disks crossed: {} pushes",
             plan.len()
         );
+    }
+
+    #[test]
+    fn on_the_way_buffers_lie_beside_the_straight_way() {
+        let p = problem(
+            vec![Pose::new(0.3, 0.3, 0.0), Pose::new(0.8, 0.3, 0.0)],
+            false,
+        );
+        let options = Options::default();
+        let termination = Termination::MaxNodes(1000);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut search = Search::new(&p, &options, &termination, &mut rng, &Silent);
+        let (from, to) = (Pose::new(0.2, 0.1, 0.4), Pose::new(0.6, 0.4, 0.0));
+        // The way runs along (0.8, 0.6): `along` is the share of it, `side` the offset.
+        for _ in 0..200 {
+            let q = search.on_the_way(&from, &to);
+            let (dx, dy) = (q.x - from.x, q.y - from.y);
+            let along = (dx * 0.8 + dy * 0.6) / 0.5;
+            let side = -dx * 0.6 + dy * 0.8;
+            assert!((0.0..=1.0).contains(&along), "{q:?} is {along} of the way");
+            assert!(side.abs() <= super::BUFFER_WAY_SPREAD + 1e-12, "{q:?} is {side} aside");
+            assert_eq!(q.theta, from.theta);
+        }
     }
 
     #[test]
