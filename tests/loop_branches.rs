@@ -139,38 +139,41 @@ async fn a_push_far_from_its_prediction_is_a_drift_replan() {
 async fn a_repair_that_misses_the_kept_target_does_not_move_it() {
     let s = scenario("tset3");
     let mut b = bench(&s).await;
-    // A repair after every push, and a tolerance of 1e-3 on the target's cost, which repairs
-    // from drifted states miss.
-    let settings = RunSettings {
-        drift_position: 1e-4,
-        tolerance: 0.0,
-        max_plans: 6,
-        ..settings()
-    };
-    let record = run(&mut b, &s, &settings).await;
-    assert_complete(&s, &record);
-    let first = record.plans[0].predicted_cost;
-    let missed = record
-        .plans
-        .iter()
-        .skip(1)
-        .filter(|p| p.pushes > 0 && p.predicted_cost > first + 1e-3)
-        .count();
-    assert!(
-        missed > 0,
-        "some repair missed the target: {:?}",
-        record.plans
-    );
-    let cheapest = record
-        .plans
-        .iter()
-        .filter(|p| p.pushes > 0)
-        .map(|p| p.predicted_cost)
-        .fold(f64::INFINITY, f64::min);
-    assert_eq!(
-        record.summary.target_cost, cheapest,
-        "the target is the cheapest plan's, never a missed repair's"
-    );
+    // A repair after every push, and a tolerance of 1e-3 on the target's cost, which some
+    // repairs from drifted states miss — on some seeds: the runs go on until one has missed.
+    let mut missed_somewhere = false;
+    for seed in 0..8 {
+        let mut settings = RunSettings {
+            drift_position: 1e-4,
+            tolerance: 0.0,
+            max_plans: 6,
+            ..settings()
+        };
+        settings.plan.seed = seed;
+        let record = run(&mut b, &s, &settings).await;
+        assert_complete(&s, &record);
+        let first = record.plans[0].predicted_cost;
+        missed_somewhere |= record
+            .plans
+            .iter()
+            .skip(1)
+            .any(|p| p.pushes > 0 && p.predicted_cost > first + 1e-3);
+        let cheapest = record
+            .plans
+            .iter()
+            .filter(|p| p.pushes > 0)
+            .map(|p| p.predicted_cost)
+            .fold(f64::INFINITY, f64::min);
+        assert_eq!(
+            record.summary.target_cost, cheapest,
+            "seed {seed}: the target is the cheapest plan's, never a missed repair's: {:?}",
+            record.plans
+        );
+        if missed_somewhere {
+            return;
+        }
+    }
+    panic!("no repair missed the target on seeds 0-7: the test checked nothing");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
