@@ -121,6 +121,10 @@ pub struct RunCommand {
     /// its route can still follow it.
     #[arg(long, default_value_t = crate::run::FEEDBACK_CLEARANCE, value_parser = metres)]
     pub feedback_clearance: f64,
+    /// Overlaps and overhangs no deeper than this in an observation (m) are taken for camera
+    /// noise and undone before planning (about 3 sigma of the camera's position noise).
+    #[arg(long, default_value_t = crate::run::OBSERVATION_TOLERANCE, value_parser = metres)]
+    pub observation_tolerance: f64,
     /// Models to use instead of learning.
     #[arg(long)]
     pub models: Option<PathBuf>,

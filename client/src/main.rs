@@ -148,6 +148,7 @@ async fn exec_run(args: RunCommand, security: &plan::ClientSecurity) -> anyhow::
         drift,
         clearance,
         feedback_clearance,
+        observation_tolerance,
         models,
         models_out,
         report,
@@ -191,6 +192,7 @@ async fn exec_run(args: RunCommand, security: &plan::ClientSecurity) -> anyhow::
         push_budget,
         drift_position: drift,
         feedback_clearance,
+        observation_tolerance,
         sim: learning.sim_settings(seed.wrapping_add(2)),
         ..Default::default()
     };

@@ -47,6 +47,9 @@ pub(super) struct Episode<'a> {
     wire_models: Vec<v1::ActionModel>,
     judge: Judge,
     world: String,
+    /// What the camera saw last: recorded, and judged at the end.
+    seen: BTreeMap<String, Pose>,
+    /// What it stands for ([`Judge::estimate`]): what the loop plans and pushes from.
     observed: BTreeMap<String, Pose>,
     initial: BTreeMap<String, Pose>,
     initial_cost: f64,
@@ -102,7 +105,8 @@ impl<'a> Episode<'a> {
             })
             .await?
             .into_inner();
-        let observed = poses_of(&created.observation.unwrap_or_default());
+        let seen = poses_of(&created.observation.unwrap_or_default());
+        let observed = judge.estimate(&seen, settings.observation_tolerance);
         let initial_cost = judge.cost(&observed);
         Ok(Episode {
             services,
@@ -113,8 +117,9 @@ impl<'a> Episode<'a> {
             wire_models,
             judge,
             world: created.world_id,
-            initial: observed.clone(),
+            initial: seen.clone(),
             target: observed.clone(),
+            seen,
             observed,
             initial_cost,
             target_cost: initial_cost,
@@ -487,7 +492,10 @@ impl<'a> Episode<'a> {
             Err(status) => return Err(status.into()),
         };
         let observation = outcome.observation.unwrap_or_default();
-        self.observed = poses_of(&observation);
+        self.seen = poses_of(&observation);
+        self.observed = self
+            .judge
+            .estimate(&self.seen, self.settings.observation_tolerance);
         let (drift, turn_error) =
             self.observed
                 .get(&step.object)
@@ -508,7 +516,7 @@ impl<'a> Episode<'a> {
             fraction: step.fraction,
             predicted,
             planned_cost: step.cost,
-            observed: self.observed.clone(),
+            observed: self.seen.clone(),
             observed_cost,
             drift,
             turn_error,
@@ -554,7 +562,7 @@ impl<'a> Episode<'a> {
             .services
             .planner
             .evaluate(v1::EvaluateRequest {
-                scene: Some(self.scenario.scene(Some(&self.observed))),
+                scene: Some(self.scenario.scene(Some(&self.seen))),
                 objective: Some(self.scenario.objective()),
             })
             .await?
@@ -584,7 +592,7 @@ impl<'a> Episode<'a> {
         Ok(RunRecord {
             summary,
             initial_observed_poses: self.initial,
-            final_observed_poses: self.observed,
+            final_observed_poses: self.seen,
             target_poses: self.target,
             steps: self.steps,
             plans: self.plans,

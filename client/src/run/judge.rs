@@ -45,6 +45,29 @@ impl Judge {
         self.problem.set_clearance(clearance);
     }
 
+    /// What an observation stands for: the observed poses with every violation of Eq. 4 no
+    /// deeper than `tolerance` (m, the camera's noise) undone by the smallest moves (the core's
+    /// [`taskspace_core::estimate`]); the observation itself when it is valid or a violation is
+    /// deeper.
+    pub fn estimate(
+        &self,
+        observed: &BTreeMap<String, Pose>,
+        tolerance: f64,
+    ) -> BTreeMap<String, Pose> {
+        let poses = self.poses(observed);
+        let Some(estimate) = taskspace_core::estimate(&self.problem.constraints, &poses, tolerance)
+        else {
+            return observed.clone();
+        };
+        let mut out = observed.clone();
+        for (object, pose) in self.problem.scene.objects.iter().zip(estimate) {
+            if let Some(p) = out.get_mut(&object.id) {
+                *p = pose;
+            }
+        }
+        out
+    }
+
     /// The poses in the problem's object order; objects not observed keep their start pose.
     fn poses(&self, observed: &BTreeMap<String, Pose>) -> Vec<Pose> {
         self.problem

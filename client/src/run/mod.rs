@@ -39,6 +39,12 @@ pub const EXECUTION_CLEARANCE: f64 = 0.0075;
 /// [`EXECUTION_CLEARANCE`] from it — with the plans' clearance that route would be blocked.
 pub const FEEDBACK_CLEARANCE: f64 = 0.0025;
 
+/// How deep a violation of Eq. 4 in an observation may be and still be taken for camera noise
+/// (m): three times the bridge's default 1 mm. Two touching plates are seen overlapping half
+/// the time; on 20 jittered tset6 starts, 11 observations were invalid by 0.1–1.3 mm, each
+/// costing a planner call and a recovery push that often knocked an object off its path.
+pub const OBSERVATION_TOLERANCE: f64 = 0.003;
+
 /// The bridge's push distance when its settings give none (m), as `SimSettings.push_distance`
 /// documents: a step of fraction f is executed as a push of f × this.
 pub const DEFAULT_PUSH_DISTANCE: f64 = 0.05;
@@ -70,6 +76,10 @@ pub struct RunSettings {
     /// Room every executed push keeps from edges and other objects (m); see
     /// [`FEEDBACK_CLEARANCE`].
     pub feedback_clearance: f64,
+    /// Violations of Eq. 4 no deeper than this in an observation (m) are the camera's noise,
+    /// not the world's state: the loop plans and pushes from the estimate that undoes them
+    /// (see [`OBSERVATION_TOLERANCE`]).
+    pub observation_tolerance: f64,
     /// Tolerance on the target's cost, as a share of the gain from the start's cost to the
     /// target's: the loop converges within it and repairs when the remaining plan would miss it.
     pub tolerance: f64,
@@ -118,6 +128,7 @@ impl Default for RunSettings {
             on_path: 0.5,
             corrections: 2,
             feedback_clearance: FEEDBACK_CLEARANCE,
+            observation_tolerance: OBSERVATION_TOLERANCE,
             tolerance: 0.025,
             min_gain: 0.25,
             max_plans: 25,

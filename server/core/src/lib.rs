@@ -17,6 +17,7 @@
 pub mod action_model;
 pub mod assignment;
 pub mod constraints;
+pub mod estimate;
 pub mod fraction;
 pub mod kept_target;
 pub mod metric;
@@ -38,6 +39,7 @@ pub use taskspace_domain::{pose, primitive, table};
 
 pub use action_model::{ActionModel, PrimitiveModel};
 pub use constraints::{Constraints, Other, Violation};
+pub use estimate::estimate;
 pub use kept_target::KeptTarget;
 pub use objective::{Objective, Selector, TermKind, TermSpec};
 pub use plan::{Plan, Step};

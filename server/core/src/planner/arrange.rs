@@ -409,7 +409,10 @@ mod tests {
             let along = (dx * 0.8 + dy * 0.6) / 0.5;
             let side = -dx * 0.6 + dy * 0.8;
             assert!((0.0..=1.0).contains(&along), "{q:?} is {along} of the way");
-            assert!(side.abs() <= super::BUFFER_WAY_SPREAD + 1e-12, "{q:?} is {side} aside");
+            assert!(
+                side.abs() <= super::BUFFER_WAY_SPREAD + 1e-12,
+                "{q:?} is {side} aside"
+            );
             assert_eq!(q.theta, from.theta);
         }
     }
