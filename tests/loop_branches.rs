@@ -1,8 +1,9 @@
 //! The closed loop's branches, each forced and pinned end to end on real servers: a push far
 //! from its prediction (drift), a repair that misses the kept target (which stays), a run cut
 //! short by its push budget, a plan that runs out with no stall window (stalled), pushes that
-//! fall short corrected toward their waypoints, an invalid start mended by a recovery push,
-//! and an object pushed off the table. Every run must end with a complete record, whatever the
+//! fall short corrected toward their waypoints, an invalid start mended by a recovery push
+//! (and one within the camera's noise planned from at once), and an object pushed off the
+//! table. Every run must end with a complete record, whatever the
 //! branch.
 
 use taskspace_client::learn::{self, LearnSettings, stopping::StoppingRule};
@@ -335,4 +336,35 @@ async fn an_object_pushed_off_the_table_ends_the_run_with_its_record() {
         !m.final_valid,
         "the final state is judged, and is not valid"
     );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_overhang_within_the_camera_noise_is_not_an_invalid_start() {
+    let s = scenario("tset3");
+    let mut b = bench(&s).await;
+    // plate-1 hangs 1 mm over the right edge: the camera (1 mm noise) sees it over the edge,
+    // but no deeper than the observation tolerance (3 mm), so the loop plans from the
+    // estimate at once instead of asking for a plan the planner refuses.
+    let mut start = s.clone();
+    let table = start.table;
+    let plate = start
+        .objects
+        .iter_mut()
+        .find(|o| o.id == "plate-1")
+        .unwrap();
+    let radius = match plate.shape {
+        taskspace_client::scenario::Shape::Disk { radius } => radius,
+        _ => panic!("plate-1 is a disk"),
+    };
+    plate.pose.x = table.x_max - radius + 0.001;
+    let record = run(&mut b, &start, &settings()).await;
+    assert_complete(&start, &record);
+    let seen = record.initial_observed_poses["plate-1"].x;
+    assert!(
+        seen + radius > table.x_max,
+        "the camera saw plate-1 over the edge: x {seen}"
+    );
+    let first = &record.plans[0];
+    assert_eq!(first.why, "first", "{:?}", record.plans);
+    assert!(first.pushes > 0);
 }
