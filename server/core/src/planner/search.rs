@@ -336,6 +336,21 @@ impl<'a> Search<'a> {
 
     /// The best node's plan, shortcut if enabled — unless shortcutting gives back the cost
     /// that reached the target, when the plan as grown is returned.
+    /// True when a deadline passed or the stop flag is set (not a node cap or target).
+    pub(crate) fn termination_out_of_time(&self) -> bool {
+        self.termination.out_of_time()
+    }
+
+    /// Makes `node` the best node, the one extracted as the plan, if it is no costlier than
+    /// the best by more than `slack` (a shorter plan to the same target).
+    pub(crate) fn prefer(&mut self, node: usize, slack: f64) {
+        if node != self.best && self.tree.node(node).cost <= self.tree.node(self.best).cost + slack
+        {
+            self.best = node;
+            self.dirty = true;
+        }
+    }
+
     fn best_plan(&self) -> Plan {
         let actions = self.tree.actions_to(self.best);
         let plan = Plan::replay(self.problem, &actions).expect("every tree edge was validated");
