@@ -265,14 +265,10 @@ async fn a_push_that_falls_short_of_its_waypoint_is_followed_by_corrections() {
     assert!(record.steps.iter().all(|s| !s.correction));
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn an_invalid_start_is_mended_by_a_recovery_push_first() {
-    let s = scenario("tset3");
-    let mut b = bench(&s).await;
-    // plate-1 hangs 5 mm over the table's right edge, near which it starts: the planner
-    // refuses the start.
+/// `s` with its plate-1 (a disk) hanging `by` (m) over the table's right edge, and its radius.
+fn plate_1_over_the_right_edge(s: &Scenario, by: f64) -> (Scenario, f64) {
     let mut start = s.clone();
-    let table = start.table;
+    let x_max = start.table.x_max;
     let plate = start
         .objects
         .iter_mut()
@@ -282,7 +278,18 @@ async fn an_invalid_start_is_mended_by_a_recovery_push_first() {
         taskspace_client::scenario::Shape::Disk { radius } => radius,
         _ => panic!("plate-1 is a disk"),
     };
-    plate.pose.x = table.x_max - radius + 0.005;
+    plate.pose.x = x_max - radius + by;
+    (start, radius)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_invalid_start_is_mended_by_a_recovery_push_first() {
+    let s = scenario("tset3");
+    let mut b = bench(&s).await;
+    // plate-1 hangs 5 mm over the table's right edge, near which it starts: the planner
+    // refuses the start.
+    let (start, radius) = plate_1_over_the_right_edge(&s, 0.005);
+    let table = start.table;
     let record = run(&mut b, &start, &settings()).await;
     assert_complete(&start, &record);
     let first = &record.plans[0];
@@ -345,18 +352,8 @@ async fn an_overhang_within_the_camera_noise_is_not_an_invalid_start() {
     // plate-1 hangs 1 mm over the right edge: the camera (1 mm noise) sees it over the edge,
     // but no deeper than the observation tolerance (3 mm), so the loop plans from the
     // estimate at once instead of asking for a plan the planner refuses.
-    let mut start = s.clone();
+    let (start, radius) = plate_1_over_the_right_edge(&s, 0.001);
     let table = start.table;
-    let plate = start
-        .objects
-        .iter_mut()
-        .find(|o| o.id == "plate-1")
-        .unwrap();
-    let radius = match plate.shape {
-        taskspace_client::scenario::Shape::Disk { radius } => radius,
-        _ => panic!("plate-1 is a disk"),
-    };
-    plate.pose.x = table.x_max - radius + 0.001;
     let record = run(&mut b, &start, &settings()).await;
     assert_complete(&start, &record);
     let seen = record.initial_observed_poses["plate-1"].x;

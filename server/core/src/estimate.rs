@@ -51,9 +51,18 @@ fn shift_onto_table(
     if dx.hypot(dy) > tolerance {
         return false;
     }
-    poses[i].x += dx + dx.signum() * SEPARATION * f64::from(dx != 0.0);
-    poses[i].y += dy + dy.signum() * SEPARATION * f64::from(dy != 0.0);
+    poses[i].x += past(dx);
+    poses[i].y += past(dy);
     true
+}
+
+/// A shift of `d` carried [`SEPARATION`] further, none when `d` is none.
+fn past(d: f64) -> f64 {
+    if d == 0.0 {
+        0.0
+    } else {
+        d + d.signum() * SEPARATION
+    }
 }
 
 /// Backs object `i` out of every object and obstacle it overlaps by at most `tolerance`;

@@ -7,7 +7,6 @@ use crate::fraction::best_fraction;
 use crate::pose::{Pose, wrap_angle};
 use crate::primitive::Primitive;
 use crate::problem::Problem;
-use crate::shape::Shape;
 use crate::tree::Action;
 
 /// The push [`toward`] chose.
@@ -28,9 +27,13 @@ pub struct Toward {
 pub fn off_path(problem: &Problem, object: usize, pose: &Pose, waypoint: &Pose) -> f64 {
     let model = &problem.models[object];
     let d = (pose.x - waypoint.x).hypot(pose.y - waypoint.y) / model.max_translation().max(1e-9);
-    match problem.scene.objects[object].shape {
-        Shape::Disk { .. } => d,
-        _ => d + wrap_angle(pose.theta - waypoint.theta).abs() / model.max_turn().max(1e-9),
+    if problem.scene.objects[object]
+        .shape
+        .is_rotationally_symmetric()
+    {
+        d
+    } else {
+        d + wrap_angle(pose.theta - waypoint.theta).abs() / model.max_turn().max(1e-9)
     }
 }
 

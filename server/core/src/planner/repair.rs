@@ -59,7 +59,7 @@ impl Search<'_> {
     pub(crate) fn straightest(&mut self, first: usize, target: &[Pose], tries: usize) -> usize {
         let mut ends = vec![first];
         for _ in 1..tries {
-            if self.termination_out_of_time() {
+            if self.out_of_time() {
                 break;
             }
             let reached = self.connect(0, target);

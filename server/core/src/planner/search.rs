@@ -334,10 +334,8 @@ impl<'a> Search<'a> {
             .collect()
     }
 
-    /// The best node's plan, shortcut if enabled — unless shortcutting gives back the cost
-    /// that reached the target, when the plan as grown is returned.
     /// True when a deadline passed or the stop flag is set (not a node cap or target).
-    pub(crate) fn termination_out_of_time(&self) -> bool {
+    pub(crate) fn out_of_time(&self) -> bool {
         self.termination.out_of_time()
     }
 
@@ -351,6 +349,8 @@ impl<'a> Search<'a> {
         }
     }
 
+    /// The best node's plan, shortcut if enabled — unless shortcutting gives back the cost
+    /// that reached the target, when the plan as grown is returned.
     fn best_plan(&self) -> Plan {
         let actions = self.tree.actions_to(self.best);
         let plan = Plan::replay(self.problem, &actions).expect("every tree edge was validated");
