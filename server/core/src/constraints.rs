@@ -329,39 +329,73 @@ impl Constraints {
         poses: &[Pose],
         margin: f64,
     ) -> Vec<(Other, [f64; 2], f64)> {
+        self.others(i, poses)
+            .filter_map(|(other, q, collider, radius)| {
+                self.penetration(i, pose, q, collider, radius, margin)
+                    .map(|(normal, depth)| (other, normal, depth))
+            })
+            .collect()
+    }
+
+    /// True when object `i` at `pose` is on the table and at least `margin` from every other
+    /// object (at `poses`) and obstacle: [`Constraints::penetrations`] is empty, found without
+    /// listing them.
+    pub fn clear_by(&self, i: usize, pose: &Pose, poses: &[Pose], margin: f64) -> bool {
+        self.on_table(i, pose)
+            && self.others(i, poses).all(|(_, q, collider, radius)| {
+                self.penetration(i, pose, q, collider, radius, margin)
+                    .is_none()
+            })
+    }
+
+    /// The other objects (at `poses`) and the obstacles, with their pose, collider and
+    /// bounding radius.
+    fn others<'a>(
+        &'a self,
+        i: usize,
+        poses: &'a [Pose],
+    ) -> impl Iterator<Item = (Other, &'a Pose, &'a SharedShape, f64)> + 'a {
+        let objects = poses
+            .iter()
+            .enumerate()
+            .filter(move |&(j, _)| j != i)
+            .map(|(j, q)| {
+                let b = &self.bodies[j];
+                (Other::Object(j), q, &b.collider, b.radius)
+            });
+        let obstacles = self
+            .obstacles
+            .iter()
+            .enumerate()
+            .map(|(k, o)| (Other::Obstacle(k), &o.pose, &o.collider, o.radius));
+        objects.chain(obstacles)
+    }
+
+    /// How far object `i` at `pose` comes within `margin` of a body at `q` (its `collider`
+    /// and bounding `radius`): the unit normal from `i` toward it and the depth, or `None`.
+    fn penetration(
+        &self,
+        i: usize,
+        pose: &Pose,
+        q: &Pose,
+        collider: &SharedShape,
+        radius: f64,
+        margin: f64,
+    ) -> Option<([f64; 2], f64)> {
         let a = &self.bodies[i];
-        let mut out = Vec::new();
-        let mut probe = |other, q: &Pose, collider: &SharedShape, radius: f64| {
-            if !within(pose, q, a.radius + radius + margin) {
-                return;
-            }
-            if let Ok(Some(c)) = parry2d::query::contact(
-                &parry_pose(pose),
-                a.collider.as_ref(),
-                &parry_pose(q),
-                collider.as_ref(),
-                margin as f32,
-            ) {
-                let depth = margin - c.dist as f64;
-                if depth > 0.0 {
-                    out.push((other, [c.normal1.x as f64, c.normal1.y as f64], depth));
-                }
-            }
-        };
-        for (j, q) in poses.iter().enumerate() {
-            if j != i {
-                probe(
-                    Other::Object(j),
-                    q,
-                    &self.bodies[j].collider,
-                    self.bodies[j].radius,
-                );
-            }
+        if !within(pose, q, a.radius + radius + margin) {
+            return None;
         }
-        for (k, o) in self.obstacles.iter().enumerate() {
-            probe(Other::Obstacle(k), &o.pose, &o.collider, o.radius);
-        }
-        out
+        let c = parry2d::query::contact(
+            &parry_pose(pose),
+            a.collider.as_ref(),
+            &parry_pose(q),
+            collider.as_ref(),
+            margin as f32,
+        )
+        .ok()??;
+        let depth = margin - c.dist as f64;
+        (depth > 0.0).then_some(([c.normal1.x as f64, c.normal1.y as f64], depth))
     }
 }
 
@@ -376,6 +410,7 @@ fn intersects(p1: &Pose, s1: &SharedShape, p2: &Pose, s2: &SharedShape) -> bool 
 mod tests {
     use super::*;
     use crate::scene::{Object, Obstacle};
+    use rand::{Rng, SeedableRng};
 
     fn scene() -> Scene {
         Scene {
@@ -533,6 +568,33 @@ mod tests {
         let pair = [Pose::new(0.5, 0.3, 0.0), Pose::new(0.7, 0.3, 0.0)];
         assert!(!c.push_valid(&pair, 1, Primitive::PushNegX, &Pose::new(0.66, 0.3, 0.0)));
         assert!(c.push_valid(&pair, 1, Primitive::PushNegX, &Pose::new(0.68, 0.3, 0.0)));
+    }
+
+    #[test]
+    fn clear_by_a_margin_is_no_penetration_within_it() {
+        let c = Constraints::new(&scene(), 0.01);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+        let mut seen = [0; 2];
+        for _ in 0..2000 {
+            let mut draw = || {
+                Pose::new(
+                    rng.random_range(0.0..1.0),
+                    rng.random_range(0.0..1.0),
+                    rng.random_range(-3.0..3.0),
+                )
+            };
+            let poses = [draw(), draw()];
+            let margin = 0.02;
+            let clear = c.clear_by(1, &poses[1], &poses, margin);
+            let expected =
+                c.on_table(1, &poses[1]) && c.penetrations(1, &poses[1], &poses, margin).is_empty();
+            assert_eq!(clear, expected, "{poses:?}");
+            seen[clear as usize] += 1;
+        }
+        assert!(
+            seen.iter().all(|&n| n > 100),
+            "both answers drawn: {seen:?}"
+        );
     }
 
     #[test]

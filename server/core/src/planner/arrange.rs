@@ -330,7 +330,7 @@ impl Search<'_> {
     }
 
     /// The route search for object `i` from node `at` to `goal`, with the search's settings.
-    fn route_object(&self, at: usize, i: usize, goal: &Pose) -> Route {
+    pub(crate) fn route_object(&self, at: usize, i: usize, goal: &Pose) -> Route {
         let counts_turn = self.tree.metric().counts_orientation(i);
         route(
             self.problem,
@@ -343,7 +343,7 @@ impl Search<'_> {
     }
 
     /// Adds a route's pushes from node `at`; returns the last node.
-    fn add_path(&mut self, mut at: usize, path: Vec<(Action, Pose)>) -> usize {
+    pub(crate) fn add_path(&mut self, mut at: usize, path: Vec<(Action, Pose)>) -> usize {
         for (action, to) in path {
             at = self.add_push(at, action, to);
         }

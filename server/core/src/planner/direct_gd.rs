@@ -80,6 +80,114 @@ pub fn descend(
     x
 }
 
+/// What a one-object descent ([`descend_one`]) makes of the other objects.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Others {
+    /// They stay where they are, and the object must keep clear of them.
+    Frozen,
+    /// They are not there: only the table and the fixed obstacles bound the object.
+    Absent,
+}
+
+/// DIRECTGD for object `i` alone from its pose in `poses`, the other objects fixed (or absent,
+/// see [`Others`]): `i` is first projected clear of what `others` leaves in its way, then
+/// descends to the constrained local minimum of the objective in its pose nearest there.
+/// Returns that pose — or `i`'s pose in `poses` when the projection cannot clear it.
+pub fn descend_one(
+    problem: &Problem,
+    poses: &[Pose],
+    i: usize,
+    others: Others,
+    settings: &DescentSettings,
+    stop: &dyn Fn() -> bool,
+) -> Pose {
+    let mut x = poses.to_vec();
+    let bounds = Bounds {
+        project: &|y: &mut Vec<Pose>| project_one(problem, y, i, others, settings.margin),
+        valid: &|y: &[Pose]| clear_of(problem, y, i, others),
+    };
+    (bounds.project)(&mut x);
+    if !(bounds.valid)(&x) {
+        return poses[i];
+    }
+    let mut fx = problem.objective.cost(&x);
+    let mut grad = vec![0.0; 3 * x.len()];
+    let mut step = settings.initial_step;
+    let mut budget = settings.max_iterations;
+    while budget > 0
+        && !stop()
+        && line_search_with(
+            problem,
+            &mut x,
+            &mut fx,
+            &mut grad,
+            &[i],
+            &mut step,
+            settings,
+            &bounds,
+        )
+    {
+        budget -= 1;
+    }
+    x[i]
+}
+
+/// Moves object `i` alone toward the constraints with `margin` of clearance — onto the table
+/// and out of whatever `others` leaves in its way, along contact normals — a few rounds.
+fn project_one(problem: &Problem, poses: &mut [Pose], i: usize, others: Others, margin: f64) {
+    let c = &problem.constraints;
+    let t = c.table();
+    for _ in 0..12 {
+        let mut moved = false;
+        let b = c.shape(i).aabb(&poses[i]);
+        let grown = [b[0] - margin, b[1] + margin, b[2] - margin, b[3] + margin];
+        if let Some([dx, dy]) = t.shift_onto(&grown).or_else(|| t.shift_onto(&b))
+            && (dx != 0.0 || dy != 0.0)
+        {
+            poses[i].x += dx;
+            poses[i].y += dy;
+            moved = true;
+        }
+        for (_, n, depth) in c.penetrations(i, &poses[i], others.seen(poses), margin) {
+            poses[i].x -= n[0] * (depth + 1e-5);
+            poses[i].y -= n[1] * (depth + 1e-5);
+            moved = true;
+        }
+        if !moved {
+            return;
+        }
+    }
+}
+
+/// True when object `i` is on the table and clear of what `others` leaves in its way.
+fn clear_of(problem: &Problem, poses: &[Pose], i: usize, others: Others) -> bool {
+    let c = &problem.constraints;
+    c.on_table(i, &poses[i])
+        && match others {
+            Others::Frozen => c.first_overlap(i, &poses[i], poses).is_none(),
+            Others::Absent => c.penetrations(i, &poses[i], &[], 0.0).is_empty(),
+        }
+}
+
+impl Others {
+    /// The other objects a one-object descent must keep clear of, as the `poses` the
+    /// constraints take (none when they are absent).
+    fn seen(self, poses: &[Pose]) -> &[Pose] {
+        match self {
+            Others::Frozen => poses,
+            Others::Absent => &[],
+        }
+    }
+}
+
+/// How a line search brings a step back onto the constraints, and judges it there.
+struct Bounds<'a> {
+    /// Moves a stepped state toward the constraints.
+    project: &'a dyn Fn(&mut Vec<Pose>),
+    /// True when a projected state satisfies them.
+    valid: &'a dyn Fn(&[Pose]) -> bool,
+}
+
 /// One backtracking step along −∇C restricted to `objects`, starting from twice the last
 /// accepted `step`; true if it lowered the cost.
 fn line_search(
@@ -90,6 +198,25 @@ fn line_search(
     objects: &[usize],
     last_step: &mut f64,
     settings: &DescentSettings,
+) -> bool {
+    let bounds = Bounds {
+        project: &|y: &mut Vec<Pose>| project(problem, y, settings.margin),
+        valid: &|y: &[Pose]| problem.constraints.is_valid(y),
+    };
+    line_search_with(problem, x, fx, grad, objects, last_step, settings, &bounds)
+}
+
+/// [`line_search`] within its own [`Bounds`].
+#[allow(clippy::too_many_arguments)]
+fn line_search_with(
+    problem: &Problem,
+    x: &mut Vec<Pose>,
+    fx: &mut f64,
+    grad: &mut [f64],
+    objects: &[usize],
+    last_step: &mut f64,
+    settings: &DescentSettings,
+    bounds: &Bounds,
 ) -> bool {
     problem.objective.gradient(x, grad);
     let scale = objects
@@ -107,9 +234,9 @@ fn line_search(
             y[i].y -= step * grad[3 * i + 1] / scale;
             y[i].theta -= step * grad[3 * i + 2] / scale;
         }
-        project(problem, &mut y, settings.margin);
+        (bounds.project)(&mut y);
         let fy = problem.objective.cost(&y);
-        if fy < *fx - COST_EPS && problem.constraints.is_valid(&y) {
+        if fy < *fx - COST_EPS && (bounds.valid)(&y) {
             *x = y;
             *fx = fy;
             *last_step = step;

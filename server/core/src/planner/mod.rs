@@ -11,6 +11,7 @@ mod descend;
 pub mod direct_gd;
 mod land;
 mod order;
+mod pack;
 pub mod repair;
 pub mod restart;
 pub mod route;

@@ -116,12 +116,18 @@ impl<'a> Search<'a> {
     /// later node is not always a better plan). Called at points fixed by the search, never by
     /// the clock, so a node-capped run is reproducible.
     pub(crate) fn refresh_kept(&mut self) {
+        self.refresh_kept_with(self.options.shortcut);
+    }
+
+    /// [`Search::refresh_kept`], the best node's plan shortcut only if `shortcut_it` (and the
+    /// options allow it).
+    fn refresh_kept_with(&mut self, shortcut_it: bool) {
         if !self.dirty {
             return;
         }
         self.dirty = false;
         self.extracted_at = self.tree.len();
-        let plan = self.best_plan();
+        let plan = self.best_plan(shortcut_it && self.options.shortcut);
         // A longer plan must pay for its extra pushes: each costs `push_penalty` of the gain
         // the plan makes over the start. A plan reaching the target is always taken.
         let gain = (self.tree.node(0).cost - plan.cost).max(0.0);
@@ -185,8 +191,16 @@ impl<'a> Search<'a> {
             // descent's minimum must then beat.
             self.descend_with_pushes(0);
             self.refresh_kept();
-            // The greedy plan goes out now, before the basin hopping below.
+            // The greedy plan goes out now, before the packing and basin hopping below.
             self.maybe_emit();
+            if self.problem.kept_target.is_none() {
+                // Then the same one object at a time, inside out, routed round the others.
+                // Its plan is kept as grown: its routes are direct already, and shortcutting
+                // hundreds of pushes would take the time the basin hopping needs.
+                self.pack(0);
+                self.refresh_kept_with(false);
+                self.maybe_emit();
+            }
         }
         let leaf = self.gd_leaf();
         let restart =
@@ -351,10 +365,10 @@ impl<'a> Search<'a> {
 
     /// The best node's plan, shortcut if enabled — unless shortcutting gives back the cost
     /// that reached the target, when the plan as grown is returned.
-    fn best_plan(&self) -> Plan {
+    fn best_plan(&self, shortcut_it: bool) -> Plan {
         let actions = self.tree.actions_to(self.best);
         let plan = Plan::replay(self.problem, &actions).expect("every tree edge was validated");
-        if !self.options.shortcut {
+        if !shortcut_it {
             return plan;
         }
         let short = shortcut(self.problem, plan.clone(), &|| {
