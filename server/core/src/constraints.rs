@@ -139,23 +139,48 @@ impl Constraints {
         pose: &Pose,
         margin: f64,
     ) -> bool {
+        let body = &self.bodies[j];
+        self.in_corridor(i, from, to, margin, &body.collider, pose, body.radius)
+    }
+
+    /// True when a fixed obstacle lies across object `i`'s straight way from `from` to `to`
+    /// (the corridor of [`Constraints::blocks_corridor`], no margin): a way round it is a
+    /// detour no other object's move can spare.
+    pub fn obstacle_in_corridor(&self, i: usize, from: &Pose, to: &Pose) -> bool {
+        self.obstacles
+            .iter()
+            .any(|o| self.in_corridor(i, from, to, 0.0, &o.collider, &o.pose, o.radius))
+    }
+
+    /// True when a body (`collider` at `pose`, bounding `radius`) meets object `i`'s corridor
+    /// from `from` to `to`, grown by `margin`.
+    #[allow(clippy::too_many_arguments)]
+    fn in_corridor(
+        &self,
+        i: usize,
+        from: &Pose,
+        to: &Pose,
+        margin: f64,
+        collider: &SharedShape,
+        pose: &Pose,
+        radius: f64,
+    ) -> bool {
         let [hx, hy] = self.bodies[i].half_extents;
-        let radius = hx.min(hy) + margin;
+        let inner = hx.min(hy) + margin;
         let far = crate::metric::planar_distance(from, to);
-        let reach = radius + self.bodies[j].radius;
-        if !within(from, pose, far + reach) {
+        if !within(from, pose, far + inner + radius) {
             return false;
         }
         let corridor = parry2d::shape::Capsule::new(
             parry2d::math::Vector::new(from.x as f32, from.y as f32),
             parry2d::math::Vector::new(to.x as f32, to.y as f32),
-            radius as f32,
+            inner as f32,
         );
         intersection_test(
             &parry_pose(&Pose::new(0.0, 0.0, 0.0)),
             &corridor,
             &parry_pose(pose),
-            self.bodies[j].collider.as_ref(),
+            collider.as_ref(),
         )
         .map_or(true, |hit| hit.intersecting)
     }

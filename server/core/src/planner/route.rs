@@ -20,6 +20,10 @@ use std::collections::{BinaryHeap, HashSet};
 pub struct RouteSettings {
     /// Most nodes expanded (each costs one validity check).
     pub max_expansions: usize,
+    /// Most nodes expanded when a fixed obstacle lies across the object's straight way: the
+    /// way round it (Obst's hole punch) is many pushes deep, and no other object's move
+    /// shortens it.
+    pub detour_expansions: usize,
     /// Weight of the heuristic (1 is A*, larger is greedier).
     pub greed: f64,
     /// Goal tolerance in position, as a fraction of the object's largest push.
@@ -35,6 +39,7 @@ impl Default for RouteSettings {
     fn default() -> Self {
         RouteSettings {
             max_expansions: 400,
+            detour_expansions: 1500,
             greed: 1.5,
             position_tolerance: 0.7,
             turn_tolerance: 0.6,
@@ -154,6 +159,11 @@ pub fn route(
     let blocked = !problem.constraints.object_clear(i, &goal.pose, config);
     let max_expansions = if blocked {
         settings.max_expansions / 4
+    } else if problem
+        .constraints
+        .obstacle_in_corridor(i, &config[i], &goal.pose)
+    {
+        settings.detour_expansions.max(settings.max_expansions)
     } else {
         settings.max_expansions
     };
@@ -348,6 +358,33 @@ pub(crate) mod tests {
             "around, not through: {} pushes",
             path.len()
         );
+    }
+
+    #[test]
+    fn a_wall_across_the_way_gets_the_detour_budget() {
+        let p = problem(
+            vec![Pose::new(0.3, 0.3, 0.0), Pose::new(0.9, 0.5, 0.0)],
+            true,
+        );
+        let goal = Pose::new(0.7, 0.3, 0.0);
+        let c = &p.constraints;
+        assert!(c.obstacle_in_corridor(0, &p.start.poses[0], &goal));
+        assert!(!c.obstacle_in_corridor(0, &p.start.poses[0], &Pose::new(0.3, 0.1, 0.0)));
+        let reached = |settings: &RouteSettings| {
+            matches!(
+                route(&p, &p.start.poses, 0, &goal, false, settings),
+                Route::Reached(_)
+            )
+        };
+        assert!(
+            reached(&RouteSettings::default()),
+            "the default finds the way round"
+        );
+        let stingy = RouteSettings {
+            detour_expansions: RouteSettings::default().max_expansions,
+            ..Default::default()
+        };
+        assert!(!reached(&stingy), "the ordinary budget does not");
     }
 
     #[test]
