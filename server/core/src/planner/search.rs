@@ -371,9 +371,12 @@ impl<'a> Search<'a> {
         if !shortcut_it {
             return plan;
         }
-        let short = shortcut(self.problem, plan.clone(), &|| {
-            self.termination.out_of_time()
-        });
+        let short = shortcut(
+            self.problem,
+            plan.clone(),
+            self.options.min_fraction,
+            &|| self.termination.out_of_time(),
+        );
         let meets = |p: &Plan| self.termination.target_cost().is_some_and(|t| p.cost <= t);
         if meets(&plan) && !meets(&short) {
             plan

@@ -8,15 +8,16 @@ use crate::planner::route::{Route, RouteSettings, route};
 use crate::pose::Pose;
 use crate::primitive::Primitive;
 use crate::problem::Problem;
-use crate::tolerance::COST_EPS;
+use crate::tolerance::{COST_EPS, FRACTION_EPS};
 use crate::tree::Action;
 
 /// A shorter plan, every step valid, no costlier than `plan` but for re-routes that give back
 /// at most 1 % of its gain.
 /// Ends early, with what it has, once `stop()` turns true.
-pub fn shortcut(problem: &Problem, plan: Plan, stop: &dyn Fn() -> bool) -> Plan {
+pub fn shortcut(problem: &Problem, plan: Plan, min_fraction: f64, stop: &dyn Fn() -> bool) -> Plan {
     let mut actions = plan.actions();
     let mut cost = plan.cost;
+    let gain = (problem.objective.cost(&problem.start.poses) - cost).max(0.0);
     for _ in 0..4 {
         let before = actions.len();
         reroute_objects(problem, &mut actions, &mut cost, stop);
@@ -25,6 +26,8 @@ pub fn shortcut(problem: &Problem, plan: Plan, stop: &dyn Fn() -> bool) -> Plan 
         }
         drop_single(problem, &mut actions, &mut cost, stop);
         drop_opposite_pairs(problem, &mut actions, &mut cost, stop);
+        let slack = MERGE_SLACK * gain;
+        merge_overshoots(problem, &mut actions, &mut cost, min_fraction, slack, stop);
         if actions.len() == before {
             break;
         }
@@ -212,6 +215,60 @@ fn drop_opposite_pairs(
     }
 }
 
+/// What one push fewer may give back when an overshoot is merged, as a share of the plan's
+/// gain over the start: the merged push ends a hair off where the pair did.
+const MERGE_SLACK: f64 = 0.01;
+
+/// Merges a push and a later fractional push of the opposite primitive on the same object —
+/// a whole turn past the goal, then a fraction back, as landing leaves them — into the first
+/// push, shortened by what the second took back, when the plan stays valid and gives back at
+/// most `slack`; the shortened push keeps at least `min_fraction` of its length.
+fn merge_overshoots(
+    problem: &Problem,
+    actions: &mut Vec<Action>,
+    cost: &mut f64,
+    min_fraction: f64,
+    slack: f64,
+    stop: &dyn Fn() -> bool,
+) {
+    let mut l = actions.len();
+    while l > 0 && !stop() {
+        l -= 1;
+        if l >= actions.len() || actions[l].fraction >= 1.0 {
+            continue;
+        }
+        let back = actions[l];
+        let Some(k) = (0..l).rev().find(|&k| {
+            actions[k].object == back.object && actions[k].primitive == opposite(back.primitive)
+        }) else {
+            continue;
+        };
+        let model = &problem.models[back.object];
+        let (m_back, m_fwd) = (
+            &model.primitive(back.primitive).mean,
+            &model.primitive(actions[k].primitive).mean,
+        );
+        let along = |m: &crate::pose::Displacement| m.dx.hypot(m.dy).hypot(m.dtheta);
+        let shortened =
+            actions[k].fraction - back.fraction * along(m_back) / along(m_fwd).max(1e-12);
+        if shortened < min_fraction.max(FRACTION_EPS) {
+            continue;
+        }
+        let mut merged = actions.clone();
+        merged.remove(l);
+        merged[k].fraction = shortened;
+        let start = states(problem, &actions[..k])
+            .pop()
+            .expect("states holds the start");
+        if let Some(c) = replay_cost(problem, &start, &merged[k..])
+            && c <= *cost + slack
+        {
+            *actions = merged;
+            *cost = c;
+        }
+    }
+}
+
 fn opposite(p: Primitive) -> Primitive {
     match p {
         Primitive::PushPosX => Primitive::PushNegX,
@@ -226,6 +283,7 @@ fn opposite(p: Primitive) -> Primitive {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::metric::planar_distance;
     use crate::planner::route::tests::problem;
 
     fn spread_pair() -> Problem {
@@ -233,6 +291,33 @@ mod tests {
             vec![Pose::new(0.4, 0.3, 0.0), Pose::new(0.6, 0.3, 0.0)],
             false,
         )
+    }
+
+    #[test]
+    fn a_push_past_the_goal_and_a_fraction_back_become_one_shorter_push() {
+        let p = spread_pair();
+        let mut actions = vec![
+            Action::whole(0, Primitive::PushNegX),
+            Action::whole(1, Primitive::PushPosX),
+            Action::partial(0, Primitive::PushPosX, 0.3),
+        ];
+        let mut cost = Plan::replay(&p, &actions).unwrap().cost;
+        let pair_end = Plan::replay(&p, &actions).unwrap().end;
+        merge_overshoots(&p, &mut actions, &mut cost, 0.1, 0.0, &|| false);
+        assert_eq!(actions.len(), 2, "{actions:?}");
+        assert_eq!(actions[0].primitive, Primitive::PushNegX);
+        assert!((actions[0].fraction - 0.7).abs() < 1e-9, "{actions:?}");
+        let merged = Plan::replay(&p, &actions).expect("still valid");
+        assert!((merged.cost - cost).abs() < 1e-12);
+        assert!(planar_distance(&merged.end[0], &pair_end[0]) < 1e-9);
+        // Not below the least fraction: push−x 0.05 then push+x 0.3 back stays as it is.
+        let mut short = vec![
+            Action::partial(0, Primitive::PushNegX, 0.35),
+            Action::partial(0, Primitive::PushPosX, 0.3),
+        ];
+        let mut c = Plan::replay(&p, &short).unwrap().cost;
+        merge_overshoots(&p, &mut short, &mut c, 0.1, 1.0, &|| false);
+        assert_eq!(short.len(), 2);
     }
 
     #[test]
@@ -252,7 +337,7 @@ mod tests {
             a(PushNegX),
         ];
         let plan = Plan::replay(&p, &actions).expect("a valid plan");
-        let short = shortcut(&p, plan.clone(), &|| false);
+        let short = shortcut(&p, plan.clone(), 0.1, &|| false);
         assert!(
             short.len() < plan.len(),
             "{} -> {} pushes",
@@ -275,7 +360,7 @@ mod tests {
         let p = spread_pair();
         let actions = vec![Action::whole(0, Primitive::PushNegX); 4];
         let plan = Plan::replay(&p, &actions).unwrap();
-        let short = shortcut(&p, plan.clone(), &|| false);
+        let short = shortcut(&p, plan.clone(), 0.1, &|| false);
         assert_eq!(short.len(), plan.len());
         assert!((short.cost - plan.cost).abs() < 1e-12);
     }
