@@ -157,16 +157,7 @@ pub fn route(
     let model = &problem.models[i];
     let goal = Goal::new(problem, i, goal, counts_turn, settings);
     let blocked = !problem.constraints.object_clear(i, &goal.pose, config);
-    let max_expansions = if blocked {
-        settings.max_expansions / 4
-    } else if problem
-        .constraints
-        .obstacle_in_corridor(i, &config[i], &goal.pose)
-    {
-        settings.detour_expansions.max(settings.max_expansions)
-    } else {
-        settings.max_expansions
-    };
+    let max_expansions = expansions(problem, &config[i], i, &goal.pose, blocked, settings);
     let mut scratch = config.to_vec();
     let mut nodes = vec![Node {
         pose: config[i],
@@ -226,6 +217,26 @@ pub fn route(
         }
     }
     Route::Closer(unwind(&nodes, nearest.1, i))
+}
+
+/// How many nodes a route of object `i` from `from` to `goal` may expand: a quarter of the
+/// budget when the goal is `blocked` (the search only gets it closer), the detour budget when
+/// a fixed obstacle lies across its straight way.
+fn expansions(
+    problem: &Problem,
+    from: &Pose,
+    i: usize,
+    goal: &Pose,
+    blocked: bool,
+    settings: &RouteSettings,
+) -> usize {
+    if blocked {
+        settings.max_expansions / 4
+    } else if problem.constraints.obstacle_in_corridor(i, from, goal) {
+        settings.detour_expansions.max(settings.max_expansions)
+    } else {
+        settings.max_expansions
+    }
 }
 
 /// The grid cell of a pose, for duplicate detection. Turning pushes break the lattice the
