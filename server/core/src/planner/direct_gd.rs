@@ -136,18 +136,8 @@ pub fn descend_one(
 /// and out of whatever `others` leaves in its way, along contact normals — a few rounds.
 fn project_one(problem: &Problem, poses: &mut [Pose], i: usize, others: Others, margin: f64) {
     let c = &problem.constraints;
-    let t = c.table();
     for _ in 0..12 {
-        let mut moved = false;
-        let b = c.shape(i).aabb(&poses[i]);
-        let grown = [b[0] - margin, b[1] + margin, b[2] - margin, b[3] + margin];
-        if let Some([dx, dy]) = t.shift_onto(&grown).or_else(|| t.shift_onto(&b))
-            && (dx != 0.0 || dy != 0.0)
-        {
-            poses[i].x += dx;
-            poses[i].y += dy;
-            moved = true;
-        }
+        let mut moved = shift_onto_table(problem, i, &mut poses[i], margin);
         for (_, n, depth) in c.penetrations(i, &poses[i], others.seen(poses), margin) {
             poses[i].x -= n[0] * (depth + 1e-5);
             poses[i].y -= n[1] * (depth + 1e-5);
@@ -159,14 +149,28 @@ fn project_one(problem: &Problem, poses: &mut [Pose], i: usize, others: Others, 
     }
 }
 
+/// Shifts object `i`'s `pose` onto the table with `margin` from its edges (or, where the
+/// table is too small for that, just onto it); true if it moved.
+fn shift_onto_table(problem: &Problem, i: usize, pose: &mut Pose, margin: f64) -> bool {
+    let c = &problem.constraints;
+    let t = c.table();
+    let b = c.shape(i).aabb(pose);
+    let grown = [b[0] - margin, b[1] + margin, b[2] - margin, b[3] + margin];
+    match t.shift_onto(&grown).or_else(|| t.shift_onto(&b)) {
+        Some([dx, dy]) if dx != 0.0 || dy != 0.0 => {
+            pose.x += dx;
+            pose.y += dy;
+            true
+        }
+        _ => false,
+    }
+}
+
 /// True when object `i` is on the table and clear of what `others` leaves in its way.
 fn clear_of(problem: &Problem, poses: &[Pose], i: usize, others: Others) -> bool {
-    let c = &problem.constraints;
-    c.on_table(i, &poses[i])
-        && match others {
-            Others::Frozen => c.first_overlap(i, &poses[i], poses).is_none(),
-            Others::Absent => c.penetrations(i, &poses[i], &[], 0.0).is_empty(),
-        }
+    problem
+        .constraints
+        .object_clear(i, &poses[i], others.seen(poses))
 }
 
 impl Others {
@@ -251,19 +255,10 @@ fn line_search_with(
 /// pairwise along contact normals, a few rounds.
 pub fn project(problem: &Problem, poses: &mut [Pose], margin: f64) {
     let c = &problem.constraints;
-    let t = c.table();
     for _ in 0..12 {
         let mut moved = false;
         for i in 0..poses.len() {
-            let b = c.shape(i).aabb(&poses[i]);
-            let grown = [b[0] - margin, b[1] + margin, b[2] - margin, b[3] + margin];
-            if let Some([dx, dy]) = t.shift_onto(&grown).or_else(|| t.shift_onto(&b))
-                && (dx != 0.0 || dy != 0.0)
-            {
-                poses[i].x += dx;
-                poses[i].y += dy;
-                moved = true;
-            }
+            moved |= shift_onto_table(problem, i, &mut poses[i], margin);
             for (other, n, depth) in c.penetrations(i, &poses[i], poses, margin) {
                 let push = depth + 1e-5;
                 match other {

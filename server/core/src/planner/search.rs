@@ -116,7 +116,7 @@ impl<'a> Search<'a> {
     /// later node is not always a better plan). Called at points fixed by the search, never by
     /// the clock, so a node-capped run is reproducible.
     pub(crate) fn refresh_kept(&mut self) {
-        self.refresh_kept_with(self.options.shortcut);
+        self.refresh_kept_with(true);
     }
 
     /// [`Search::refresh_kept`], the best node's plan shortcut only if `shortcut_it` (and the
