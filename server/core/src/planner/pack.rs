@@ -1,7 +1,8 @@
 //! PACK: the objects one at a time, in order of how near each starts to where it would descend
 //! if it were alone on the table, each routed to the cheapest goal it can reach with the others
 //! where they are then — the free spots nearest that lone minimum, or where it slides to
-//! against the others — and settled there. For objectives that gather objects (clean30's
+//! against the others, each with no other object across the straight way there — and settled
+//! there. For objectives that gather objects (clean30's
 //! thirty objects drawn to the centre) this packs inside out: the objects nearest the middle
 //! settle first and each later one comes to rest against them, where ARRANGE, routing objects
 //! into the tight slots of one joint minimum, stalls. Not in the paper; its plan competes with
@@ -9,6 +10,7 @@
 
 use crate::metric::planar_distance;
 use crate::planner::direct_gd::{Others, descend_one};
+use crate::planner::order::sits_in_the_way;
 use crate::planner::route::Route;
 use crate::planner::search::Search;
 use crate::pose::Pose;
@@ -57,8 +59,8 @@ impl Search<'_> {
 
     /// Routes object `i` from node `at` to the cheapest reachable of its candidate goals, the
     /// others fixed where they are: the free spots nearest where it would go alone
-    /// ([`Search::free_spots`]), and where it slides to descending from where it is; settles
-    /// it there. Returns the last node reached (`at` when no goal lowers the cost or can be
+    /// ([`Search::free_spots`]), and where it slides to descending from where it is, each with
+    /// an open straight way ([`open_way`]); settles it there. Returns the last node reached (`at` when no goal lowers the cost or can be
     /// reached).
     fn pack_one(&mut self, at: usize, i: usize, spiral: &[(f64, f64)]) -> usize {
         let config = self.tree.config(at).to_vec();
@@ -88,7 +90,9 @@ impl Search<'_> {
         let mut trial = config.clone();
         let mut ranked: Vec<(f64, Pose)> = goals
             .into_iter()
-            .filter(|g| planar_distance(g, &config[i]) > LENGTH_EPS)
+            .filter(|g| {
+                planar_distance(g, &config[i]) > LENGTH_EPS && open_way(self, &config, i, g)
+            })
             .map(|g| {
                 trial[i] = g;
                 (self.problem.objective.cost(&trial), g)
@@ -109,7 +113,7 @@ impl Search<'_> {
     }
 
     /// Up to `k` poses where object `i` fits among the others in `config` with the descent's
-    /// margin, nearest `alone` first: `alone` moved by the `spiral`'s offsets, at its
+    /// margin and which it has an open straight way to ([`open_way`]), nearest `alone` first: `alone` moved by the `spiral`'s offsets, at its
     /// orientation and (for shapes a quarter turn changes) a quarter turn from it.
     fn free_spots(
         &self,
@@ -130,7 +134,7 @@ impl Search<'_> {
         for (dx, dy) in spiral {
             for &turn in turns {
                 let p = Pose::new(alone.x + dx, alone.y + dy, alone.theta + turn);
-                if c.clear_by(i, &p, config, margin) {
+                if c.clear_by(i, &p, config, margin) && open_way(self, config, i, &p) {
                     out.push(p);
                     if out.len() >= k {
                         return out;
@@ -140,6 +144,16 @@ impl Search<'_> {
         }
         out
     }
+}
+
+/// True when no other object in `config` lies across object `i`'s straight way from where it
+/// is to `goal` ([`sits_in_the_way`]). A goal behind the others is often reachable only round
+/// them, if at all, and routing to it spends the tries an open goal would have used.
+fn open_way(search: &Search, config: &[Pose], i: usize, goal: &Pose) -> bool {
+    let mut target = config.to_vec();
+    target[i] = *goal;
+    (0..config.len())
+        .all(|j| j == i || !sits_in_the_way(search.problem, i, config, &target, &config[j], j, 0.0))
 }
 
 /// The grid offsets within [`SPOT_REACH`], nearest first.
@@ -214,6 +228,29 @@ mod tests {
         let mut end = start.clone();
         end[0] = frozen;
         assert!(p.constraints.is_valid(&end));
+    }
+
+    #[test]
+    fn a_free_spot_behind_another_object_is_not_offered() {
+        // d1 sits on the centre, d0 comes from the left: the spots beside the centre on its
+        // far side are free, but d1 lies across the straight way there.
+        let p = gathering(vec![Pose::new(0.1, 0.5, 0.0), Pose::new(0.5, 0.5, 0.0)]);
+        let options = Options::default();
+        let termination = Termination::MaxNodes(100_000);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let search = Search::new(&p, &options, &termination, &mut rng, &Silent);
+        let start = &p.start.poses;
+        let centre = Pose::new(0.5, 0.5, 0.0);
+        let spots = search.free_spots(start, 0, &centre, &super::spiral(), 8);
+        assert_eq!(spots.len(), 8);
+        for s in &spots {
+            assert!(p.constraints.object_clear(0, s, start), "{s:?} overlaps");
+            assert!(s.x < 0.58, "{s:?} lies behind d1");
+            assert!(super::open_way(&search, start, 0, s));
+        }
+        let beyond = Pose::new(0.62, 0.5, 0.0);
+        assert!(p.constraints.object_clear(0, &beyond, start));
+        assert!(!super::open_way(&search, start, 0, &beyond));
     }
 
     #[test]
