@@ -37,9 +37,9 @@ pub fn shortcut(problem: &Problem, plan: Plan, min_fraction: f64, stop: &dyn Fn(
 
 /// For each object with more pushes than its straight-line bound needs, most wasteful first:
 /// takes all its pushes out and routes it afresh from its start to (the footprint-equivalent
-/// of) where the plan left it — at each of [`insertion_points`], the others where the plan
-/// has them then — and lets it take a few cost-lowering pushes at the end; the shortest
-/// such plan is kept when valid, shorter, and giving back at most 1 % of the plan's gain.
+/// of) where the plan left it — at the first of [`insertion_points`] where that works, the
+/// others where the plan has them then — and lets it take a few cost-lowering pushes at the
+/// end; kept when valid, shorter, and giving back at most 1 % of the plan's gain.
 fn reroute_objects(
     problem: &Problem,
     actions: &mut Vec<Action>,
@@ -85,8 +85,7 @@ fn reroute_objects(
             .filter_map(|k| rerouted(problem, &without, k, i, &goal, &settings))
             .filter(|trial| trial.len() < actions.len())
             .filter_map(|trial| replay_cost(problem, start, &trial).map(|c| (trial, c)))
-            .filter(|(_, c)| *c <= *cost + slack)
-            .min_by(|a, b| a.0.len().cmp(&b.0.len()).then(a.1.total_cmp(&b.1)));
+            .find(|(_, c)| *c <= *cost + slack);
         if let Some((trial, c)) = best {
             *actions = trial;
             *cost = c;
@@ -94,9 +93,10 @@ fn reroute_objects(
     }
 }
 
-/// Where, among the other objects' pushes, a re-route of object `i` may go: where its pushes
-/// began, where they ended, and after the last push of the plan. Later, the others are where
-/// they end, and may wall off its way; earlier, it may sit in the way of their later pushes.
+/// Where, among the other objects' pushes, a re-route of object `i` may go, in the order
+/// tried: after the last push of the plan, where its own pushes ended, where they began. Late,
+/// the others are where they end and may wall off its way; early, it may sit in the way of
+/// their later pushes.
 fn insertion_points(actions: &[Action], i: usize) -> Vec<usize> {
     let mut others = 0;
     let (mut first, mut last) = (None, 0);
