@@ -37,9 +37,9 @@ pub fn shortcut(problem: &Problem, plan: Plan, min_fraction: f64, stop: &dyn Fn(
 
 /// For each object with more pushes than its straight-line bound needs, most wasteful first:
 /// takes all its pushes out and routes it afresh from its start to (the footprint-equivalent
-/// of) where the plan left it — at the first of [`insertion_points`] where that works, the
-/// others where the plan has them then — and lets it take a few cost-lowering pushes at the
-/// end; kept when valid, shorter, and giving back at most 1 % of the plan's gain.
+/// of) where the plan left it — at the end of the plan, the others at their final poses —
+/// then lets it take a few cost-lowering pushes; kept when valid, shorter, and giving back at
+/// most 1 % of the plan's gain.
 fn reroute_objects(
     problem: &Problem,
     actions: &mut Vec<Action>,
@@ -78,63 +78,28 @@ fn reroute_objects(
         let end = states(problem, actions)
             .pop()
             .expect("states holds the start");
+        let mut without: Vec<Action> = actions.iter().copied().filter(|a| a.object != i).collect();
+        let Some(mut last) = replay_end(problem, start, &without) else {
+            continue;
+        };
         let goal = nearest_equivalent(problem, i, &start[i], &end[i]);
-        let without: Vec<Action> = actions.iter().copied().filter(|a| a.object != i).collect();
-        let best = insertion_points(actions, i)
-            .into_iter()
-            .filter_map(|k| rerouted(problem, &without, k, i, &goal, &settings))
-            .filter(|trial| trial.len() < actions.len())
-            .filter_map(|trial| replay_cost(problem, start, &trial).map(|c| (trial, c)))
-            .find(|(_, c)| *c <= *cost + slack);
-        if let Some((trial, c)) = best {
-            *actions = trial;
+        let counts_turn = !problem.scene.objects[i].shape.is_rotationally_symmetric();
+        let Route::Reached(path) = route(problem, &last, i, &goal, counts_turn, &settings) else {
+            continue;
+        };
+        for (action, to) in &path {
+            without.push(*action);
+            last[i] = *to;
+        }
+        polish(problem, &mut without, &mut last, i, 6);
+        if without.len() >= actions.len() {
+            continue;
+        }
+        if let Some(c) = replay_cost(problem, start, &without).filter(|c| *c <= *cost + slack) {
+            *actions = without;
             *cost = c;
         }
     }
-}
-
-/// Where, among the other objects' pushes, a re-route of object `i` may go, in the order
-/// tried: after the last push of the plan, where its own pushes ended, where they began. Late,
-/// the others are where they end and may wall off its way; early, it may sit in the way of
-/// their later pushes.
-fn insertion_points(actions: &[Action], i: usize) -> Vec<usize> {
-    let mut others = 0;
-    let (mut first, mut last) = (None, 0);
-    for a in actions {
-        if a.object == i {
-            first.get_or_insert(others);
-            last = others;
-        } else {
-            others += 1;
-        }
-    }
-    let mut out = vec![others, last, first.unwrap_or(others)];
-    out.dedup();
-    out
-}
-
-/// `without` (the plan with object `i`'s pushes taken out) with a fresh route of `i` to `goal`
-/// put in before its `k`-th push, the others where that leaves them, and a few cost-lowering
-/// pushes of `i` at the end; `None` when the prefix or the route fails.
-fn rerouted(
-    problem: &Problem,
-    without: &[Action],
-    k: usize,
-    i: usize,
-    goal: &Pose,
-    settings: &RouteSettings,
-) -> Option<Vec<Action>> {
-    let at = replay_end(problem, &problem.start.poses, &without[..k])?;
-    let counts_turn = !problem.scene.objects[i].shape.is_rotationally_symmetric();
-    let Route::Reached(path) = route(problem, &at, i, goal, counts_turn, settings) else {
-        return None;
-    };
-    let mut trial: Vec<Action> = without[..k].to_vec();
-    trial.extend(path.iter().map(|(action, _)| *action));
-    trial.extend_from_slice(&without[k..]);
-    let mut last = replay_end(problem, &problem.start.poses, &trial)?;
-    polish(problem, &mut trial, &mut last, i, 6);
-    Some(trial)
 }
 
 /// Up to `most` pushes of object `i` appended to `actions`, each the valid one that lowers
@@ -388,46 +353,6 @@ mod tests {
         // Replayed independently, every step is valid and predicted as the plan says.
         let again = Plan::replay(&p, &short.actions()).expect("every step valid");
         assert!((again.cost - short.cost).abs() < 1e-12);
-    }
-
-    #[test]
-    fn a_wanderer_walled_off_at_the_end_is_rerouted_where_its_pushes_were() {
-        let p = spread_pair();
-        use Primitive::*;
-        // Disk a wanders left from 0.4 to 0.16; then b comes left from 0.6 to 0.28, through
-        // where a started. With a's pushes taken out, b's way is blocked until a has gone, so
-        // a's straight route must go in before b's pushes, not after them.
-        let a = |prim| Action::whole(0, prim);
-        let mut actions = vec![
-            a(PushNegX),
-            a(PushPosY),
-            a(PushNegX),
-            a(PushNegX),
-            a(PushNegY),
-            a(PushNegX),
-            a(PushPosY),
-            a(PushNegX),
-            a(PushNegY),
-            a(PushNegX),
-            a(PushPosY),
-            a(PushNegY),
-            a(PushNegY),
-            a(PushPosY),
-        ];
-        actions.extend(vec![Action::whole(1, PushNegX); 8]);
-        let plan = Plan::replay(&p, &actions).expect("a valid plan");
-        let (mut shorter, mut cost) = (actions.clone(), plan.cost);
-        reroute_objects(&p, &mut shorter, &mut cost, &|| false);
-        assert!(shorter.len() < actions.len(), "{shorter:?}");
-        assert_eq!(shorter[0].object, 0, "a goes first: {shorter:?}");
-        let again = Plan::replay(&p, &shorter).expect("every step valid");
-        assert!(
-            again.cost <= plan.cost + 1e-9,
-            "{} -> {}",
-            plan.cost,
-            again.cost
-        );
-        assert!((again.cost - cost).abs() < 1e-12);
     }
 
     #[test]
