@@ -266,6 +266,20 @@ impl<'a> Episode<'a> {
         }
         let now = self.judge.cost(&self.observed);
         if now <= self.target_cost + self.tolerance() {
+            // Done — unless the camera's own reading has two objects a hair into each other
+            // (pushed into contact, read under noise): then first a short push apart, so the
+            // run ends in a state valid as observed, not only as estimated.
+            if !self.judge.valid(&self.seen)
+                && let Some((push, cost)) = self.judge.separation(self.scenario, &self.seen)
+            {
+                return Next::Push(PlannedStep {
+                    object: push.object,
+                    primitive: push.primitive,
+                    predicted: push.predicted,
+                    cost,
+                    fraction: push.fraction,
+                });
+            }
             return Next::Done;
         }
         match self.judge.descent(&self.observed) {

@@ -155,6 +155,50 @@ impl Judge {
         best.map(|(_, id, p)| (id, p))
     }
 
+    /// The shortest push that parts the objects `observed` shows in a broken constraint: for
+    /// each movable culprit and primitive, the least fraction (in tenths, from the least the
+    /// loop may execute) whose predicted end is a valid state; of those, the one that raises
+    /// the cost least, with the cost it predicts. Objects the sim has pushed into contact read
+    /// as a hair's overlap under the camera's noise; this moves one of them clear by a few
+    /// millimetres rather than a whole push. `None` when no push of at most a whole one mends
+    /// the state.
+    pub fn separation(
+        &self,
+        scenario: &Scenario,
+        observed: &BTreeMap<String, Pose>,
+    ) -> Option<(Push, f64)> {
+        let mut best: Option<(f64, Push)> = None;
+        let fractions = (1..=10)
+            .map(|k| k as f64 / 10.0)
+            .filter(|f| *f >= self.min_fraction - 1e-12);
+        for id in self.culprits(observed) {
+            if !scenario.objects.iter().any(|o| o.id == id && o.movable) {
+                continue;
+            }
+            for p in Primitive::ALL {
+                let parted = fractions.clone().find_map(|f| {
+                    let to = self.predict(observed, &id, p, f)?;
+                    let mut trial = observed.clone();
+                    trial.insert(id.clone(), to);
+                    self.valid(&trial).then(|| (f, to, self.cost(&trial)))
+                });
+                let Some((fraction, predicted, cost)) = parted else {
+                    continue;
+                };
+                if best.as_ref().is_none_or(|b| cost < b.0) {
+                    let push = Push {
+                        object: id.clone(),
+                        primitive: p,
+                        fraction,
+                        predicted,
+                    };
+                    best = Some((cost, push));
+                }
+            }
+        }
+        best.map(|(cost, push)| (push, cost))
+    }
+
     /// How far `object`'s observed pose is from `waypoint`, in pushes (the core's
     /// [`off_path`]); infinite for an unknown object.
     pub fn off_path(
@@ -314,6 +358,37 @@ mod tests {
     fn ahead(j: &Judge, observed: &BTreeMap<String, Pose>, object: &str, share: f64) -> Pose {
         j.predict(observed, object, Primitive::PushPosX, share)
             .unwrap()
+    }
+
+    #[test]
+    fn objects_read_a_hair_into_each_other_are_parted_by_a_short_push() {
+        let (j, mut observed) = judge_of("clean", None);
+        let s = Scenario::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/clean.json"),
+        )
+        .unwrap();
+        // The eraser laid 1 mm into the remote's side (both square, the remote along x).
+        let remote = Pose {
+            x: 0.5,
+            y: 0.5,
+            theta: 0.0,
+        };
+        let eraser = Pose {
+            x: 0.5,
+            y: 0.5 + 0.025 + 0.0275 - 0.001,
+            theta: 0.0,
+        };
+        observed.insert("remote".into(), remote);
+        observed.insert("eraser".into(), eraser);
+        assert!(!j.valid(&observed));
+        let (push, cost) = j.separation(&s, &observed).expect("a parting push");
+        assert!(push.fraction <= 0.3, "a short push: {push:?}");
+        let mut after = observed.clone();
+        after.insert(push.object.clone(), push.predicted);
+        assert!(j.valid(&after), "{push:?}");
+        assert!((j.cost(&after) - cost).abs() < 1e-12);
+        // A valid state has nothing to part.
+        assert!(j.separation(&s, &after).is_none());
     }
 
     #[test]
