@@ -2,11 +2,11 @@
 //! if it were alone on the table, each routed to the cheapest goal it can reach with the others
 //! where they are then — the free spots nearest that lone minimum, or where it slides to
 //! against the others, each with no other object across the straight way there — and settled
-//! there. For objectives that gather objects (clean30's
-//! thirty objects drawn to the centre) this packs inside out: the objects nearest the middle
-//! settle first and each later one comes to rest against them, where ARRANGE, routing objects
-//! into the tight slots of one joint minimum, stalls. Not in the paper; its plan competes with
-//! the others for the best node, like any.
+//! there. For objectives that gather objects (clean30's thirty objects drawn to the centre)
+//! this packs inside out: the objects nearest the middle settle first and each later one comes
+//! to rest against them, where ARRANGE, routing objects into the tight slots of one joint
+//! minimum, stalls. Not in the paper; its plan competes with the others for the best node,
+//! like any.
 
 use crate::metric::planar_distance;
 use crate::planner::direct_gd::{Others, descend_one};
@@ -60,8 +60,8 @@ impl Search<'_> {
     /// Routes object `i` from node `at` to the cheapest reachable of its candidate goals, the
     /// others fixed where they are: the free spots nearest where it would go alone
     /// ([`Search::free_spots`]), and where it slides to descending from where it is, each with
-    /// an open straight way ([`open_way`]); settles it there. Returns the last node reached (`at` when no goal lowers the cost or can be
-    /// reached).
+    /// an open straight way ([`open_way`]); settles it there. Returns the last node reached
+    /// (`at` when no goal lowers the cost or can be reached).
     fn pack_one(&mut self, at: usize, i: usize, spiral: &[(f64, f64)]) -> usize {
         let config = self.tree.config(at).to_vec();
         let settings = &self.options.descent;
@@ -113,8 +113,9 @@ impl Search<'_> {
     }
 
     /// Up to `k` poses where object `i` fits among the others in `config` with the descent's
-    /// margin and which it has an open straight way to ([`open_way`]), nearest `alone` first: `alone` moved by the `spiral`'s offsets, at its
-    /// orientation and (for shapes a quarter turn changes) a quarter turn from it.
+    /// margin and which it has an open straight way to ([`open_way`]), nearest `alone` first:
+    /// `alone` moved by the `spiral`'s offsets, at its orientation and (for shapes a quarter
+    /// turn changes) a quarter turn from it.
     fn free_spots(
         &self,
         config: &[Pose],
