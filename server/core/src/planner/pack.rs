@@ -10,7 +10,6 @@
 
 use crate::metric::planar_distance;
 use crate::planner::direct_gd::{Others, descend_one};
-use crate::planner::order::sits_in_the_way;
 use crate::planner::route::Route;
 use crate::planner::search::Search;
 use crate::pose::Pose;
@@ -148,13 +147,12 @@ impl Search<'_> {
 }
 
 /// True when no other object in `config` lies across object `i`'s straight way from where it
-/// is to `goal` ([`sits_in_the_way`]). A goal behind the others is often reachable only round
-/// them, if at all, and routing to it spends the tries an open goal would have used.
+/// is to `goal` (the corridor of [`crate::constraints::Constraints::blocks_corridor`], as
+/// ARRANGE's dependency order reads it). A goal behind the others is often reachable only
+/// round them, if at all, and routing to it spends the tries an open goal would have used.
 fn open_way(search: &Search, config: &[Pose], i: usize, goal: &Pose) -> bool {
-    let mut target = config.to_vec();
-    target[i] = *goal;
-    (0..config.len())
-        .all(|j| j == i || !sits_in_the_way(search.problem, i, config, &target, &config[j], j, 0.0))
+    let c = &search.problem.constraints;
+    (0..config.len()).all(|j| j == i || !c.blocks_corridor(i, &config[i], goal, j, &config[j], 0.0))
 }
 
 /// The grid offsets within [`SPOT_REACH`], nearest first.
@@ -170,14 +168,12 @@ fn spiral() -> Vec<(f64, f64)> {
 
 #[cfg(test)]
 mod tests {
-    use crate::action_model::fixtures::model;
     use crate::metric::planar_distance;
-    use crate::objective::{Objective, Selector, TermKind, TermSpec};
+    use crate::objective::TermKind;
     use crate::planner::direct_gd::{DescentSettings, Others, descend_one};
+    use crate::planner::route::tests::disks;
     use crate::planner::search::Search;
     use crate::pose::Pose;
-    use crate::scene::{Configuration, Object, Scene};
-    use crate::shape::Shape;
     use crate::table::Table;
     use crate::termination::Termination;
     use crate::{Options, Plan, Problem, Silent};
@@ -185,31 +181,13 @@ mod tests {
 
     /// Disks (r = 5 cm) on a 1 × 1 table, drawn to its centre (Eq. 2).
     fn gathering(poses: Vec<Pose>) -> Problem {
-        let disk = |k: usize| Object {
-            id: format!("d{k}"),
-            class: "disk".into(),
-            shape: Shape::Disk { radius: 0.05 },
+        let table = Table {
+            x_min: 0.0,
+            x_max: 1.0,
+            y_min: 0.0,
+            y_max: 1.0,
         };
-        let scene = Scene {
-            table: Table {
-                x_min: 0.0,
-                x_max: 1.0,
-                y_min: 0.0,
-                y_max: 1.0,
-            },
-            objects: (0..poses.len()).map(disk).collect(),
-            obstacles: vec![],
-        };
-        let spec = TermSpec {
-            kind: TermKind::Distance,
-            select: vec![Selector::parse("*").unwrap()],
-            weight: 1.0,
-            target: None,
-            period: None,
-        };
-        let objective = Objective::new(&scene, &[spec]).unwrap();
-        let models = vec![model(0.04, 0.036, 0.02, 0.12); poses.len()];
-        Problem::new(scene, Configuration::new(poses), objective, models, 0.01).unwrap()
+        disks(table, poses, vec![], TermKind::Distance)
     }
 
     #[test]

@@ -277,50 +277,58 @@ pub(crate) mod tests {
         crate::action_model::fixtures::model(0.04, 0.036, 0.02, 0.12)
     }
 
-    /// Two disks (r = 5 cm) on a 1 × 0.6 table, with a wall across the middle when `wall`.
+    /// Two disks (r = 5 cm) on a 1 × 0.6 table, with a wall across the middle when `wall`,
+    /// spread apart (Eq. 1).
     pub(crate) fn problem(poses: Vec<Pose>, wall: bool) -> Problem {
-        let disk = |id: &str| Object {
-            id: id.into(),
+        let table = Table {
+            x_min: 0.0,
+            x_max: 1.0,
+            y_min: 0.0,
+            y_max: 0.6,
+        };
+        let obstacles = if wall {
+            vec![Obstacle {
+                id: "wall".into(),
+                shape: Shape::Box {
+                    length: 0.02,
+                    width: 0.36,
+                },
+                pose: Pose::new(0.5, 0.2, 0.0),
+            }]
+        } else {
+            vec![]
+        };
+        disks(table, poses, obstacles, TermKind::Spread)
+    }
+
+    /// Disks (r = 5 cm, named a, b, …) at `poses` on `table` among `obstacles`, under one term
+    /// of `kind` over all of them, each with the test model.
+    pub(crate) fn disks(
+        table: Table,
+        poses: Vec<Pose>,
+        obstacles: Vec<Obstacle>,
+        kind: TermKind,
+    ) -> Problem {
+        let disk = |k: usize| Object {
+            id: char::from(b'a' + k as u8).to_string(),
             class: "disk".into(),
             shape: Shape::Disk { radius: 0.05 },
         };
         let scene = Scene {
-            table: Table {
-                x_min: 0.0,
-                x_max: 1.0,
-                y_min: 0.0,
-                y_max: 0.6,
-            },
-            objects: vec![disk("a"), disk("b")],
-            obstacles: if wall {
-                vec![Obstacle {
-                    id: "wall".into(),
-                    shape: Shape::Box {
-                        length: 0.02,
-                        width: 0.36,
-                    },
-                    pose: Pose::new(0.5, 0.2, 0.0),
-                }]
-            } else {
-                vec![]
-            },
+            table,
+            objects: (0..poses.len()).map(disk).collect(),
+            obstacles,
         };
         let spec = TermSpec {
-            kind: TermKind::Spread,
+            kind,
             select: vec![Selector::parse("*").unwrap()],
             weight: 1.0,
             target: None,
             period: None,
         };
         let objective = Objective::new(&scene, &[spec]).unwrap();
-        Problem::new(
-            scene,
-            Configuration::new(poses),
-            objective,
-            vec![model(), model()],
-            0.01,
-        )
-        .unwrap()
+        let models = vec![model(); poses.len()];
+        Problem::new(scene, Configuration::new(poses), objective, models, 0.01).unwrap()
     }
 
     fn end_of(p: &Problem, path: &[(Action, Pose)]) -> Vec<Pose> {
