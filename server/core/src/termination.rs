@@ -127,6 +127,15 @@ impl Termination {
         }
     }
 
+    /// The earliest deadline among the conditions, if any.
+    pub fn deadline(&self) -> Option<Instant> {
+        match self {
+            Termination::Deadline(at) => Some(*at),
+            Termination::Any(all) => all.iter().filter_map(Termination::deadline).min(),
+            _ => None,
+        }
+    }
+
     /// The target cost, if one of the conditions is a target.
     pub fn target_cost(&self) -> Option<f64> {
         match self {
@@ -225,6 +234,23 @@ impl Stall {
 mod tests {
     use super::*;
     use std::time::Duration;
+
+    #[test]
+    fn the_deadline_is_the_earliest_of_the_conditions() {
+        let now = Instant::now();
+        let (soon, later) = (now + Duration::from_secs(1), now + Duration::from_secs(60));
+        let t = Termination::Deadline(later)
+            .or(Termination::MaxNodes(10))
+            .or(Termination::Deadline(soon));
+        assert_eq!(t.deadline(), Some(soon));
+        assert_eq!(Termination::Deadline(later).deadline(), Some(later));
+        let untimed = Termination::MaxNodes(10).or(Termination::TargetCost(-1.0));
+        assert_eq!(
+            untimed.deadline(),
+            None,
+            "a node cap keeps a run reproducible"
+        );
+    }
 
     #[test]
     fn any_of_the_conditions_stops() {

@@ -18,6 +18,10 @@ use std::time::Instant;
 
 /// Basin-hopping restarts, per object, before the first connect ([`restart::basin_hop`]).
 const HOPS_PER_OBJECT: usize = 4;
+/// The most of the time left to a deadline that basin hopping before the first connect may
+/// take: on twelve objects the hops take most of a second, and the plan to the minimum they
+/// find must still be connected and stream out within the budget.
+const HOP_SHARE: f64 = 0.4;
 
 /// Tree nodes between two extractions of the best plan outside DIRECTGD rounds.
 const EXTRACT_EVERY: usize = 64;
@@ -218,15 +222,21 @@ impl<'a> Search<'a> {
         });
         if self.iterations == 0 && self.problem.kept_target.is_none() {
             // A repair has its target; a first plan looks for a better minimum than the
-            // nearest before it connects.
+            // nearest before it connects, for at most a share of the time left (without a
+            // deadline, a node-capped run, all the hops: reproducible).
             let hops = HOPS_PER_OBJECT * self.problem.objects();
+            let until = termination.deadline().map(|d| {
+                Instant::now()
+                    + d.saturating_duration_since(Instant::now())
+                        .mul_f64(HOP_SHARE)
+            });
             found = restart::basin_hop(
                 self.problem,
                 found,
                 hops,
                 &self.options.descent,
                 self.rng,
-                &|| termination.out_of_time(),
+                &|| termination.out_of_time() || until.is_some_and(|u| Instant::now() >= u),
             );
         }
         // The same minimum, in the orientations and object assignment nearest the start: the
