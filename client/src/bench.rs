@@ -191,6 +191,10 @@ pub struct Row {
     pub efficiency: Option<f64>,
     /// Median [`axis_ceiling`] of the same plans.
     pub ceiling: Option<f64>,
+    /// Median push efficiency of the final plans (the plans `taskspace plan` returns).
+    pub final_efficiency: Option<f64>,
+    /// The lowest push efficiency of the final plans.
+    pub min_efficiency: Option<f64>,
     /// Median pushes and gap closed of the final plan.
     pub final_pushes: Option<f64>,
     /// Median share of the gap the final plans closed.
@@ -235,6 +239,7 @@ pub fn bench_scenario(
         .iter()
         .filter_map(|r| r.first_closing(reference, 0.95).or(r.samples.last()))
         .collect();
+    let finals: Vec<&Sample> = runs.iter().filter_map(|r| r.samples.last()).collect();
     Ok(Row {
         scenario: s.name.clone(),
         gd,
@@ -245,12 +250,9 @@ pub fn bench_scenario(
         pushes_90: median(at90.iter().map(|x| x.pushes as f64).collect()),
         efficiency: median(judged.iter().map(|x| x.efficiency).collect()),
         ceiling: median(judged.iter().map(|x| x.ceiling).collect()),
-        final_pushes: median(
-            runs.iter()
-                .filter_map(|r| r.samples.last())
-                .map(|x| x.pushes as f64)
-                .collect(),
-        ),
+        final_efficiency: median(finals.iter().map(|x| x.efficiency).collect()),
+        min_efficiency: finals.iter().map(|x| x.efficiency).reduce(f64::min),
+        final_pushes: median(finals.iter().map(|x| x.pushes as f64).collect()),
         final_gap: median(runs.iter().map(|r| r.final_gap(reference)).collect()),
     })
 }
@@ -262,7 +264,7 @@ pub fn format_rows(rows: &[Row]) -> String {
             .map_or("-".to_string(), |x| format!("{x:.d$}"))
     };
     let mut out = format!(
-        "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>7} {:>6}\n",
+        "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>7} {:>6} {:>6} {:>6}\n",
         "scenario",
         "gd",
         "seeds",
@@ -274,11 +276,13 @@ pub fn format_rows(rows: &[Row]) -> String {
         "eff",
         "ceil",
         "pushes",
+        "eff.f",
+        "min.f",
         "gap"
     );
     for r in rows {
         out += &format!(
-            "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>7} {:>6}\n",
+            "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>7} {:>6} {:>6} {:>6}\n",
             r.scenario,
             if r.gd { "on" } else { "off" },
             r.seeds,
@@ -290,6 +294,8 @@ pub fn format_rows(rows: &[Row]) -> String {
             f(r.efficiency, 2),
             f(r.ceiling, 2),
             f(r.final_pushes, 0),
+            f(r.final_efficiency, 2),
+            f(r.min_efficiency, 2),
             f(r.final_gap, 3),
         );
     }
