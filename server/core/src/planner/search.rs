@@ -21,7 +21,7 @@ const HOPS_PER_OBJECT: usize = 4;
 /// The most of the time left to a deadline that basin hopping before the first connect may
 /// take: on twelve objects the hops take most of a second, and the plan to the minimum they
 /// find must still be connected and stream out within the budget.
-const HOP_SHARE: f64 = 0.4;
+const HOP_SHARE: f64 = 0.3;
 
 /// Tree nodes between two extractions of the best plan outside DIRECTGD rounds.
 const EXTRACT_EVERY: usize = 64;
