@@ -188,23 +188,7 @@ impl<'a> Search<'a> {
     /// finish with cost-lowering pushes.
     fn gd_round(&mut self) {
         if self.iterations == 0 {
-            // A replan first repairs toward the target it was given.
-            self.repair();
-            // First, the pushes that lower the cost most, greedily from the start: cheap, and
-            // for objectives that gather objects it packs them as gravity would, a bar the
-            // descent's minimum must then beat.
-            self.descend_with_pushes(0);
-            self.refresh_kept();
-            // The greedy plan goes out now, before the packing and basin hopping below.
-            self.maybe_emit();
-            if self.problem.kept_target.is_none() {
-                // Then the same one object at a time, inside out, routed round the others.
-                // Its plan is kept as grown: its routes are direct already, and shortcutting
-                // hundreds of pushes would take the time the basin hopping needs.
-                self.pack(0);
-                self.refresh_kept_with(false);
-                self.maybe_emit();
-            }
+            self.open_round();
         }
         let leaf = self.gd_leaf();
         let restart =
@@ -222,22 +206,8 @@ impl<'a> Search<'a> {
         });
         if self.iterations == 0 && self.problem.kept_target.is_none() {
             // A repair has its target; a first plan looks for a better minimum than the
-            // nearest before it connects, for at most a share of the time left (without a
-            // deadline, a node-capped run, all the hops: reproducible).
-            let hops = HOPS_PER_OBJECT * self.problem.objects();
-            let until = termination.deadline().map(|d| {
-                Instant::now()
-                    + d.saturating_duration_since(Instant::now())
-                        .mul_f64(HOP_SHARE)
-            });
-            found = restart::basin_hop(
-                self.problem,
-                found,
-                hops,
-                &self.options.descent,
-                self.rng,
-                &|| termination.out_of_time() || until.is_some_and(|u| Instant::now() >= u),
-            );
+            // nearest before it connects.
+            found = self.hop_before_connect(found);
         }
         // The same minimum, in the orientations and object assignment nearest the start: the
         // RRT's samples and connects head for it, and a box turned half a turn from where it
@@ -266,6 +236,51 @@ impl<'a> Search<'a> {
         let reached = self.connect(from, &target);
         self.descend_with_pushes(reached);
         self.refresh_kept();
+    }
+
+    /// The first round's opening: a replan's repair toward its kept target, the greedy
+    /// cost-lowering pushes from the start and, for a first plan, PACK — each plan streamed out
+    /// as soon as it is kept.
+    fn open_round(&mut self) {
+        // A replan first repairs toward the target it was given.
+        self.repair();
+        // First, the pushes that lower the cost most, greedily from the start: cheap, and
+        // for objectives that gather objects it packs them as gravity would, a bar the
+        // descent's minimum must then beat.
+        self.descend_with_pushes(0);
+        self.refresh_kept();
+        // The greedy plan goes out now, before the packing and basin hopping below.
+        self.maybe_emit();
+        if self.problem.kept_target.is_none() {
+            // Then the same one object at a time, inside out, routed round the others.
+            // Its plan is kept as grown: its routes are direct already, and shortcutting
+            // hundreds of pushes would take the time the basin hopping needs.
+            self.pack(0);
+            self.refresh_kept_with(false);
+            self.maybe_emit();
+        }
+    }
+
+    /// Basin hopping from the minimum `found` before the first connect
+    /// ([`restart::basin_hop`], [`HOPS_PER_OBJECT`] hops per object), for at most
+    /// [`HOP_SHARE`] of the time left to the deadline; without a deadline (a node-capped run)
+    /// all the hops run, so the run stays reproducible.
+    fn hop_before_connect(&mut self, found: Vec<Pose>) -> Vec<Pose> {
+        let termination = self.termination;
+        let hops = HOPS_PER_OBJECT * self.problem.objects();
+        let until = termination.deadline().map(|d| {
+            Instant::now()
+                + d.saturating_duration_since(Instant::now())
+                    .mul_f64(HOP_SHARE)
+        });
+        restart::basin_hop(
+            self.problem,
+            found,
+            hops,
+            &self.options.descent,
+            self.rng,
+            &|| termination.out_of_time() || until.is_some_and(|u| Instant::now() >= u),
+        )
     }
 
     /// The tree node a descent starts from when it does not restart: the root first, then the
