@@ -268,11 +268,10 @@ impl<'a> Search<'a> {
     fn hop_before_connect(&mut self, found: Vec<Pose>) -> Vec<Pose> {
         let termination = self.termination;
         let hops = HOPS_PER_OBJECT * self.problem.objects();
-        let until = termination.deadline().map(|d| {
-            Instant::now()
-                + d.saturating_duration_since(Instant::now())
-                    .mul_f64(HOP_SHARE)
-        });
+        let now = Instant::now();
+        let until = termination
+            .deadline()
+            .map(|d| now + d.saturating_duration_since(now).mul_f64(HOP_SHARE));
         restart::basin_hop(
             self.problem,
             found,
