@@ -25,6 +25,9 @@ COPY server server
 COPY sim sim
 COPY client client
 COPY tests tests
+# Read at compile time (the generator's template is an include_str!); tests/docker_files.rs
+# fails when a file a crate embeds or a build script reads is not copied into this stage.
+COPY scenarios scenarios
 # Lean binaries: the release profile's line tables (kept for local backtraces) are most of a
 # binary's size (the planner: 67 MB with them, 10.7 MB without), and the symbol table is a
 # quarter of the rest (8.0 MB without). Panic messages keep their file:line (that is data, not

@@ -7,6 +7,9 @@
 //!   listen addresses, the health probes and the demo's URLs;
 //! - every path the Dockerfile COPYs is in the build context and not excluded by
 //!   `.dockerignore`; every workspace member's sources reach the build; `target/` stays out;
+//! - every file a workspace crate reads at compile time (`include_str!`, `include_bytes!`,
+//!   `include!`, a path its build script names) is COPYed into a build stage, not only into
+//!   the runtime, and not excluded by `.dockerignore`;
 //! - `scripts/compose-local.sh` runs the compose file's commands, on loopback addresses;
 //! - the image's ENTRYPOINT, `docker/entrypoint.sh`, `exec`s its command: as given when started
 //!   as non-root, as the owner of the report folder when started as root (run here: as root,
@@ -177,6 +180,86 @@ fn files_under(rel: &str) -> Vec<String> {
     let names = entries.map(|e| e.expect("entry").file_name().to_string_lossy().into_owned());
     let under = |n| files_under(&format!("{rel}/{n}"));
     names.filter(|n| n != "target").flat_map(under).collect()
+}
+
+// What the crates read at compile time ---------------------------------------------------------
+/// `a/b/../c` as `a/c`: a path relative to the workspace, `..` resolved lexically.
+fn normalise(p: &Path) -> String {
+    let mut out: Vec<String> = Vec::new();
+    for c in p.components() {
+        match c.as_os_str().to_string_lossy().as_ref() {
+            "." => {}
+            ".." => drop(out.pop()),
+            s => out.push(s.to_string()),
+        }
+    }
+    out.join("/")
+}
+
+/// The literal paths of `include_str!`, `include_bytes!` and `include!` in a source file's
+/// code (not its `//` comments, not a string naming the macro), relative to the workspace; `file` is the source's own path.
+fn embedded_paths(file: &str, text: &str) -> Vec<String> {
+    let dir = Path::new(file).parent().unwrap_or(Path::new(""));
+    let code = text.lines().map(|l| l.split("//").next().unwrap_or(""));
+    let mut found = Vec::new();
+    for line in code {
+        for mac in ["include_str!(", "include_bytes!(", "include!("] {
+            // Not a macro's name inside a string literal (`"include!("`).
+            let calls = line.match_indices(mac).filter(|(at, _)| !line[..*at].ends_with('"'));
+            for (at, _) in calls {
+                let rest = line[at + mac.len()..].trim_start();
+                let literal = rest.strip_prefix('"').and_then(|r| r.split('"').next());
+                found.extend(literal.map(|l| normalise(&dir.join(l))));
+            }
+        }
+    }
+    found
+}
+
+/// The string literals of a build script that name a file or folder of the workspace relative
+/// to its crate (as `protox::compile(["x.proto"], ["."])` reads them), relative to the workspace.
+fn build_script_paths(crate_dir: &str, text: &str) -> Vec<String> {
+    let literals = text.split('"').skip(1).step_by(2);
+    let rel = literals.filter(|l| !l.is_empty() && *l != "." && !l.contains(['{', '\\', ' ']));
+    let paths = rel.map(|l| normalise(&Path::new(crate_dir).join(l)));
+    paths.filter(|p| Path::new(ROOT).join(p).exists()).collect()
+}
+
+/// Every file the workspace members read at compile time, with the source that reads it.
+fn compile_time_reads() -> Vec<(String, String)> {
+    let manifest: toml_edit::DocumentMut = read("Cargo.toml").parse().expect("Cargo.toml");
+    let members = manifest["workspace"]["members"].as_array().expect("workspace.members");
+    let mut reads = Vec::new();
+    for member in members.iter().map(|m| m.as_str().expect("a path").to_string()) {
+        for f in files_under(&member).into_iter().filter(|f| f.ends_with(".rs")) {
+            let text = read(&f);
+            let paths = if f == format!("{member}/build.rs") {
+                build_script_paths(&member, &text)
+            } else {
+                embedded_paths(&f, &text)
+            };
+            reads.extend(paths.into_iter().map(|p| (p, f.clone())));
+        }
+    }
+    reads
+}
+
+#[test]
+fn the_build_stage_has_every_file_the_crates_read_at_compile_time() {
+    let ignore = Ignore::parse(&read(".dockerignore"));
+    let (stages, _) = dockerfile();
+    let copies = stages.iter().flat_map(|s| &s.copies);
+    let sources: Vec<String> = copies.map(|(src, _)| clean(src)).collect();
+    let reads = compile_time_reads();
+    // The planner's descriptor set and the generator's template, at least, are read.
+    let names = |suffix: &str| reads.iter().any(|(p, _)| p.ends_with(suffix));
+    assert!(names("scenarios/tset6.json") && names(".proto"), "reads found: {reads:?}");
+    for (path, by) in &reads {
+        assert!(Path::new(ROOT).join(path).exists(), "{by} reads {path}: no such file");
+        let copied = sources.iter().any(|c| Path::new(path).starts_with(c));
+        assert!(copied, "{by} reads {path} at compile time: no build stage COPYs it");
+        assert!(!ignore.excluded(path), "{by} reads {path}: .dockerignore excludes it");
+    }
 }
 
 // The compose file ----------------------------------------------------------------------------
@@ -553,4 +636,12 @@ fn the_checkers_refuse_what_they_should() {
     let argv = ["--x=1", "--xy", "2"].map(String::from);
     assert_eq!((flag(&argv, "--x"), flag(&argv, "--xy")), ("1", "2"));
     assert_eq!(host_port("http://p:1/"), ("p", 1));
+    // The compile-time readers: literals only, relative to the source, comments skipped.
+    let src = "const T: &str = include_str!(\"../../scenarios/a.json\"); // include!(\"x.rs\")\n\
+               static B: &[u8] = include_bytes!(concat!(env!(\"OUT_DIR\"), \"/d.bin\"));\n\
+               include!( \"gen/x.rs\");";
+    let found = embedded_paths("client/src/generate.rs", &format!("{src} \"include!(\", \"\""));
+    assert_eq!(found, ["scenarios/a.json", "client/src/gen/x.rs"]);
+    let build = r#"const P: &[&str] = &["taskspace/v1/scene.proto", "no/such.proto"]; f("{x}");"#;
+    assert_eq!(build_script_paths("proto", build), ["proto/taskspace/v1/scene.proto"]);
 }
