@@ -205,7 +205,9 @@ fn embedded_paths(file: &str, text: &str) -> Vec<String> {
     for line in code {
         for mac in ["include_str!(", "include_bytes!(", "include!("] {
             // Not a macro's name inside a string literal (`"include!("`).
-            let calls = line.match_indices(mac).filter(|(at, _)| !line[..*at].ends_with('"'));
+            let calls = line
+                .match_indices(mac)
+                .filter(|(at, _)| !line[..*at].ends_with('"'));
             for (at, _) in calls {
                 let rest = line[at + mac.len()..].trim_start();
                 let literal = rest.strip_prefix('"').and_then(|r| r.split('"').next());
@@ -228,10 +230,18 @@ fn build_script_paths(crate_dir: &str, text: &str) -> Vec<String> {
 /// Every file the workspace members read at compile time, with the source that reads it.
 fn compile_time_reads() -> Vec<(String, String)> {
     let manifest: toml_edit::DocumentMut = read("Cargo.toml").parse().expect("Cargo.toml");
-    let members = manifest["workspace"]["members"].as_array().expect("workspace.members");
+    let members = manifest["workspace"]["members"]
+        .as_array()
+        .expect("workspace.members");
     let mut reads = Vec::new();
-    for member in members.iter().map(|m| m.as_str().expect("a path").to_string()) {
-        for f in files_under(&member).into_iter().filter(|f| f.ends_with(".rs")) {
+    for member in members
+        .iter()
+        .map(|m| m.as_str().expect("a path").to_string())
+    {
+        for f in files_under(&member)
+            .into_iter()
+            .filter(|f| f.ends_with(".rs"))
+        {
             let text = read(&f);
             let paths = if f == format!("{member}/build.rs") {
                 build_script_paths(&member, &text)
@@ -253,12 +263,24 @@ fn the_build_stage_has_every_file_the_crates_read_at_compile_time() {
     let reads = compile_time_reads();
     // The planner's descriptor set and the generator's template, at least, are read.
     let names = |suffix: &str| reads.iter().any(|(p, _)| p.ends_with(suffix));
-    assert!(names("scenarios/tset6.json") && names(".proto"), "reads found: {reads:?}");
+    assert!(
+        names("scenarios/tset6.json") && names(".proto"),
+        "reads found: {reads:?}"
+    );
     for (path, by) in &reads {
-        assert!(Path::new(ROOT).join(path).exists(), "{by} reads {path}: no such file");
+        assert!(
+            Path::new(ROOT).join(path).exists(),
+            "{by} reads {path}: no such file"
+        );
         let copied = sources.iter().any(|c| Path::new(path).starts_with(c));
-        assert!(copied, "{by} reads {path} at compile time: no build stage COPYs it");
-        assert!(!ignore.excluded(path), "{by} reads {path}: .dockerignore excludes it");
+        assert!(
+            copied,
+            "{by} reads {path} at compile time: no build stage COPYs it"
+        );
+        assert!(
+            !ignore.excluded(path),
+            "{by} reads {path}: .dockerignore excludes it"
+        );
     }
 }
 
@@ -640,8 +662,14 @@ fn the_checkers_refuse_what_they_should() {
     let src = "const T: &str = include_str!(\"../../scenarios/a.json\"); // include!(\"x.rs\")\n\
                static B: &[u8] = include_bytes!(concat!(env!(\"OUT_DIR\"), \"/d.bin\"));\n\
                include!( \"gen/x.rs\");";
-    let found = embedded_paths("client/src/generate.rs", &format!("{src} \"include!(\", \"\""));
+    let found = embedded_paths(
+        "client/src/generate.rs",
+        &format!("{src} \"include!(\", \"\""),
+    );
     assert_eq!(found, ["scenarios/a.json", "client/src/gen/x.rs"]);
     let build = r#"const P: &[&str] = &["taskspace/v1/scene.proto", "no/such.proto"]; f("{x}");"#;
-    assert_eq!(build_script_paths("proto", build), ["proto/taskspace/v1/scene.proto"]);
+    assert_eq!(
+        build_script_paths("proto", build),
+        ["proto/taskspace/v1/scene.proto"]
+    );
 }

@@ -365,3 +365,157 @@ async fn an_overhang_within_the_camera_noise_is_not_an_invalid_start() {
     assert_eq!(first.why, "first", "{:?}", record.plans);
     assert!(first.pushes > 0);
 }
+
+/// An eraser in a U of fixed walls whose mouth faces away from its target: the way out
+/// climbs — two pushes away from the target, +0.4 in cost over the start's 1.92 — before it
+/// descends.
+fn eraser_in_a_u() -> Scenario {
+    let mut s = scenario("obst");
+    let wall = |id: &str, x: f64, y: f64, theta: f64| {
+        let mut w = s.objects[0].clone();
+        w.id = id.into();
+        w.shape = taskspace_client::scenario::Shape::Box {
+            length: 0.24,
+            width: 0.02,
+        };
+        w.pose = taskspace_client::scenario::Pose { x, y, theta };
+        w
+    };
+    let walls = [
+        wall("back", 0.49, 0.3, std::f64::consts::FRAC_PI_2),
+        wall("low", 0.50, 0.22, 0.0),
+        wall("high", 0.50, 0.38, 0.0),
+    ];
+    let mut eraser = s.objects[1].clone();
+    eraser.pose = taskspace_client::scenario::Pose {
+        x: 0.6,
+        y: 0.3,
+        theta: 0.0,
+    };
+    s.objects = walls.into_iter().chain([eraser]).collect();
+    s.name = "eraser-in-a-u".into();
+    s
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_transit_above_the_start_is_not_begun_when_the_budget_cannot_finish_it() {
+    let s = eraser_in_a_u();
+    let mut b = bench(&s).await;
+    // 8 pushes, 2 of them the retreat's reserve: the way out and round is longer.
+    let settings = RunSettings {
+        push_budget: 8,
+        ..settings()
+    };
+    let record = run(&mut b, &s, &settings).await;
+    assert_complete(&s, &record);
+    // The way out (the cheapest plan) was refused; what was begun never climbs above the start.
+    let first = &record.plans[0];
+    let refused = first.refused.as_deref().unwrap_or("");
+    assert!(
+        refused.contains("needs"),
+        "refused: {refused:?} ({first:?})"
+    );
+    let m = &record.summary;
+    assert!(first.peak_cost <= m.initial_cost, "{first:?}");
+    assert!(m.final_cost <= m.initial_cost + 0.01, "{m:?}");
+    // With the budget to finish it, the same transit is begun.
+    let settings = RunSettings {
+        push_budget: 150,
+        max_plans: 1,
+        ..settings
+    };
+    let record = run(&mut b, &s, &settings).await;
+    assert!(record.plans[0].refused.is_none() && !record.steps.is_empty());
+    assert!(record.plans[0].peak_cost > record.summary.initial_cost);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_stop_mid_transit_above_the_start_is_followed_by_a_retreat() {
+    let s = eraser_in_a_u();
+    let mut b = bench(&s).await;
+    // Every push is a drift, and the plan limit is 1: the loop must stop after its first push,
+    // on the way out of the U, above the start's cost.
+    let settings = RunSettings {
+        drift_position: 1e-4,
+        max_plans: 1,
+        ..settings()
+    };
+    let record = run(&mut b, &s, &settings).await;
+    assert_complete(&s, &record);
+    let m = &record.summary;
+    assert_eq!(m.stop_rule, "plan-limit");
+    let first = &record.steps[0];
+    assert!(
+        first.observed_cost > m.initial_cost,
+        "the first push climbs: {} over {}",
+        first.observed_cost,
+        m.initial_cost
+    );
+    assert!(m.retreat_pushes >= 1, "{m:?}");
+    assert!(
+        m.final_cost <= m.initial_cost + 0.01,
+        "ends no worse than its start: {} over {}",
+        m.final_cost,
+        m.initial_cost
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_good_enough_state_ends_the_run_at_the_next_replan() {
+    let s = scenario("tset3");
+    let mut b = bench(&s).await;
+    // A drift replan after every push, and "good enough" at a third of the gap.
+    let with = |good_enough| RunSettings {
+        drift_position: 1e-4,
+        good_enough,
+        ..settings()
+    };
+    let record = run(&mut b, &s, &with(1.0 / 3.0)).await;
+    assert_complete(&s, &record);
+    let m = &record.summary;
+    assert_eq!(m.stop_rule, "good-enough", "{m:?}");
+    let closed = (m.initial_cost - m.final_cost) / (m.initial_cost - m.target_cost);
+    assert!(closed >= 0.3, "closed {closed:.3} of the gap");
+    // The push before the stop had not yet closed a third: the loop stopped at the first chance.
+    let before = record
+        .steps
+        .iter()
+        .rev()
+        .nth(1)
+        .map_or(m.initial_cost, |s| s.observed_cost);
+    let closed_before = (m.initial_cost - before) / (m.initial_cost - m.target_cost);
+    assert!(
+        closed_before < 0.34,
+        "closed {closed_before:.3} a push earlier"
+    );
+    // With the rule off (only convergence), the same run goes on past it.
+    let whole = run(&mut b, &s, &with(1.0)).await;
+    assert_ne!(whole.summary.stop_rule, "good-enough");
+    assert!(whole.steps.len() > record.steps.len());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn on_a_plateau_an_unreliable_plan_is_not_tried() {
+    let s = scenario("tset3");
+    let mut b = bench(&s).await;
+    // A plateau of no pushes, and no plan reliable enough: the first replan ends the run.
+    let settings = RunSettings {
+        drift_position: 1e-4,
+        good_enough: 1.0,
+        plateau_pushes: 0,
+        plateau_reliability: 1.01,
+        ..settings()
+    };
+    let record = run(&mut b, &s, &settings).await;
+    assert_complete(&s, &record);
+    assert_eq!(record.summary.stop_rule, "plateau");
+    assert_eq!(record.steps.len(), 1, "one push, then the plateau");
+    // A window longer than the run: the rule never fires.
+    let settings = RunSettings {
+        plateau_pushes: 1000,
+        max_plans: 4,
+        ..settings
+    };
+    let record = run(&mut b, &s, &settings).await;
+    assert_eq!(record.summary.stop_rule, "plan-limit");
+}

@@ -140,6 +140,9 @@ pub struct RunCommand {
     /// How to learn the models.
     #[command(flatten)]
     pub learning: LearnArgs,
+    /// When the loop may stop, and what plans it may begin.
+    #[command(flatten)]
+    pub stopping: StopArgs,
 }
 
 /// The arguments of `taskspace bench`.
@@ -176,6 +179,9 @@ pub struct BenchCommand {
     /// With --loop: the executed pushes' clearance (m), as `run --feedback-clearance`.
     #[arg(long, default_value_t = crate::run::FEEDBACK_CLEARANCE, value_parser = metres)]
     pub feedback_clearance: f64,
+    /// With --loop: when the loop stops, as `taskspace run`.
+    #[command(flatten)]
+    pub stopping: StopArgs,
 }
 
 /// The arguments of `taskspace generate`.
@@ -196,6 +202,30 @@ pub struct GenerateCommand {
     /// The reference file the layout's entry is added to (created if missing).
     #[arg(long, default_value = "generated-reference.json")]
     pub reference: PathBuf,
+}
+
+/// When the closed loop stops, and how far a plan it begins may climb.
+#[derive(clap::Args, Clone, Copy)]
+pub struct StopArgs {
+    /// Stop, when a plan ends or goes off, once the observed state has closed this share of
+    /// the gap from the start's cost to the best known minimum (1: only on convergence).
+    #[arg(long, default_value_t = 0.95, value_parser = share)]
+    pub good_enough: f64,
+    /// How far above the observed cost a plan's path may climb, as a share of the gain it
+    /// promises (0: plans never climb; 0.5: a plan gaining 0.2 may pass 0.1 above now).
+    #[arg(long, default_value_t = 0.5, value_parser = metres)]
+    pub envelope: f64,
+}
+
+impl StopArgs {
+    /// `settings` with these rules.
+    pub fn apply(&self, settings: crate::run::RunSettings) -> crate::run::RunSettings {
+        crate::run::RunSettings {
+            good_enough: self.good_enough,
+            envelope: self.envelope,
+            ..settings
+        }
+    }
 }
 
 /// Settings of learning and of the bridge's camera.
@@ -248,6 +278,15 @@ impl LearnArgs {
             sim: self.sim_settings(seed),
             ..Default::default()
         }
+    }
+}
+
+/// A share in (0, 1].
+fn share(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v > 0.0 && v <= 1.0 => Ok(v),
+        Ok(v) => Err(format!("must be a share in (0, 1], got {v}")),
+        Err(e) => Err(e.to_string()),
     }
 }
 

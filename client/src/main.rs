@@ -154,6 +154,7 @@ async fn exec_run(args: RunCommand, security: &plan::ClientSecurity) -> anyhow::
         report,
         seed,
         learning,
+        stopping,
     } = args;
     let s = scenario::Scenario::load(&scenario)?;
     let mut started = Vec::new();
@@ -182,7 +183,7 @@ async fn exec_run(args: RunCommand, security: &plan::ClientSecurity) -> anyhow::
             .await?
         }
     };
-    let settings = run::RunSettings {
+    let settings = stopping.apply(run::RunSettings {
         plan: plan::PlanSettings {
             budget_ms,
             seed,
@@ -195,7 +196,7 @@ async fn exec_run(args: RunCommand, security: &plan::ClientSecurity) -> anyhow::
         observation_tolerance,
         sim: learning.sim_settings(seed.wrapping_add(2)),
         ..Default::default()
-    };
+    });
     let bar = plan::spinner("running");
     let record = run::run_loop(
         &mut services,
@@ -228,18 +229,19 @@ async fn exec_bench(args: BenchCommand) -> anyhow::Result<()> {
         report,
         clearance,
         feedback_clearance,
+        stopping,
     } = args;
     let refs = scenario::load_references(&reference)?;
     if closed_loop {
         let defaults = run::RunSettings::default();
-        let settings = run::RunSettings {
+        let settings = stopping.apply(run::RunSettings {
             plan: plan::PlanSettings {
                 clearance: Some(clearance),
                 ..defaults.plan.clone()
             },
             feedback_clearance,
             ..defaults
-        };
+        });
         return bench_closed_loop(scenarios, seeds, &refs, json, report.as_deref(), &settings)
             .await;
     }

@@ -281,17 +281,28 @@ pub async fn stream_plan(
     request: v1::PlanRequest,
     bar: Option<&ProgressBar>,
 ) -> anyhow::Result<PlanFile> {
-    let (finished, improvements) = stream_finished(client, request, bar).await?;
-    Ok(plan_file(name, finished, improvements))
+    let streamed = stream_finished(client, request, bar).await?;
+    Ok(plan_file(name, streamed.finished, streamed.improvements))
 }
 
-/// Streams one plan as [`stream_plan`] does, returning the planner's final message and the
-/// anytime curve (when each improved plan arrived, s, and its cost).
+/// What one planner stream brought: its final message, the anytime curve, and every improved
+/// plan in the order it arrived (the closed loop chooses among them, not only the last).
+#[derive(Clone, Debug, Default)]
+pub struct Streamed {
+    /// The planner's final message.
+    pub finished: v1::PlanFinished,
+    /// When each improved plan arrived (s) and its cost.
+    pub improvements: Vec<(f64, f64)>,
+    /// The improved plans themselves, oldest first.
+    pub plans: Vec<v1::Plan>,
+}
+
+/// Streams one plan as [`stream_plan`] does, returning all the stream brought.
 pub async fn stream_finished(
     client: &mut PlannerClient<Conn>,
     request: v1::PlanRequest,
     bar: Option<&ProgressBar>,
-) -> anyhow::Result<(v1::PlanFinished, Vec<(f64, f64)>)> {
+) -> anyhow::Result<Streamed> {
     let mut backoff = Backoff::default();
     loop {
         match stream_plan_once(client, request.clone(), bar).await {
@@ -312,9 +323,10 @@ async fn stream_plan_once(
     client: &mut PlannerClient<Conn>,
     request: v1::PlanRequest,
     bar: Option<&ProgressBar>,
-) -> Result<Option<(v1::PlanFinished, Vec<(f64, f64)>)>, tonic::Status> {
+) -> Result<Option<Streamed>, tonic::Status> {
     let mut stream = client.plan(request).await?.into_inner();
     let mut improvements = Vec::new();
+    let mut plans = Vec::new();
     while let Some(update) = stream.message().await? {
         match update.update {
             Some(v1::plan_update::Update::Improved(i)) => {
@@ -328,6 +340,7 @@ async fn stream_plan_once(
                         i.elapsed_s * 1e3
                     ));
                 }
+                plans.extend(i.plan);
             }
             Some(v1::plan_update::Update::Progress(p)) => {
                 if let Some(b) = bar {
@@ -340,7 +353,11 @@ async fn stream_plan_once(
                 }
             }
             Some(v1::plan_update::Update::Finished(f)) => {
-                return Ok(Some((f, improvements)));
+                return Ok(Some(Streamed {
+                    finished: f,
+                    improvements,
+                    plans,
+                }));
             }
             None => {}
         }

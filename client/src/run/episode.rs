@@ -1,5 +1,7 @@
 //! One run of the loop: the world, the kept target, the remaining plan, and the record.
 
+use super::choice::{Candidate, Choice, choose};
+use super::envelope::Envelope;
 use super::judge::Judge;
 use super::plan::{Plan, PlannedStep, target_to};
 use super::record::{PlanRecord, RunRecord, StepRecord, Summary};
@@ -52,6 +54,8 @@ pub(super) struct Episode<'a> {
     /// What it stands for ([`Judge::estimate`]): what the loop plans and pushes from.
     observed: BTreeMap<String, Pose>,
     initial: BTreeMap<String, Pose>,
+    /// What the start's observation stands for: where the retreat heads when descent cannot.
+    origin: BTreeMap<String, Pose>,
     initial_cost: f64,
     /// The kept target arrangement and its predicted cost (the start, until a plan commits
     /// the loop to a target).
@@ -76,6 +80,8 @@ pub(super) struct Episode<'a> {
     best: (f64, usize, usize),
     /// The push count when the remaining plan ran out and polishing began.
     polish_from: Option<usize>,
+    /// Pushes spent retreating after the stop.
+    retreat_pushes: usize,
     plan_seconds: f64,
     execute_seconds: f64,
 }
@@ -118,6 +124,7 @@ impl<'a> Episode<'a> {
             judge,
             world: created.world_id,
             initial: seen.clone(),
+            origin: observed.clone(),
             target: observed.clone(),
             seen,
             observed,
@@ -134,13 +141,78 @@ impl<'a> Episode<'a> {
             recovering: false,
             best: (initial_cost, 0, 0),
             polish_from: None,
+            retreat_pushes: 0,
             plan_seconds: 0.0,
             execute_seconds: 0.0,
         })
     }
 
-    /// Runs until a stop.
+    /// Runs until a stop; a stop the loop did not choose (a stall, a budget, no gain) that left
+    /// the observed cost above the start's is followed by the retreat.
     pub(super) async fn run(&mut self) -> anyhow::Result<Stop> {
+        let stop = self.run_until_stop().await?;
+        if !stop.chosen() && !matches!(stop, Stop::ObjectLost(_)) {
+            self.retreat().await?;
+        }
+        Ok(stop)
+    }
+
+    /// After a stop above the start's cost: pushes back down — closed-loop descent on the
+    /// observed state, or else the push that brings the object farthest from its start pose
+    /// nearest to it — until the cost is back at or under the start's, within the whole push
+    /// budget (the reserve the envelope kept back is for this).
+    async fn retreat(&mut self) -> anyhow::Result<()> {
+        while self.judge.cost(&self.observed) > self.initial_cost
+            && self.steps.len() < self.settings.push_budget
+            && self.judge.valid(&self.observed)
+        {
+            let Some(step) = self.retreat_push() else {
+                break;
+            };
+            self.retreat_pushes += 1;
+            if self.execute_step(&step).await?.0.is_some() {
+                break;
+            }
+        }
+        Ok(())
+    }
+
+    /// The retreat's next push: descent (whole pushes, or pushes stopped short of a blocker) if
+    /// one is predicted to lower the cost, else a push of
+    /// the object farthest from its start pose toward it, if one brings it nearer.
+    fn retreat_push(&self) -> Option<PlannedStep> {
+        let now = self.judge.cost(&self.observed);
+        let down = self.judge.descent(&self.observed);
+        if let Some((push, gain)) = down.or_else(|| self.judge.shortened_descent(&self.observed)) {
+            return Some(PlannedStep {
+                object: push.object,
+                primitive: push.primitive,
+                predicted: push.predicted,
+                cost: now - gain,
+                fraction: push.fraction,
+            });
+        }
+        let off = |(id, start): (&String, &Pose)| {
+            let off = self.judge.off_path(&self.observed, id, start);
+            (off.is_finite()).then(|| (id.clone(), *start, off))
+        };
+        let (id, start, far) = self
+            .origin
+            .iter()
+            .filter_map(off)
+            .max_by(|a, b| a.2.total_cmp(&b.2))?;
+        let (push, after) = self.judge.track(&self.observed, &id, &start)?;
+        (after < far - CORRECTION_GAIN).then_some(PlannedStep {
+            object: push.object,
+            primitive: push.primitive,
+            predicted: push.predicted,
+            cost: now,
+            fraction: push.fraction,
+        })
+    }
+
+    /// The loop proper, until a stop.
+    async fn run_until_stop(&mut self) -> anyhow::Result<Stop> {
         let mut why = if self.judge.valid(&self.observed) {
             Why::First
         } else {
@@ -150,7 +222,9 @@ impl<'a> Episode<'a> {
             return Ok(stop);
         }
         loop {
-            if self.steps.len() >= self.settings.push_budget {
+            // The reserve stays for the retreat.
+            let budget = self.settings.push_budget - self.reserve();
+            if self.steps.len() >= budget {
                 return Ok(Stop::PushBudget);
             }
             // Replans that keep the cost where it is — an object that cannot follow its route,
@@ -305,6 +379,9 @@ impl<'a> Episode<'a> {
         if self.plans.len() >= self.settings.max_plans {
             return Ok(Some(Stop::PlanLimit));
         }
+        if midway(why) && self.good_enough() {
+            return Ok(Some(Stop::GoodEnough));
+        }
         if let Some(s) = self.steps.last_mut() {
             s.replan = true;
         }
@@ -313,12 +390,11 @@ impl<'a> Episode<'a> {
             b.set_message(format!("planning ({why}, plan {})", self.plans.len() + 1));
         }
         let t = Instant::now();
-        let (finished, _) = stream_finished(&mut self.services.planner, request, None).await?;
-        let plan = Plan::try_from(finished)?;
+        let streamed = stream_finished(&mut self.services.planner, request, None).await?;
+        let finished = Plan::try_from(streamed.finished)?;
         self.plan_seconds += t.elapsed().as_secs_f64();
-        let switched = why != Why::First
-            && !plan.steps.is_empty()
-            && self.judge.distance(&plan.target, &self.target) > SWITCH_DISTANCE;
+        let (plan, choice) = self.choose_plan(why, finished, streamed.plans)?;
+        let switched = choice.plan.as_ref().is_some_and(|c| c.switched);
         self.plans.push(PlanRecord {
             after_pushes: self.steps.len(),
             why: why.to_string(),
@@ -329,6 +405,10 @@ impl<'a> Episode<'a> {
             switched_target: switched,
             reliability: plan.reliability.map(|r| r.probability),
             reliability_tolerance: plan.reliability.map(|r| r.tolerance),
+            candidates: choice.offered,
+            peak_cost: plan.peak(self.judge.cost(&self.observed)),
+            refused: choice.refused.map(|r| r.to_string()),
+            kept_over_switch: choice.kept_over_switch,
             culprits: if plan.status == v1::PlannerStatus::InvalidStart {
                 self.judge.culprits(&self.observed)
             } else {
@@ -362,6 +442,10 @@ impl<'a> Episode<'a> {
             // plan stays.
             return Ok(None);
         }
+        if midway(why) && self.plateaued() && plan.probability() < self.settings.plateau_reliability
+        {
+            return Ok(Some(Stop::Plateau));
+        }
         let stop = self.adopt(why, plan);
         if stop.is_none() {
             self.executing = index;
@@ -372,6 +456,98 @@ impl<'a> Episode<'a> {
             return Box::pin(self.replan(Why::Straighten)).await;
         }
         Ok(stop)
+    }
+
+    /// The plan to execute of those the stream carried (see [`choose`]): the final plan with
+    /// the chosen steps, or with none when every candidate fell outside the envelope.
+    fn choose_plan(
+        &self,
+        why: Why,
+        finished: Plan,
+        improved: Vec<v1::Plan>,
+    ) -> anyhow::Result<(Plan, Offer)> {
+        if finished.status == v1::PlannerStatus::InvalidStart {
+            return Ok((finished, Offer::default()));
+        }
+        let mut plans = improved
+            .into_iter()
+            .map(Plan::from_wire)
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        plans.push(finished.clone());
+        let offered = plans.len();
+        let kept = why != Why::First && self.committed;
+        let candidates = plans.into_iter().map(|plan| Candidate {
+            switched: kept && self.judge.distance(&plan.target, &self.target) > SWITCH_DISTANCE,
+            plan,
+        });
+        let Choice {
+            plan,
+            refused,
+            kept_over_switch,
+        } = choose(candidates.collect(), &self.envelope(), self.min_gain());
+        let chosen = match &plan {
+            Some(c) => Plan {
+                status: finished.status,
+                reason: finished.reason,
+                seconds: finished.seconds,
+                ..c.plan.clone()
+            },
+            None => Plan {
+                steps: Vec::new(),
+                ..finished
+            },
+        };
+        let offer = Offer {
+            offered,
+            plan,
+            refused,
+            kept_over_switch,
+        };
+        Ok((chosen, offer))
+    }
+
+    /// The cost envelope a plan must keep from here (see [`Envelope`]).
+    fn envelope(&self) -> Envelope {
+        Envelope {
+            now: self.judge.cost(&self.observed),
+            start: self.initial_cost,
+            allowance: self.settings.envelope,
+            pushes_left: self.settings.push_budget.saturating_sub(self.steps.len()),
+            reserve: self.reserve(),
+        }
+    }
+
+    /// The pushes kept back for the retreat: [`RunSettings::reserve`], at most a quarter of
+    /// the budget.
+    fn reserve(&self) -> usize {
+        self.settings.reserve.min(self.settings.push_budget / 4)
+    }
+
+    /// Share of the gap from the start's cost to the kept target's that the observed state
+    /// closed (1 when the target is no cheaper than the start).
+    fn gap_closed(&self) -> f64 {
+        let gap = self.initial_cost - self.target_cost;
+        if gap <= 0.0 {
+            return 1.0;
+        }
+        (self.initial_cost - self.judge.cost(&self.observed)) / gap
+    }
+
+    /// True when the observed state, valid as estimated and as seen, closed the user's share
+    /// of the gap ([`RunSettings::good_enough`]).
+    fn good_enough(&self) -> bool {
+        self.committed
+            && self.judge.valid(&self.observed)
+            && self.judge.valid(&self.seen)
+            && self.gap_closed() >= self.settings.good_enough
+    }
+
+    /// True when the observed cost has been within tolerance of its best for
+    /// [`RunSettings::plateau_pushes`] pushes without a new best.
+    fn plateaued(&self) -> bool {
+        let (best, at, _) = self.best;
+        self.steps.len() >= at + self.settings.plateau_pushes
+            && self.judge.cost(&self.observed) <= best + self.tolerance()
     }
 
     /// True when `plan` is predicted to end within tolerance of the kept target's cost.
@@ -602,6 +778,8 @@ impl<'a> Episode<'a> {
             plan_seconds: self.plan_seconds,
             execute_seconds: self.execute_seconds,
             stop: stop.to_string(),
+            stop_rule: stop.rule().to_string(),
+            retreat_pushes: self.retreat_pushes,
         };
         Ok(RunRecord {
             summary,
@@ -613,6 +791,27 @@ impl<'a> Episode<'a> {
             models: self.models.clone(),
         })
     }
+}
+
+/// What a replan's stream offered the loop, for the record.
+#[derive(Default)]
+struct Offer {
+    /// Plans the stream carried.
+    offered: usize,
+    /// The one chosen, if any.
+    plan: Option<Candidate>,
+    /// Why the cheapest refused one was refused.
+    refused: Option<super::envelope::Refusal>,
+    /// True when a switch was priced out by a plan toward the kept target.
+    kept_over_switch: bool,
+}
+
+/// True for the replans asked for mid-run, from a state the loop could stop at.
+fn midway(why: Why) -> bool {
+    matches!(
+        why,
+        Why::Blocked | Why::Drift | Why::PlanEnded | Why::Escalated
+    )
 }
 
 /// Every observed object's pose.

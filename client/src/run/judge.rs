@@ -280,6 +280,61 @@ impl Judge {
         best.map(|(a, to, cost)| (self.push(a, &to), now - cost))
     }
 
+    /// The push, shortened to stop short of whatever blocks it, that lowers the predicted cost
+    /// most, with its gain: for each object and primitive whose whole push is not valid, the
+    /// longest valid fraction (halving the step down to the least fraction). Descent skips
+    /// these — an object nearly against a wall has no whole push toward it — and the retreat,
+    /// which must get back under the start's cost, needs them. `None` when none lowers it.
+    pub fn shortened_descent(&self, observed: &BTreeMap<String, Pose>) -> Option<(Push, f64)> {
+        let poses = self.poses(observed);
+        let now = self.problem.objective.cost(&poses);
+        let mut best: Option<(Action, Pose, f64)> = None;
+        for object in 0..poses.len() {
+            for primitive in Primitive::ALL {
+                let Some((action, to)) = self.longest_valid(&poses, object, primitive) else {
+                    continue;
+                };
+                let mut after = poses.clone();
+                after[object] = to;
+                let cost = self.problem.objective.cost(&after);
+                if cost < now - 1e-12 && best.is_none_or(|b| cost < b.2) {
+                    best = Some((action, to, cost));
+                }
+            }
+        }
+        best.map(|(a, to, cost)| (self.push(a, &to), now - cost))
+    }
+
+    /// The longest valid fraction of a push whose whole length is blocked, found by bisection
+    /// between the least fraction and the whole push.
+    fn longest_valid(
+        &self,
+        poses: &[Pose],
+        object: usize,
+        primitive: Primitive,
+    ) -> Option<(Action, Pose)> {
+        let valid = |f: f64| {
+            let action = Action::partial(object, primitive, f);
+            let to = self.problem.predict(poses, action);
+            self.problem
+                .push_valid(poses, action, &to)
+                .then_some((action, to))
+        };
+        if valid(1.0).is_some() {
+            return None;
+        }
+        let (mut lo, mut hi) = (self.min_fraction.max(0.05), 1.0);
+        let mut found = valid(lo)?;
+        for _ in 0..8 {
+            let mid = 0.5 * (lo + hi);
+            match valid(mid) {
+                Some(v) => (lo, found) = (mid, v),
+                None => hi = mid,
+            }
+        }
+        Some(found)
+    }
+
     /// For each object and primitive, the push shortened to the fraction that lowers the cost
     /// most, where that is valid and shorter than a whole push.
     fn shortened_pushes(&self, poses: &[Pose]) -> Vec<(Action, Pose)> {

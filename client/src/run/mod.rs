@@ -9,7 +9,22 @@
 //! to a few mm; compounded chains are not): the loop replans only when that re-prediction
 //! breaks the constraints or no longer reaches the target within tolerance, and it stops when
 //! the observed cost is within tolerance of the target or no plan is predicted to gain more.
+//!
+//! What the loop promises about cost:
+//! - every plan it begins stays inside the cost envelope (`envelope.rs`): its path climbs
+//!   above the observed cost by at most [`RunSettings::envelope`] × the gain it promises, and a
+//!   path that climbs above the start's cost is begun only when the pushes left (less the
+//!   retreat's reserve) can finish it;
+//! - of the plans a planner streams it takes the one with the lowest expected end cost, its
+//!   Monte Carlo reliability weighing its end against its climb, and a switch to another
+//!   arrangement only when that beats the best plan toward the kept target (`choice.rs`);
+//! - it stops at a state it chose — converged, or [`RunSettings::good_enough`] of the gap
+//!   closed when a replan is due — or, on a plateau, when no reliable plan improves on it;
+//!   any other stop (a stall, a budget, no gain) that leaves the observed cost above the
+//!   start's is followed by a retreat of descent pushes from the reserve.
 
+mod choice;
+mod envelope;
 mod episode;
 mod judge;
 pub mod plan;
@@ -23,6 +38,7 @@ use taskspace_proto::v1;
 use taskspace_proto::v1::bridge_client::BridgeClient;
 use taskspace_proto::v1::planner_client::PlannerClient;
 
+pub use envelope::EXECUTION_OVERHEAD;
 pub use record::{PlanRecord, RunRecord, StepRecord, Summary, format_summary};
 pub use stop::{Stop, Why};
 
@@ -106,6 +122,22 @@ pub struct RunSettings {
     pub detour: f64,
     /// Most plans (the first and the replans).
     pub max_plans: usize,
+    /// "Good enough": the share of the gap from the start's cost to the best known minimum
+    /// (the kept target's predicted cost) at which the loop, when its plan ends or goes off,
+    /// stops instead of replanning toward the rest. 1 or more: only convergence ends a run.
+    pub good_enough: f64,
+    /// How far above the observed cost an adopted plan's path may climb, as a share of the
+    /// gain the plan promises (a detour round a blocker is paid for by what it gains).
+    pub envelope: f64,
+    /// Pushes of the budget kept back from planning for the retreat after a stop (at most a
+    /// quarter of the budget).
+    pub reserve: usize,
+    /// The plateau rule: when the observed cost has stayed within tolerance of its best for
+    /// this many pushes…
+    pub plateau_pushes: usize,
+    /// …a replan is executed only if its Monte Carlo reliability is at least this; else the
+    /// loop stops on the plateau.
+    pub plateau_reliability: f64,
     /// The bridge's settings for the run's world (noise, seed).
     pub sim: v1::SimSettings,
 }
@@ -138,6 +170,11 @@ impl Default for RunSettings {
             escalate: true,
             stall_pushes: 12,
             detour: 2.0,
+            good_enough: 0.95,
+            envelope: 0.5,
+            reserve: 30,
+            plateau_pushes: 24,
+            plateau_reliability: 0.5,
             sim: v1::SimSettings::default(),
         }
     }

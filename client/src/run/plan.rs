@@ -64,7 +64,18 @@ impl TryFrom<v1::PlanFinished> for Plan {
     type Error = anyhow::Error;
 
     fn try_from(f: v1::PlanFinished) -> anyhow::Result<Plan> {
-        let plan = f.plan.unwrap_or_default();
+        let mut plan = Plan::from_wire(f.plan.unwrap_or_default())?;
+        plan.status = v1::PlannerStatus::try_from(f.status).unwrap_or_default();
+        plan.reason = v1::StopReason::try_from(f.reason).unwrap_or_default();
+        plan.seconds = f.elapsed_s;
+        Ok(plan)
+    }
+}
+
+impl Plan {
+    /// A plan as the stream carries it (an improvement or the final plan), with the status of
+    /// an improvement: a plan that lowers the cost, the search still going.
+    pub fn from_wire(plan: v1::Plan) -> anyhow::Result<Plan> {
         let steps = plan
             .steps
             .iter()
@@ -80,8 +91,8 @@ impl TryFrom<v1::PlanFinished> for Plan {
             })
             .collect::<anyhow::Result<Vec<_>>>()?;
         Ok(Plan {
-            status: v1::PlannerStatus::try_from(f.status).unwrap_or_default(),
-            reason: v1::StopReason::try_from(f.reason).unwrap_or_default(),
+            status: v1::PlannerStatus::ApproximateSolution,
+            reason: v1::StopReason::Unspecified,
             steps,
             cost: plan.cost,
             target: plan
@@ -90,8 +101,19 @@ impl TryFrom<v1::PlanFinished> for Plan {
                 .map(|o| (o.id.clone(), pose_of(o.pose)))
                 .collect(),
             reliability: plan.reliability,
-            seconds: f.elapsed_s,
+            seconds: 0.0,
         })
+    }
+
+    /// The highest predicted cost on the plan's path, the state it starts from (`now`)
+    /// included: where the loop would be left if it had to stop mid-plan.
+    pub fn peak(&self, now: f64) -> f64 {
+        self.steps.iter().map(|s| s.cost).fold(now, f64::max)
+    }
+
+    /// The Monte Carlo reliability, 0 when the planner gave none.
+    pub fn probability(&self) -> f64 {
+        self.reliability.map_or(0.0, |r| r.probability)
     }
 }
 

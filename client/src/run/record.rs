@@ -58,6 +58,15 @@ pub struct PlanRecord {
     pub reliability: Option<f64>,
     /// The cost tolerance of `reliability`.
     pub reliability_tolerance: Option<f64>,
+    /// Plans the stream carried (improvements and the final one) that the loop chose among.
+    pub candidates: usize,
+    /// The highest predicted cost on the adopted plan's path.
+    pub peak_cost: f64,
+    /// Why the cheapest plan outside the loop's cost envelope was refused, if one was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refused: Option<String>,
+    /// True when a plan that switched target was priced out by one toward the kept target.
+    pub kept_over_switch: bool,
     /// For an invalid start: the objects in a broken constraint (off the table or touching).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub culprits: Vec<String>,
@@ -94,6 +103,10 @@ pub struct Summary {
     pub execute_seconds: f64,
     /// Why the loop stopped.
     pub stop: String,
+    /// The rule that stopped it, one word (`converged`, `good-enough`, `plateau`, `stalled`…).
+    pub stop_rule: String,
+    /// Pushes spent after the stop to bring the cost back under the start's.
+    pub retreat_pushes: usize,
 }
 
 /// `run.json`.

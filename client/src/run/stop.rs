@@ -7,6 +7,13 @@ use std::fmt;
 pub enum Stop {
     /// The observed cost is within the tolerance of the kept target's predicted cost.
     Converged,
+    /// The observed state closed the user's share of the gap to the best known minimum
+    /// (`RunSettings::good_enough`), and the plan it followed ended or went off: the loop
+    /// stops there rather than replan toward the rest.
+    GoodEnough,
+    /// The observed cost stayed within tolerance of its best for the plateau window and the
+    /// plan offered from there was not reliable enough to try (`RunSettings::plateau_*`).
+    Plateau,
     /// No plan is predicted to lower the observed cost by more than the loop's threshold.
     NoGain,
     /// The observed cost stopped improving: the last pushes only random-walked it (after the
@@ -29,6 +36,14 @@ impl fmt::Display for Stop {
                 f,
                 "converged: the observed cost is within tolerance of the target"
             ),
+            Stop::GoodEnough => write!(
+                f,
+                "good enough: the observed state closed the asked share of the gap"
+            ),
+            Stop::Plateau => write!(
+                f,
+                "plateau: the cost stayed at its best and no reliable plan improves it"
+            ),
             Stop::NoGain => write!(f, "no plan is predicted to lower the observed cost further"),
             Stop::Stalled => write!(
                 f,
@@ -42,6 +57,29 @@ impl fmt::Display for Stop {
             ),
             Stop::ObjectLost(what) => write!(f, "object lost: {what}"),
         }
+    }
+}
+
+impl Stop {
+    /// The rule that ended the run, as one word for records and tables.
+    pub fn rule(&self) -> &'static str {
+        match self {
+            Stop::Converged => "converged",
+            Stop::GoodEnough => "good-enough",
+            Stop::Plateau => "plateau",
+            Stop::NoGain => "no-gain",
+            Stop::Stalled => "stalled",
+            Stop::PushBudget => "push-budget",
+            Stop::PlanLimit => "plan-limit",
+            Stop::Stuck => "stuck",
+            Stop::ObjectLost(_) => "object-lost",
+        }
+    }
+
+    /// True for the stops at a state the loop chose to end at; the others may leave it
+    /// mid-plan, where the retreat makes sure it ends no worse than it started.
+    pub fn chosen(&self) -> bool {
+        matches!(self, Stop::Converged | Stop::GoodEnough)
     }
 }
 
