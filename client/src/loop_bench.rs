@@ -132,63 +132,78 @@ pub async fn bench_loop(
     report: Option<&std::path::Path>,
 ) -> anyhow::Result<LoopRow> {
     let mut runs = Vec::new();
-    let dir = std::env::temp_dir().join(format!("taskspace-bench-loop-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
     for seed in 1..=seeds {
         if let Some(b) = bar {
             b.set_message(format!("{} seed {seed}/{seeds}", s.name));
         }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let start = jittered(s, &mut rng)?;
-        let t = Instant::now();
-        let noise = v1::SimSettings {
-            position_noise: 0.001,
-            angle_noise: 0.005,
-            ..Default::default()
-        };
-        let log = dir.join(format!("{}-{seed}.samples.jsonl", s.name));
-        let _ = std::fs::remove_file(&log);
-        let learned = learn::learn(
-            &mut services.bridge,
-            &start,
-            &LearnSettings {
-                sim: v1::SimSettings {
-                    seed: seed.wrapping_mul(7919).wrapping_add(1),
-                    ..noise
-                },
-                ..Default::default()
-            },
-            &log,
-            None,
-        )
-        .await?;
-        let mut settings = run.clone();
-        settings.plan.seed = seed;
-        settings.sim = v1::SimSettings {
-            seed: seed.wrapping_mul(7919).wrapping_add(2),
-            ..noise
-        };
-        let record = run_loop(services, &start, &learned.models, &settings, (0, 0.0), None).await?;
-        if let Some(dir) = report {
-            crate::report::write(&dir.join(format!("{}-{seed}", s.name)), &start, &record)?;
-        }
-        let m = &record.summary;
-        runs.push(LoopRun {
-            seed,
-            start_cost: m.initial_cost,
-            final_cost: m.final_cost,
-            gap: (m.initial_cost - m.final_cost) / (m.initial_cost - reference.c_opt),
-            valid: m.final_valid,
-            pushes: m.pushes,
-            replans: m.replans,
-            plan_seconds: m.plan_seconds,
-            total_seconds: t.elapsed().as_secs_f64(),
-            stop: m.stop.clone(),
-        });
+        runs.push(loop_once(services, &start, reference, seed, run, report).await?);
     }
-    let _ = std::fs::remove_dir_all(&dir);
     Ok(LoopRow {
         scenario: s.name.clone(),
         runs,
+    })
+}
+
+/// One closed-loop run from `start` as it is: models learned fresh (the default stopping rule,
+/// the bridge's noise seeded from `seed`), then `run` with the seed; with `report`, the run's
+/// report goes to `report/NAME-SEED/`.
+pub async fn loop_once(
+    services: &mut Services,
+    start: &Scenario,
+    reference: &Reference,
+    seed: u64,
+    run: &RunSettings,
+    report: Option<&std::path::Path>,
+) -> anyhow::Result<LoopRun> {
+    let dir = std::env::temp_dir().join(format!("taskspace-bench-loop-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let t = Instant::now();
+    let noise = v1::SimSettings {
+        position_noise: 0.001,
+        angle_noise: 0.005,
+        ..Default::default()
+    };
+    let log = dir.join(format!("{}-{seed}.samples.jsonl", start.name));
+    let _ = std::fs::remove_file(&log);
+    let learned = learn::learn(
+        &mut services.bridge,
+        start,
+        &LearnSettings {
+            sim: v1::SimSettings {
+                seed: seed.wrapping_mul(7919).wrapping_add(1),
+                ..noise
+            },
+            ..Default::default()
+        },
+        &log,
+        None,
+    )
+    .await?;
+    let _ = std::fs::remove_file(&log);
+    let _ = std::fs::remove_dir(&dir);
+    let mut settings = run.clone();
+    settings.plan.seed = seed;
+    settings.sim = v1::SimSettings {
+        seed: seed.wrapping_mul(7919).wrapping_add(2),
+        ..noise
+    };
+    let record = run_loop(services, start, &learned.models, &settings, (0, 0.0), None).await?;
+    if let Some(dir) = report {
+        crate::report::write(&dir.join(format!("{}-{seed}", start.name)), start, &record)?;
+    }
+    let m = &record.summary;
+    Ok(LoopRun {
+        seed,
+        start_cost: m.initial_cost,
+        final_cost: m.final_cost,
+        gap: (m.initial_cost - m.final_cost) / (m.initial_cost - reference.c_opt),
+        valid: m.final_valid,
+        pushes: m.pushes,
+        replans: m.replans,
+        plan_seconds: m.plan_seconds,
+        total_seconds: t.elapsed().as_secs_f64(),
+        stop: m.stop.clone(),
     })
 }
