@@ -38,8 +38,9 @@ pub enum Command {
     Run(RunCommand),
     /// Prints the paper's Fig. 9 columns for the shipped scenarios (a benchmark, not a test).
     Bench(BenchCommand),
-    /// Writes a seeded table-setting layout (plates and platters as in tset6, valid starts only)
-    /// and adds its reference (start cost, best minimum found) to a reference file for bench.
+    /// Writes a seeded layout of a kind (table settings, slotted walls, traps, mazes, clutter,
+    /// dense boxes, clustered starts, small tables; valid starts only) and adds its reference
+    /// (start cost, best minimum found) to a reference file for bench.
     Generate(GenerateCommand),
 }
 
@@ -181,12 +182,17 @@ pub struct BenchCommand {
 /// The arguments of `taskspace generate`.
 #[derive(clap::Args)]
 pub struct GenerateCommand {
-    /// Movable objects (two plates to a platter), at least 3.
+    /// The kind of layout.
+    #[arg(long, value_enum, default_value_t = crate::generate::Kind::Setting)]
+    pub kind: crate::generate::Kind,
+    /// Movable objects (for setting: two plates to a platter, at least 3); default: the kind
+    /// draws its own count from the seed.
     #[arg(long)]
-    pub objects: usize,
-    /// Share of the table the footprints cover, in (0, 0.5].
+    pub objects: Option<usize>,
+    /// Share of the table the movable footprints cover (for setting: in (0, 0.5]); default:
+    /// the kind draws it from the seed.
     #[arg(long)]
-    pub coverage: f64,
+    pub coverage: Option<f64>,
     /// Seed of the layout.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,

@@ -256,6 +256,7 @@ async fn exec_bench(args: BenchCommand) -> anyhow::Result<()> {
 /// `taskspace generate`.
 async fn exec_generate(args: GenerateCommand) -> anyhow::Result<()> {
     let GenerateCommand {
+        kind,
         objects,
         coverage,
         seed,
@@ -263,6 +264,7 @@ async fn exec_generate(args: GenerateCommand) -> anyhow::Result<()> {
         reference,
     } = args;
     let layout = taskspace_client::generate::Layout {
+        kind,
         objects,
         coverage,
         seed,
