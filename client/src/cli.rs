@@ -177,6 +177,19 @@ pub struct BenchCommand {
     /// With --loop: the executed pushes' clearance (m), as `run --feedback-clearance`.
     #[arg(long, default_value_t = crate::run::FEEDBACK_CLEARANCE, value_parser = metres)]
     pub feedback_clearance: f64,
+    /// With --loop: bench N freshly generated layouts (drawn round-robin across --kinds)
+    /// instead of scenario files, each also planned open-loop for --open-loop-ms.
+    #[arg(long, value_name = "N", requires = "closed_loop")]
+    pub generated: Option<usize>,
+    /// With --generated: the kinds of layout, comma-separated (default: every kind).
+    #[arg(long, value_enum, value_delimiter = ',', requires = "generated")]
+    pub kinds: Vec<crate::generate::Kind>,
+    /// With --generated: the first layout's seed; the others follow it.
+    #[arg(long, default_value_t = 1)]
+    pub first_seed: u64,
+    /// With --generated: the open-loop planner's budget per layout, ms.
+    #[arg(long, default_value_t = 5000)]
+    pub open_loop_ms: u64,
 }
 
 /// The arguments of `taskspace generate`.

@@ -5,6 +5,7 @@ pub mod bench;
 pub mod cli;
 pub mod embedded;
 pub mod generate;
+pub mod generated_bench;
 pub mod latency;
 pub mod learn;
 pub mod loop_bench;

@@ -228,8 +228,11 @@ async fn exec_bench(args: BenchCommand) -> anyhow::Result<()> {
         report,
         clearance,
         feedback_clearance,
+        generated,
+        kinds,
+        first_seed,
+        open_loop_ms,
     } = args;
-    let refs = scenario::load_references(&reference)?;
     if closed_loop {
         let defaults = run::RunSettings::default();
         let settings = run::RunSettings {
@@ -240,9 +243,27 @@ async fn exec_bench(args: BenchCommand) -> anyhow::Result<()> {
             feedback_clearance,
             ..defaults
         };
+        if let Some(count) = generated {
+            let bench = taskspace_client::generated_bench::GeneratedBench {
+                count,
+                kinds,
+                first_seed,
+                open_loop: Duration::from_millis(open_loop_ms),
+                json,
+            };
+            taskspace_client::generated_bench::bench_generated(
+                &bench,
+                &settings,
+                report.as_deref(),
+            )
+            .await?;
+            return Ok(());
+        }
+        let refs = scenario::load_references(&reference)?;
         return bench_closed_loop(scenarios, seeds, &refs, json, report.as_deref(), &settings)
             .await;
     }
+    let refs = scenario::load_references(&reference)?;
     let settings = PlannerBench {
         seeds,
         budget: Duration::from_millis(budget_ms),
