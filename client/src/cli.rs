@@ -38,8 +38,9 @@ pub enum Command {
     Run(RunCommand),
     /// Prints the paper's Fig. 9 columns for the shipped scenarios (a benchmark, not a test).
     Bench(BenchCommand),
-    /// Writes a seeded table-setting layout (plates and platters as in tset6, valid starts only)
-    /// and adds its reference (start cost, best minimum found) to a reference file for bench.
+    /// Writes a seeded layout of a kind (table settings, slotted walls, traps, mazes, clutter,
+    /// dense boxes, clustered starts, small tables; valid starts only) and adds its reference
+    /// (start cost, best minimum found) to a reference file for bench.
     Generate(GenerateCommand),
 }
 
@@ -182,17 +183,35 @@ pub struct BenchCommand {
     /// With --loop: when the loop stops, as `taskspace run`.
     #[command(flatten)]
     pub stopping: StopArgs,
+    /// With --loop: bench N freshly generated layouts (drawn round-robin across --kinds)
+    /// instead of scenario files, each also planned open-loop for --open-loop-ms.
+    #[arg(long, value_name = "N", requires = "closed_loop")]
+    pub generated: Option<usize>,
+    /// With --generated: the kinds of layout, comma-separated (default: every kind).
+    #[arg(long, value_enum, value_delimiter = ',', requires = "generated")]
+    pub kinds: Vec<crate::generate::Kind>,
+    /// With --generated: the first layout's seed; the others follow it.
+    #[arg(long, default_value_t = 1)]
+    pub first_seed: u64,
+    /// With --generated: the open-loop planner's budget per layout, ms.
+    #[arg(long, default_value_t = 5000)]
+    pub open_loop_ms: u64,
 }
 
 /// The arguments of `taskspace generate`.
 #[derive(clap::Args)]
 pub struct GenerateCommand {
-    /// Movable objects (two plates to a platter), at least 3.
+    /// The kind of layout.
+    #[arg(long, value_enum, default_value_t = crate::generate::Kind::Setting)]
+    pub kind: crate::generate::Kind,
+    /// Movable objects (for setting: two plates to a platter, at least 3); default: the kind
+    /// draws its own count from the seed.
     #[arg(long)]
-    pub objects: usize,
-    /// Share of the table the footprints cover, in (0, 0.5].
+    pub objects: Option<usize>,
+    /// Share of the table the movable footprints cover (for setting: in (0, 0.5]); default:
+    /// the kind draws it from the seed.
     #[arg(long)]
-    pub coverage: f64,
+    pub coverage: Option<f64>,
     /// Seed of the layout.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
