@@ -231,8 +231,8 @@ pub struct StopArgs {
     #[arg(long, default_value_t = 0.95, value_parser = share)]
     pub good_enough: f64,
     /// How far above the observed cost a plan's path may climb, as a share of the gain it
-    /// promises (0: plans never climb; 0.5: a plan gaining 0.2 may pass 0.1 above now).
-    #[arg(long, default_value_t = 0.5, value_parser = metres)]
+    /// promises (0: plans never climb; 1: a plan gaining 0.2 may pass 0.2 above now).
+    #[arg(long, default_value_t = 1.0, value_parser = metres)]
     pub envelope: f64,
 }
 

@@ -1,6 +1,6 @@
 //! One run of the loop: the world, the kept target, the remaining plan, and the record.
 
-use super::choice::{Candidate, Choice, choose};
+use super::choice::{Candidate, Choice, choose, price};
 use super::envelope::Envelope;
 use super::judge::Judge;
 use super::plan::{Plan, PlannedStep, target_to};
@@ -420,16 +420,24 @@ impl<'a> Episode<'a> {
             self.executing = self.plans.len() - 1;
             return Ok(self.recover());
         }
-        let short = !matches!(why, Why::First | Why::Straighten | Why::Escalated);
+        let short = midway(why) && why != Why::Escalated;
         if short && !self.reaches_target(&plan) && self.settings.escalate {
             self.missed = Some(plan);
             return Box::pin(self.replan(Why::Escalated)).await;
         }
+        if why == Why::First && self.settings.deepen && self.shallow(&plan) {
+            self.missed = Some(plan);
+            return Box::pin(self.replan(Why::Deepened)).await;
+        }
         // The record of the plan adopted below: this one, or the short one before it.
+        let now = self.judge.cost(&self.observed);
         let mut index = self.plans.len() - 1;
         let plan = match self.missed.take() {
             // A longer search from a new seed can do worse than the short one.
-            Some(short) if why == Why::Escalated && short.cost < plan.cost => {
+            Some(short)
+                if matches!(why, Why::Escalated | Why::Deepened)
+                    && price(&short, now) < price(&plan, now) =>
+            {
                 index -= 1;
                 short
             }
@@ -450,7 +458,8 @@ impl<'a> Episode<'a> {
         if stop.is_none() {
             self.executing = index;
         }
-        if why == Why::First && stop.is_none() && self.settings.straighten {
+        let first = matches!(why, Why::First | Why::Deepened);
+        if first && stop.is_none() && self.settings.straighten {
             // The first plan chose the target; a repair from the same start routes every
             // object straight to it.
             return Box::pin(self.replan(Why::Straighten)).await;
@@ -550,6 +559,17 @@ impl<'a> Episode<'a> {
             && self.judge.cost(&self.observed) <= best + self.tolerance()
     }
 
+    /// True when the first `plan` gains less than [`super::DEEPEN_SHARE`] of the way from the
+    /// observed cost to the known minimum.
+    fn shallow(&self, plan: &Plan) -> bool {
+        let now = self.judge.cost(&self.observed);
+        let budget = std::time::Duration::from_millis(super::KNOWN_MINIMUM_MS);
+        let known = self
+            .judge
+            .known_minimum(&self.observed, budget, self.settings.plan.seed);
+        now - known > 1e-9 && now - plan.cost < super::DEEPEN_SHARE * (now - known)
+    }
+
     /// True when `plan` is predicted to end within tolerance of the kept target's cost.
     fn reaches_target(&self, plan: &Plan) -> bool {
         plan.cost <= self.target_cost + self.tolerance()
@@ -562,7 +582,11 @@ impl<'a> Episode<'a> {
         let s = self.settings;
         let mut settings = s.plan.clone();
         settings.seed = s.plan.seed.wrapping_add(self.plans.len() as u64);
-        let repair = why != Why::First;
+        let repair = !matches!(why, Why::First | Why::Deepened);
+        if why == Why::Deepened {
+            settings.budget_ms = s.deep_budget_ms;
+            settings.stall_ms = s.deep_stall_ms;
+        }
         if repair {
             if why != Why::Escalated {
                 settings.budget_ms = s.repair_budget_ms;
@@ -612,7 +636,7 @@ impl<'a> Episode<'a> {
         // target stays, and the next repair aims at it again from wherever this one left the
         // objects: settling for the missed plan's end committed a tset6 run to −3.28 where the
         // kept target was −4.14, one start in fourteen.
-        if why == Why::First || plan.cost < self.target_cost {
+        if matches!(why, Why::First | Why::Deepened) || plan.cost < self.target_cost {
             self.target = plan.target.clone();
             self.target_cost = plan.cost;
         }

@@ -39,6 +39,37 @@ impl Judge {
         })
     }
 
+    /// The cheapest minimum of the objective that DIRECTGD from `observed` and basin hopping
+    /// (8 relocations per object, seeded by `seed`) find within `budget` — the planner's own
+    /// "known minimum", reachable or not: a first plan that ends well short of it was cut off
+    /// before it found the way there.
+    pub fn known_minimum(
+        &self,
+        observed: &BTreeMap<String, Pose>,
+        budget: std::time::Duration,
+        seed: u64,
+    ) -> f64 {
+        use rand::SeedableRng;
+        use taskspace_core::planner::direct_gd::{DescentSettings, descend};
+        let deadline = std::time::Instant::now() + budget;
+        let stop = || std::time::Instant::now() >= deadline;
+        let settings = DescentSettings::default();
+        let start = descend(&self.problem, &self.poses(observed), &settings, &stop);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let hops = 8 * self.problem.objects();
+        taskspace_core::planner::restart::hop(
+            &self.problem,
+            start,
+            hops,
+            &settings,
+            &mut rng,
+            &stop,
+        )
+        .iter()
+        .map(|m| m.0)
+        .fold(f64::INFINITY, f64::min)
+    }
+
     /// Makes every push the judge proposes keep `clearance` (m) from edges and other objects,
     /// instead of the plans' clearance it was built with.
     pub fn set_clearance(&mut self, clearance: f64) {

@@ -61,6 +61,13 @@ pub const FEEDBACK_CLEARANCE: f64 = 0.0025;
 /// costing a planner call and a recovery push that often knocked an object off its path.
 pub const OBSERVATION_TOLERANCE: f64 = 0.003;
 
+/// A first plan is deepened when it gains less than this share of the way from the start's
+/// cost to the known minimum.
+pub const DEEPEN_SHARE: f64 = 0.8;
+
+/// Time the loop gives basin hopping for the known minimum, ms.
+pub const KNOWN_MINIMUM_MS: u64 = 100;
+
 /// The bridge's push distance when its settings give none (m), as `SimSettings.push_distance`
 /// documents: a step of fraction f is executed as a push of f × this.
 pub const DEFAULT_PUSH_DISTANCE: f64 = 0.05;
@@ -122,6 +129,13 @@ pub struct RunSettings {
     pub detour: f64,
     /// Most plans (the first and the replans).
     pub max_plans: usize,
+    /// Whether a first plan that gains less than [`DEEPEN_SHARE`] of the way to the known
+    /// minimum (`Judge::known_minimum`) is asked again on [`Self::deep_budget_ms`].
+    pub deepen: bool,
+    /// Budget of the deepened first plan, ms (the open-loop figure's 5 s less the first's 2).
+    pub deep_budget_ms: u64,
+    /// Stall window of the deepened first plan, ms.
+    pub deep_stall_ms: Option<u32>,
     /// "Good enough": the share of the gap from the start's cost to the best known minimum
     /// (the kept target's predicted cost) at which the loop, when its plan ends or goes off,
     /// stops instead of replanning toward the rest. 1 or more: only convergence ends a run.
@@ -170,8 +184,11 @@ impl Default for RunSettings {
             escalate: true,
             stall_pushes: 12,
             detour: 2.0,
+            deepen: true,
+            deep_budget_ms: 3000,
+            deep_stall_ms: Some(500),
             good_enough: 0.95,
-            envelope: 0.5,
+            envelope: 1.0,
             reserve: 30,
             plateau_pushes: 24,
             plateau_reliability: 0.5,

@@ -100,6 +100,9 @@ pub enum Why {
     InvalidState,
     /// Straight routes to the first plan's target, from the same start.
     Straighten,
+    /// The first plan ended well short of the known minimum (a trap it had not found the way
+    /// out of when its stall window closed): asked again from scratch on the deep budget.
+    Deepened,
     /// A repair did not reach the kept target within its short budget: asked again with the
     /// first plan's budget before the loop executes the cheaper of the two.
     Escalated,
@@ -114,6 +117,7 @@ impl fmt::Display for Why {
             Why::PlanEnded => "plan ended",
             Why::InvalidState => "invalid state",
             Why::Straighten => "straighten",
+            Why::Deepened => "deepened",
             Why::Escalated => "escalated",
         })
     }
