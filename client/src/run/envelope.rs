@@ -1,6 +1,6 @@
 //! The loop's promise on cost, checked before it adopts a plan: the plan's path may climb
-//! above the observed cost only by an allowance the plan's own gain pays for (a detour round a
-//! blocker), and a path that climbs above the start's cost is begun only when the pushes left
+//! above the observed cost only by an allowance that the plan's own gain, or half the progress
+//! already made, pays for (a detour round a blocker), and a path that climbs above the start's cost is begun only when the pushes left
 //! can finish it — so a loop that has to stop is never left mid-transit above where it began.
 //! What a stop mid-plan leaves behind is the plan's peak ([`Plan::peak`]); the retreat
 //! (`Episode::retreat`) spends the reserve when execution still leaves the loop above its start.
@@ -19,8 +19,10 @@ pub struct Envelope {
     pub now: f64,
     /// The start's observed cost: the loop means never to end above it.
     pub start: f64,
-    /// How far above `now` a plan's path may climb, as a share of the gain the plan promises
-    /// (`now − plan.cost`): 0.5 lets a plan that gains 0.2 pass through `now + 0.1`.
+    /// How far above `now` a plan's path may climb, as a share of the larger of the gain the
+    /// plan promises (`now − plan.cost`) and half the progress made (`(start − now) / 2`): at
+    /// 1, a first plan that gains 0.2 may pass through `now + 0.2`, and a repair that gains
+    /// little, late in a run, may give back up to half of what the run has gained.
     pub allowance: f64,
     /// Pushes left in the run's budget.
     pub pushes_left: usize,
@@ -62,9 +64,12 @@ impl fmt::Display for Refusal {
 }
 
 impl Envelope {
-    /// The highest cost `plan`'s path may reach: `now` plus the allowance on its gain.
+    /// The highest cost `plan`'s path may reach: `now` plus the allowance on the larger of its
+    /// gain and half the progress made.
     pub fn cap(&self, plan: &Plan) -> f64 {
-        self.now + self.allowance * (self.now - plan.cost).max(0.0)
+        let gain = (self.now - plan.cost).max(0.0);
+        let progress = (self.start - self.now).max(0.0);
+        self.now + self.allowance * gain.max(0.5 * progress)
     }
 
     /// Whether the loop may begin `plan` from here.
@@ -139,6 +144,18 @@ pub(super) mod tests {
         assert!(matches!(e.admits(&switch), Err(Refusal::Climbs { .. })));
         // A plan that only descends is always inside.
         assert_eq!(e.admits(&plan_through(&[0.03, 0.01], 0.0)), Ok(()));
+    }
+
+    #[test]
+    fn late_in_a_run_a_detour_may_give_back_half_the_progress() {
+        // From 0.07 the run came down to 0.02; a repair gaining 0.0055 may pass 0.02 + 0.025.
+        let e = Envelope {
+            allowance: 1.0,
+            ..envelope(0.02, 0.07, 300)
+        };
+        assert_eq!(e.admits(&plan_through(&[0.04, 0.0145], 0.0)), Ok(()));
+        let too_high = e.admits(&plan_through(&[0.046, 0.0145], 0.0));
+        assert!(matches!(too_high, Err(Refusal::Climbs { cap, .. }) if (cap - 0.045).abs() < 1e-12));
     }
 
     #[test]

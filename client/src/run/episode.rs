@@ -71,9 +71,14 @@ pub(super) struct Episode<'a> {
     recoveries: usize,
     /// Correction pushes spent on the current waypoint.
     corrections: usize,
-    /// A short repair that missed the kept target, held while it is asked again escalated:
-    /// the cheaper of the two is adopted.
-    missed: Option<Plan>,
+    /// A plan held, with its record's index, while it is asked again — a short repair that
+    /// missed the kept target (escalated), or a shallow first plan (deepened): the cheaper of
+    /// the two by price is adopted.
+    missed: Option<(Plan, usize)>,
+    /// First plans deepened so far ([`RunSettings::deep_tries`]).
+    deepened: usize,
+    /// The known minimum from the start (`Judge::known_minimum`), once asked for.
+    known: Option<f64>,
     /// True while the remaining plan is a recovery push, to be executed from an invalid state.
     recovering: bool,
     /// The best observed cost, and the push and plan counts when it was reached.
@@ -138,6 +143,8 @@ impl<'a> Episode<'a> {
             recoveries: 0,
             corrections: 0,
             missed: None,
+            deepened: 0,
+            known: None,
             recovering: false,
             best: (initial_cost, 0, 0),
             polish_from: None,
@@ -422,27 +429,27 @@ impl<'a> Episode<'a> {
         }
         let short = midway(why) && why != Why::Escalated;
         if short && !self.reaches_target(&plan) && self.settings.escalate {
-            self.missed = Some(plan);
+            self.missed = Some((plan, self.plans.len() - 1));
             return Box::pin(self.replan(Why::Escalated)).await;
         }
-        if why == Why::First && self.settings.deepen && self.shallow(&plan) {
-            self.missed = Some(plan);
+        // The plan adopted below and its record: this one, or the one held before it.
+        let now = self.judge.cost(&self.observed);
+        let (plan, index) = match self.missed.take() {
+            // A longer search from a new seed can do worse than the short one.
+            Some((held, at))
+                if matches!(why, Why::Escalated | Why::Deepened)
+                    && price(&held, now) < price(&plan, now) =>
+            {
+                (held, at)
+            }
+            _ => (plan, self.plans.len() - 1),
+        };
+        let first = matches!(why, Why::First | Why::Deepened);
+        if first && self.deepened < self.settings.deep_tries && self.shallow(&plan) {
+            self.deepened += 1;
+            self.missed = Some((plan, index));
             return Box::pin(self.replan(Why::Deepened)).await;
         }
-        // The record of the plan adopted below: this one, or the short one before it.
-        let now = self.judge.cost(&self.observed);
-        let mut index = self.plans.len() - 1;
-        let plan = match self.missed.take() {
-            // A longer search from a new seed can do worse than the short one.
-            Some(short)
-                if matches!(why, Why::Escalated | Why::Deepened)
-                    && price(&short, now) < price(&plan, now) =>
-            {
-                index -= 1;
-                short
-            }
-            _ => plan,
-        };
         if why == Why::Straighten
             && (!self.reaches_target(&plan) || plan.steps.len() >= self.remaining.len())
         {
@@ -458,7 +465,6 @@ impl<'a> Episode<'a> {
         if stop.is_none() {
             self.executing = index;
         }
-        let first = matches!(why, Why::First | Why::Deepened);
         if first && stop.is_none() && self.settings.straighten {
             // The first plan chose the target; a repair from the same start routes every
             // object straight to it.
@@ -532,10 +538,12 @@ impl<'a> Episode<'a> {
         self.settings.reserve.min(self.settings.push_budget / 4)
     }
 
-    /// Share of the gap from the start's cost to the kept target's that the observed state
-    /// closed (1 when the target is no cheaper than the start).
+    /// Share of the gap from the start's cost to the best known minimum — the kept target's
+    /// cost, or the known minimum (`Judge::known_minimum`) where that is lower — that the
+    /// observed state closed (1 when neither is cheaper than the start).
     fn gap_closed(&self) -> f64 {
-        let gap = self.initial_cost - self.target_cost;
+        let best = self.known.map_or(self.target_cost, |k| k.min(self.target_cost));
+        let gap = self.initial_cost - best;
         if gap <= 0.0 {
             return 1.0;
         }
@@ -561,12 +569,15 @@ impl<'a> Episode<'a> {
 
     /// True when the first `plan` gains less than [`super::DEEPEN_SHARE`] of the way from the
     /// observed cost to the known minimum.
-    fn shallow(&self, plan: &Plan) -> bool {
+    fn shallow(&mut self, plan: &Plan) -> bool {
         let now = self.judge.cost(&self.observed);
         let budget = std::time::Duration::from_millis(super::KNOWN_MINIMUM_MS);
-        let known = self
-            .judge
-            .known_minimum(&self.observed, budget, self.settings.plan.seed);
+        let seed = self.settings.plan.seed;
+        let observed = &self.observed;
+        let judge = &self.judge;
+        let known = *self
+            .known
+            .get_or_insert_with(|| judge.known_minimum(observed, budget, seed));
         now - known > 1e-9 && now - plan.cost < super::DEEPEN_SHARE * (now - known)
     }
 
@@ -614,10 +625,13 @@ impl<'a> Episode<'a> {
     }
 
     /// Makes `plan` the remaining plan, keeping the target unless the plan is cheaper (a plan
-    /// that misses the target does not move it); `Some` when no plan is worth executing.
+    /// that misses the target does not move it); `Some` when no plan is expected to gain enough
+    /// (its price, not only its end cost, must lie below the observed cost by the least gain).
     fn adopt(&mut self, why: Why, plan: Plan) -> Option<Stop> {
         let now = self.judge.cost(&self.observed);
-        let gain = now - plan.cost;
+        // The gain the plan is expected to bring: its end, less the climb it strands in the
+        // executions its reliability says go wrong (see `choice::price`).
+        let gain = now - price(&plan, now);
         // Once a plan has run out, a repair that detours through disorder and still misses the
         // target loses more to execution error on the way than it promises (mid-plan repairs,
         // and repairs that reach the target, may go round).

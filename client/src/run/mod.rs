@@ -129,19 +129,22 @@ pub struct RunSettings {
     pub detour: f64,
     /// Most plans (the first and the replans).
     pub max_plans: usize,
-    /// Whether a first plan that gains less than [`DEEPEN_SHARE`] of the way to the known
-    /// minimum (`Judge::known_minimum`) is asked again on [`Self::deep_budget_ms`].
-    pub deepen: bool,
+    /// How many times a first plan that gains less than [`DEEPEN_SHARE`] of the way to the
+    /// known minimum (`Judge::known_minimum`) is asked again from scratch, each time on
+    /// [`Self::deep_budget_ms`] and a new seed (0: never).
+    pub deep_tries: usize,
     /// Budget of the deepened first plan, ms (the open-loop figure's 5 s less the first's 2).
     pub deep_budget_ms: u64,
     /// Stall window of the deepened first plan, ms.
     pub deep_stall_ms: Option<u32>,
     /// "Good enough": the share of the gap from the start's cost to the best known minimum
-    /// (the kept target's predicted cost) at which the loop, when its plan ends or goes off,
+    /// (the kept target's predicted cost, or the loop's own basin-hopping minimum where that
+    /// is lower) at which the loop, when its plan ends or goes off,
     /// stops instead of replanning toward the rest. 1 or more: only convergence ends a run.
     pub good_enough: f64,
     /// How far above the observed cost an adopted plan's path may climb, as a share of the
-    /// gain the plan promises (a detour round a blocker is paid for by what it gains).
+    /// larger of the gain the plan promises and half the progress made (a detour round a
+    /// blocker is paid for by what it gains; see `envelope.rs`).
     pub envelope: f64,
     /// Pushes of the budget kept back from planning for the retreat after a stop (at most a
     /// quarter of the budget).
@@ -184,7 +187,7 @@ impl Default for RunSettings {
             escalate: true,
             stall_pushes: 12,
             detour: 2.0,
-            deepen: true,
+            deep_tries: 2,
             deep_budget_ms: 3000,
             deep_stall_ms: Some(500),
             good_enough: 0.95,
