@@ -155,7 +155,9 @@ pub(super) mod tests {
         };
         assert_eq!(e.admits(&plan_through(&[0.04, 0.0145], 0.0)), Ok(()));
         let too_high = e.admits(&plan_through(&[0.046, 0.0145], 0.0));
-        assert!(matches!(too_high, Err(Refusal::Climbs { cap, .. }) if (cap - 0.045).abs() < 1e-12));
+        assert!(
+            matches!(too_high, Err(Refusal::Climbs { cap, .. }) if (cap - 0.045).abs() < 1e-12)
+        );
     }
 
     #[test]

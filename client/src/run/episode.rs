@@ -542,7 +542,9 @@ impl<'a> Episode<'a> {
     /// cost, or the known minimum (`Judge::known_minimum`) where that is lower — that the
     /// observed state closed (1 when neither is cheaper than the start).
     fn gap_closed(&self) -> f64 {
-        let best = self.known.map_or(self.target_cost, |k| k.min(self.target_cost));
+        let best = self
+            .known
+            .map_or(self.target_cost, |k| k.min(self.target_cost));
         let gap = self.initial_cost - best;
         if gap <= 0.0 {
             return 1.0;
