@@ -177,24 +177,8 @@ pub(super) fn trap(
         thickness: 0.02,
     };
     let corridor = choices.random_range(0.22..0.26);
-    let (w, h) = if nested {
-        (
-            choices.random_range(1.3..1.5),
-            choices.random_range(1.05..1.15),
-        )
-    } else {
-        (
-            choices.random_range(1.0..1.2),
-            choices.random_range(0.7..0.8),
-        )
-    };
-    let (w, h) = (round_mm(w), round_mm(h));
-    d.table = Table {
-        x_min: 0.0,
-        x_max: w,
-        y_min: 0.0,
-        y_max: h,
-    };
+    d.table = trap_table(nested, choices);
+    let (w, h) = (d.table.x_max, d.table.y_max);
     let cx = round_mm(choices.random_range(0.55..0.62) * w);
     let cy = round_mm(choices.random_range(0.45..0.55) * h);
     d.fixed = inner.walls("u", cx, cy, 1.0);
@@ -217,15 +201,7 @@ pub(super) fn trap(
     }
     let kind = if nested { "maze" } else { "trap" };
     d.name = format!("gen-{kind}-{}", layout.seed);
-    d.summary = format!(
-        "Generated: one {} inside a U of walls{} whose mouth faces away from the target, to be pushed out, round and squared.",
-        d.movable[0].class,
-        if nested {
-            " inside a second U facing the other way"
-        } else {
-            ""
-        }
-    );
+    d.summary = trap_summary(&d.movable[0].class, nested);
     let (hd, hs) = (0.5 * inner.depth, 0.5 * inner.span);
     let inside = mirrored(
         [
@@ -246,4 +222,37 @@ pub(super) fn trap(
         Pose::new(x, y, way + across + rng.random_range(-0.3..0.3))
     })?;
     Ok(d)
+}
+
+/// The table of a trap: larger for a maze, whose outer U needs room round the inner one.
+fn trap_table(nested: bool, choices: &mut ChaCha8Rng) -> Table {
+    let (w, h) = if nested {
+        (
+            choices.random_range(1.3..1.5),
+            choices.random_range(1.05..1.15),
+        )
+    } else {
+        (
+            choices.random_range(1.0..1.2),
+            choices.random_range(0.7..0.8),
+        )
+    };
+    Table {
+        x_min: 0.0,
+        x_max: round_mm(w),
+        y_min: 0.0,
+        y_max: round_mm(h),
+    }
+}
+
+/// What a trap or maze layout is, in a sentence.
+fn trap_summary(class: &str, nested: bool) -> String {
+    let outer = if nested {
+        " inside a second U facing the other way"
+    } else {
+        ""
+    };
+    format!(
+        "Generated: one {class} inside a U of walls{outer} whose mouth faces away from the target, to be pushed out, round and squared."
+    )
 }

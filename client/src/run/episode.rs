@@ -401,28 +401,7 @@ impl<'a> Episode<'a> {
         let finished = Plan::try_from(streamed.finished)?;
         self.plan_seconds += t.elapsed().as_secs_f64();
         let (plan, choice) = self.choose_plan(why, finished, streamed.plans)?;
-        let switched = choice.plan.as_ref().is_some_and(|c| c.switched);
-        self.plans.push(PlanRecord {
-            after_pushes: self.steps.len(),
-            why: why.to_string(),
-            status: plan.status.as_str_name().to_string(),
-            reason: plan.reason.as_str_name().to_string(),
-            pushes: plan.steps.len(),
-            predicted_cost: plan.cost,
-            switched_target: switched,
-            reliability: plan.reliability.map(|r| r.probability),
-            reliability_tolerance: plan.reliability.map(|r| r.tolerance),
-            candidates: choice.offered,
-            peak_cost: plan.peak(self.judge.cost(&self.observed)),
-            refused: choice.refused.map(|r| r.to_string()),
-            kept_over_switch: choice.kept_over_switch,
-            culprits: if plan.status == v1::PlannerStatus::InvalidStart {
-                self.judge.culprits(&self.observed)
-            } else {
-                Vec::new()
-            },
-            seconds: t.elapsed().as_secs_f64(),
-        });
+        self.record_plan(why, &plan, choice, t);
         if plan.status == v1::PlannerStatus::InvalidStart {
             self.executing = self.plans.len() - 1;
             return Ok(self.recover());
@@ -432,18 +411,7 @@ impl<'a> Episode<'a> {
             self.missed = Some((plan, self.plans.len() - 1));
             return Box::pin(self.replan(Why::Escalated)).await;
         }
-        // The plan adopted below and its record: this one, or the one held before it.
-        let now = self.judge.cost(&self.observed);
-        let (plan, index) = match self.missed.take() {
-            // A longer search from a new seed can do worse than the short one.
-            Some((held, at))
-                if matches!(why, Why::Escalated | Why::Deepened)
-                    && price(&held, now) < price(&plan, now) =>
-            {
-                (held, at)
-            }
-            _ => (plan, self.plans.len() - 1),
-        };
+        let (plan, index) = self.held_or(why, plan);
         let first = matches!(why, Why::First | Why::Deepened);
         if first && self.deepened < self.settings.deep_tries && self.shallow(&plan) {
             self.deepened += 1;
@@ -471,6 +439,48 @@ impl<'a> Episode<'a> {
             return Box::pin(self.replan(Why::Straighten)).await;
         }
         Ok(stop)
+    }
+
+    /// Records the plan `why` asked for, as chosen from its stream, asked for at `t`.
+    fn record_plan(&mut self, why: Why, plan: &Plan, choice: Offer, t: Instant) {
+        let invalid = plan.status == v1::PlannerStatus::InvalidStart;
+        self.plans.push(PlanRecord {
+            after_pushes: self.steps.len(),
+            why: why.to_string(),
+            status: plan.status.as_str_name().to_string(),
+            reason: plan.reason.as_str_name().to_string(),
+            pushes: plan.steps.len(),
+            predicted_cost: plan.cost,
+            switched_target: choice.plan.as_ref().is_some_and(|c| c.switched),
+            reliability: plan.reliability.map(|r| r.probability),
+            reliability_tolerance: plan.reliability.map(|r| r.tolerance),
+            candidates: choice.offered,
+            peak_cost: plan.peak(self.judge.cost(&self.observed)),
+            refused: choice.refused.map(|r| r.to_string()),
+            kept_over_switch: choice.kept_over_switch,
+            culprits: if invalid {
+                self.judge.culprits(&self.observed)
+            } else {
+                Vec::new()
+            },
+            seconds: t.elapsed().as_secs_f64(),
+        });
+    }
+
+    /// The plan to adopt after `why` brought `plan`, with its record's index: the plan held
+    /// while it was asked again (escalated or deepened) when that one is priced lower — a
+    /// longer search from a new seed can do worse — else `plan`, the last record's.
+    fn held_or(&mut self, why: Why, plan: Plan) -> (Plan, usize) {
+        let now = self.judge.cost(&self.observed);
+        match self.missed.take() {
+            Some((held, at))
+                if matches!(why, Why::Escalated | Why::Deepened)
+                    && price(&held, now) < price(&plan, now) =>
+            {
+                (held, at)
+            }
+            _ => (plan, self.plans.len() - 1),
+        }
     }
 
     /// The plan to execute of those the stream carried (see [`choose`]): the final plan with
