@@ -519,3 +519,25 @@ async fn on_a_plateau_an_unreliable_plan_is_not_tried() {
     let record = run(&mut b, &s, &settings).await;
     assert_eq!(record.summary.stop_rule, "plan-limit");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_unreliable_repair_is_asked_again_with_more_room() {
+    let s = scenario("tset3");
+    let mut b = bench(&s).await;
+    // Every repair counts as unreliable: each drift repair is followed by a roomier one.
+    let with = |roomier| RunSettings {
+        drift_position: 1e-4,
+        max_plans: 3,
+        low_reliability: 1.01,
+        roomier,
+        ..settings()
+    };
+    let record = run(&mut b, &s, &with(2.0)).await;
+    assert_complete(&s, &record);
+    let whys: Vec<&str> = record.plans.iter().map(|p| p.why.as_str()).collect();
+    assert_eq!(whys, ["first", "drift", "roomier"], "{whys:?}");
+    assert_eq!(record.plans[2].after_pushes, record.plans[1].after_pushes);
+    // With the re-ask off, repairs are taken as they come.
+    let record = run(&mut b, &s, &with(1.0)).await;
+    assert!(record.plans.iter().all(|p| p.why != "roomier"));
+}

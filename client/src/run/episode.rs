@@ -418,6 +418,10 @@ impl<'a> Episode<'a> {
             self.missed = Some((plan, index));
             return Box::pin(self.replan(Why::Deepened)).await;
         }
+        if midway(why) && self.wants_room(&plan) {
+            self.missed = Some((plan, index));
+            return Box::pin(self.replan(Why::Roomier)).await;
+        }
         if why == Why::Straighten
             && (!self.reaches_target(&plan) || plan.steps.len() >= self.remaining.len())
         {
@@ -474,7 +478,7 @@ impl<'a> Episode<'a> {
         let now = self.judge.cost(&self.observed);
         match self.missed.take() {
             Some((held, at))
-                if matches!(why, Why::Escalated | Why::Deepened)
+                if matches!(why, Why::Escalated | Why::Deepened | Why::Roomier)
                     && price(&held, now) < price(&plan, now) =>
             {
                 (held, at)
@@ -593,6 +597,14 @@ impl<'a> Episode<'a> {
         now - known > 1e-9 && now - plan.cost < super::DEEPEN_SHARE * (now - known)
     }
 
+    /// True when a repair came back so unreliable ([`RunSettings::low_reliability`]) that the
+    /// loop asks again with more room ([`RunSettings::roomier`]) before it chooses.
+    fn wants_room(&self, plan: &Plan) -> bool {
+        self.settings.roomier > 1.0
+            && !plan.steps.is_empty()
+            && plan.probability() < self.settings.low_reliability
+    }
+
     /// True when `plan` is predicted to end within tolerance of the kept target's cost.
     fn reaches_target(&self, plan: &Plan) -> bool {
         plan.cost <= self.target_cost + self.tolerance()
@@ -609,6 +621,9 @@ impl<'a> Episode<'a> {
         if why == Why::Deepened {
             settings.budget_ms = s.deep_budget_ms;
             settings.stall_ms = s.deep_stall_ms;
+        }
+        if why == Why::Roomier {
+            settings.clearance = s.plan.clearance.map(|c| c * s.roomier);
         }
         if repair {
             if why != Why::Escalated {

@@ -137,6 +137,11 @@ pub struct RunSettings {
     pub deep_budget_ms: u64,
     /// Stall window of the deepened first plan, ms.
     pub deep_stall_ms: Option<u32>,
+    /// A repair whose Monte Carlo reliability is below this…
+    pub low_reliability: f64,
+    /// …is asked again with its clearance times this, and the better of the two by price is
+    /// executed (1 or less: never).
+    pub roomier: f64,
     /// "Good enough": the share of the gap from the start's cost to the best known minimum
     /// (the kept target's predicted cost, or the loop's own basin-hopping minimum where that
     /// is lower) at which the loop, when its plan ends or goes off,
@@ -190,6 +195,8 @@ impl Default for RunSettings {
             deep_tries: 2,
             deep_budget_ms: 3000,
             deep_stall_ms: Some(500),
+            low_reliability: 0.05,
+            roomier: 2.0,
             good_enough: 0.95,
             envelope: 1.0,
             reserve: 30,

@@ -100,6 +100,9 @@ pub enum Why {
     InvalidState,
     /// Straight routes to the first plan's target, from the same start.
     Straighten,
+    /// A repair came back with a near-zero reliability: asked again with more clearance,
+    /// room for the next push's error, before the loop executes the better of the two.
+    Roomier,
     /// The first plan ended well short of the known minimum (a trap it had not found the way
     /// out of when its stall window closed): asked again from scratch on the deep budget.
     Deepened,
@@ -118,6 +121,7 @@ impl fmt::Display for Why {
             Why::InvalidState => "invalid state",
             Why::Straighten => "straighten",
             Why::Deepened => "deepened",
+            Why::Roomier => "roomier",
             Why::Escalated => "escalated",
         })
     }
