@@ -32,9 +32,14 @@ COPY scenarios scenarios
 # binary's size (the planner: 67 MB with them, 10.7 MB without), and the symbol table is a
 # quarter of the rest (8.0 MB without). Panic messages keep their file:line (that is data, not
 # debug info); only RUST_BACKTRACE's frames are unnamed in the image.
+# The target cache outlives builds, and cargo judges the workspace's sources fresh by mtime:
+# COPY keeps the context's mtimes, so a source edited before the cache's last build (a clone,
+# an older checkout) would ship a stale binary. Touching them rebuilds the workspace's crates
+# each time (about a minute); the dependencies stay cached.
 RUN --mount=type=cache,target=/usr/local/cargo/registry \
     --mount=type=cache,target=/src/target \
-    CARGO_PROFILE_RELEASE_DEBUG=false CARGO_PROFILE_RELEASE_STRIP=symbols \
+    find domain proto server sim client tests scenarios -type f -exec touch {} + \
+ && CARGO_PROFILE_RELEASE_DEBUG=false CARGO_PROFILE_RELEASE_STRIP=symbols \
     cargo build --release --locked \
         --bin taskspace --bin taskspace-planner --bin taskspace-sim \
  && install -D -m 0755 -t /dist/bin \
