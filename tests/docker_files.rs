@@ -456,11 +456,16 @@ fn dockerfile_builds_lean_in_rust_and_runs_slim_as_non_root() {
     // The target cache outlives builds and cargo goes by mtime: every source folder COPYed
     // into the build is touched before cargo runs, or a source older than the cache's last
     // build ships a stale binary.
-    let (before, _) = cargo.split_once("-exec touch").expect("sources touched before cargo");
+    let (before, _) = cargo
+        .split_once("-exec touch")
+        .expect("sources touched before cargo");
     for (src, _) in &build.copies {
         let src = clean(src);
         let touched = src.starts_with("Cargo.") || before.split_whitespace().any(|w| w == src);
-        assert!(touched, "COPY {src}: not touched before the cached cargo build: {cargo}");
+        assert!(
+            touched,
+            "COPY {src}: not touched before the cached cargo build: {cargo}"
+        );
     }
     // The runtime is slim Debian, takes only the binaries from the build, runs as non-root, and
     // its user is not a --system one (useradd warns of a uid above SYS_UID_MAX).

@@ -157,7 +157,8 @@ pub fn request_of(s: &Scenario) -> anyhow::Result<v1::PlanRequest> {
     Ok(s.plan_request(s.reference_models()?, None, None))
 }
 
-fn median(mut v: Vec<f64>) -> Option<f64> {
+/// The median of `v`, `None` when it is empty.
+pub(crate) fn median(mut v: Vec<f64>) -> Option<f64> {
     if v.is_empty() {
         return None;
     }

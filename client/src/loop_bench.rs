@@ -55,13 +55,7 @@ pub struct LoopRow {
 
 impl LoopRow {
     fn median(&self, f: impl Fn(&LoopRun) -> f64) -> f64 {
-        let mut v: Vec<f64> = self.runs.iter().map(f).collect();
-        v.sort_by(f64::total_cmp);
-        match v.len() {
-            0 => f64::NAN,
-            n if n % 2 == 1 => v[n / 2],
-            n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
-        }
+        crate::bench::median(self.runs.iter().map(f).collect()).unwrap_or(f64::NAN)
     }
 
     /// Share of runs that succeeded.

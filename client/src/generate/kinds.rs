@@ -29,6 +29,23 @@ fn percent(v: f64) -> f64 {
     (v * 100.0).round() / 100.0
 }
 
+/// The layout's `--objects` and `--coverage`, each drawn from its range where not given (the
+/// count first, so a seed draws the same layout whichever is given).
+fn size_of(
+    layout: &Layout,
+    choices: &mut ChaCha8Rng,
+    objects: std::ops::RangeInclusive<usize>,
+    coverage: std::ops::Range<f64>,
+) -> (usize, f64) {
+    let objects = layout
+        .objects
+        .unwrap_or_else(|| choices.random_range(objects));
+    let coverage = layout
+        .coverage
+        .unwrap_or_else(|| percent(choices.random_range(coverage)));
+    (objects, coverage)
+}
+
 /// `setting`: tset6's plates and platters, 3 to 9 of them (or `--objects`) covering 20 to 40 %
 /// (or `--coverage`) of a 3 : 2 table.
 pub(super) fn setting(
@@ -36,12 +53,7 @@ pub(super) fn setting(
     choices: &mut ChaCha8Rng,
     poses: &mut ChaCha8Rng,
 ) -> anyhow::Result<Draft> {
-    let objects = layout
-        .objects
-        .unwrap_or_else(|| choices.random_range(3..=9));
-    let coverage = layout
-        .coverage
-        .unwrap_or_else(|| percent(choices.random_range(0.2..0.4)));
+    let (objects, coverage) = size_of(layout, choices, 3..=9, 0.2..0.4);
     let mut d = table_setting(objects, coverage, poses)?;
     d.name = format!(
         "gen-{objects}-{:02}-{}",
@@ -58,12 +70,7 @@ pub(super) fn small(
     choices: &mut ChaCha8Rng,
     poses: &mut ChaCha8Rng,
 ) -> anyhow::Result<Draft> {
-    let objects = layout
-        .objects
-        .unwrap_or_else(|| choices.random_range(3..=4));
-    let coverage = layout
-        .coverage
-        .unwrap_or_else(|| percent(choices.random_range(0.34..0.42)));
+    let (objects, coverage) = size_of(layout, choices, 3..=4, 0.34..0.42);
     let mut d = table_setting(objects, coverage, poses)?;
     d.name = format!("gen-small-{}", layout.seed);
     Ok(d)
@@ -109,12 +116,7 @@ pub(super) fn clutter(
     choices: &mut ChaCha8Rng,
     poses: &mut ChaCha8Rng,
 ) -> anyhow::Result<Draft> {
-    let objects = layout
-        .objects
-        .unwrap_or_else(|| choices.random_range(3..=6));
-    let coverage = layout
-        .coverage
-        .unwrap_or_else(|| percent(choices.random_range(0.12..0.2)));
+    let (objects, coverage) = size_of(layout, choices, 3..=6, 0.12..0.2);
     if objects < 2 || !(coverage > 0.0 && coverage <= 0.35) {
         bail!("clutter needs --objects of at least 2 and --coverage in (0, 0.35]");
     }
@@ -190,12 +192,7 @@ pub(super) fn dense(
     choices: &mut ChaCha8Rng,
     poses: &mut ChaCha8Rng,
 ) -> anyhow::Result<Draft> {
-    let objects = layout
-        .objects
-        .unwrap_or_else(|| choices.random_range(4..=9));
-    let coverage = layout
-        .coverage
-        .unwrap_or_else(|| percent(choices.random_range(0.3..0.45)));
+    let (objects, coverage) = size_of(layout, choices, 4..=9, 0.3..0.45);
     if objects < 2 || !(coverage > 0.0 && coverage <= 0.45) {
         bail!("dense needs --objects of at least 2 and --coverage in (0, 0.45]");
     }

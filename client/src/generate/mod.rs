@@ -23,8 +23,7 @@ use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
 use std::path::Path;
-use taskspace_core::planner::direct_gd::{DescentSettings, descend};
-use taskspace_core::planner::restart::hop;
+use taskspace_core::planner::restart::cheapest_minimum;
 
 /// The scenarios whose classes, shapes, physics and reference models the layouts use.
 const TEMPLATES: [(&str, &str); 4] = [
@@ -317,14 +316,9 @@ fn reference_of(s: &Scenario) -> anyhow::Result<Reference> {
     let job = taskspace_proto::PlanJob::try_from(&request)?;
     let problem = &job.problem;
     let c_init = problem.objective.cost(&problem.start.poses);
-    let settings = DescentSettings::default();
-    let start = descend(problem, &problem.start.poses, &settings, &|| false);
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let hops = HOPS_PER_OBJECT * problem.objects();
-    let c_opt = hop(problem, start, hops, &settings, &mut rng, &|| false)
-        .iter()
-        .map(|m| m.0)
-        .fold(f64::INFINITY, f64::min);
+    let c_opt = cheapest_minimum(problem, &problem.start.poses, hops, &mut rng, &|| false);
     Ok(Reference { c_init, c_opt })
 }
 

@@ -28,8 +28,10 @@ pub struct Candidate {
 }
 
 /// What [`choose`] decided.
-#[derive(Debug)]
+#[derive(Debug, Default)]
 pub struct Choice {
+    /// Candidates offered, empty ones included.
+    pub offered: usize,
     /// The plan to execute, if any was admitted.
     pub plan: Option<Candidate>,
     /// Why the cheapest refused candidate was refused (when one was).
@@ -44,6 +46,7 @@ pub struct Choice {
 /// than `near` below it.
 pub fn choose(candidates: Vec<Candidate>, envelope: &Envelope, near: f64) -> Choice {
     let now = envelope.now;
+    let offered = candidates.len();
     let mut refused: Option<(f64, Refusal)> = None;
     let mut admitted = Vec::new();
     for c in candidates.into_iter().filter(|c| !c.plan.steps.is_empty()) {
@@ -64,6 +67,7 @@ pub fn choose(candidates: Vec<Candidate>, envelope: &Envelope, near: f64) -> Cho
         (k, s) => (k.or(s), false),
     };
     Choice {
+        offered,
         plan,
         refused: refused.map(|(_, r)| r),
         kept_over_switch,

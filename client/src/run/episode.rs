@@ -191,13 +191,7 @@ impl<'a> Episode<'a> {
         let now = self.judge.cost(&self.observed);
         let down = self.judge.descent(&self.observed);
         if let Some((push, gain)) = down.or_else(|| self.judge.shortened_descent(&self.observed)) {
-            return Some(PlannedStep {
-                object: push.object,
-                primitive: push.primitive,
-                predicted: push.predicted,
-                cost: now - gain,
-                fraction: push.fraction,
-            });
+            return Some(step_of(push, now - gain));
         }
         let off = |(id, start): (&String, &Pose)| {
             let off = self.judge.off_path(&self.observed, id, start);
@@ -209,13 +203,7 @@ impl<'a> Episode<'a> {
             .filter_map(off)
             .max_by(|a, b| a.2.total_cmp(&b.2))?;
         let (push, after) = self.judge.track(&self.observed, &id, &start)?;
-        (after < far - CORRECTION_GAIN).then_some(PlannedStep {
-            object: push.object,
-            primitive: push.primitive,
-            predicted: push.predicted,
-            cost: now,
-            fraction: push.fraction,
-        })
+        (after < far - CORRECTION_GAIN).then_some(step_of(push, now))
     }
 
     /// The loop proper, until a stop.
@@ -353,24 +341,12 @@ impl<'a> Episode<'a> {
             if !self.judge.valid(&self.seen)
                 && let Some((push, cost)) = self.judge.separation(self.scenario, &self.seen)
             {
-                return Next::Push(PlannedStep {
-                    object: push.object,
-                    primitive: push.primitive,
-                    predicted: push.predicted,
-                    cost,
-                    fraction: push.fraction,
-                });
+                return Next::Push(step_of(push, cost));
             }
             return Next::Done;
         }
         match self.judge.descent(&self.observed) {
-            Some((push, gain)) if gain >= self.min_gain() => Next::Push(PlannedStep {
-                object: push.object,
-                primitive: push.primitive,
-                predicted: push.predicted,
-                cost: now - gain,
-                fraction: push.fraction,
-            }),
+            Some((push, gain)) if gain >= self.min_gain() => Next::Push(step_of(push, now - gain)),
             _ => Next::Replan(Why::PlanEnded),
         }
     }
@@ -446,7 +422,7 @@ impl<'a> Episode<'a> {
     }
 
     /// Records the plan `why` asked for, as chosen from its stream, asked for at `t`.
-    fn record_plan(&mut self, why: Why, plan: &Plan, choice: Offer, t: Instant) {
+    fn record_plan(&mut self, why: Why, plan: &Plan, choice: Choice, t: Instant) {
         let invalid = plan.status == v1::PlannerStatus::InvalidStart;
         self.plans.push(PlanRecord {
             after_pushes: self.steps.len(),
@@ -494,27 +470,22 @@ impl<'a> Episode<'a> {
         why: Why,
         finished: Plan,
         improved: Vec<v1::Plan>,
-    ) -> anyhow::Result<(Plan, Offer)> {
+    ) -> anyhow::Result<(Plan, Choice)> {
         if finished.status == v1::PlannerStatus::InvalidStart {
-            return Ok((finished, Offer::default()));
+            return Ok((finished, Choice::default()));
         }
         let mut plans = improved
             .into_iter()
             .map(Plan::from_wire)
             .collect::<anyhow::Result<Vec<_>>>()?;
         plans.push(finished.clone());
-        let offered = plans.len();
         let kept = why != Why::First && self.committed;
         let candidates = plans.into_iter().map(|plan| Candidate {
             switched: kept && self.judge.distance(&plan.target, &self.target) > SWITCH_DISTANCE,
             plan,
         });
-        let Choice {
-            plan,
-            refused,
-            kept_over_switch,
-        } = choose(candidates.collect(), &self.envelope(), self.min_gain());
-        let chosen = match &plan {
+        let choice = choose(candidates.collect(), &self.envelope(), self.min_gain());
+        let chosen = match &choice.plan {
             Some(c) => Plan {
                 status: finished.status,
                 reason: finished.reason,
@@ -526,13 +497,7 @@ impl<'a> Episode<'a> {
                 ..finished
             },
         };
-        let offer = Offer {
-            offered,
-            plan,
-            refused,
-            kept_over_switch,
-        };
-        Ok((chosen, offer))
+        Ok((chosen, choice))
     }
 
     /// The cost envelope a plan must keep from here (see [`Envelope`]).
@@ -662,7 +627,7 @@ impl<'a> Episode<'a> {
         // Once a plan has run out, a repair that detours through disorder and still misses the
         // target loses more to execution error on the way than it promises (mid-plan repairs,
         // and repairs that reach the target, may go round).
-        let peak = plan.steps.iter().map(|s| s.cost).fold(now, f64::max);
+        let peak = plan.peak(now);
         let detour = why == Why::PlanEnded
             && !self.reaches_target(&plan)
             && peak > now + self.settings.detour * self.tolerance();
@@ -858,17 +823,16 @@ impl<'a> Episode<'a> {
     }
 }
 
-/// What a replan's stream offered the loop, for the record.
-#[derive(Default)]
-struct Offer {
-    /// Plans the stream carried.
-    offered: usize,
-    /// The one chosen, if any.
-    plan: Option<Candidate>,
-    /// Why the cheapest refused one was refused.
-    refused: Option<super::envelope::Refusal>,
-    /// True when a switch was priced out by a plan toward the kept target.
-    kept_over_switch: bool,
+/// A push the judge proposed, as a step of the remaining plan predicted to leave the cost
+/// at `cost`.
+fn step_of(push: super::judge::Push, cost: f64) -> PlannedStep {
+    PlannedStep {
+        object: push.object,
+        primitive: push.primitive,
+        predicted: push.predicted,
+        cost,
+        fraction: push.fraction,
+    }
 }
 
 /// True for the replans asked for mid-run, from a state the loop could stop at.

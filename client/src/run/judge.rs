@@ -50,24 +50,18 @@ impl Judge {
         seed: u64,
     ) -> f64 {
         use rand::SeedableRng;
-        use taskspace_core::planner::direct_gd::{DescentSettings, descend};
         let deadline = std::time::Instant::now() + budget;
         let stop = || std::time::Instant::now() >= deadline;
-        let settings = DescentSettings::default();
-        let start = descend(&self.problem, &self.poses(observed), &settings, &stop);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let hops = 8 * self.problem.objects();
-        taskspace_core::planner::restart::hop(
+        let from = self.poses(observed);
+        taskspace_core::planner::restart::cheapest_minimum(
             &self.problem,
-            start,
+            &from,
             hops,
-            &settings,
             &mut rng,
             &stop,
         )
-        .iter()
-        .map(|m| m.0)
-        .fold(f64::INFINITY, f64::min)
     }
 
     /// Makes every push the judge proposes keep `clearance` (m) from edges and other objects,

@@ -43,6 +43,24 @@ pub fn basin_hop(
         .expect("the base is among the minima")
 }
 
+/// The cheapest cost of DIRECTGD from `from` followed by [`hop`] (`hops` relocations, default
+/// descent settings) until `stop`: the best minimum known, reachable or not — a benchmark's
+/// reference optimum, or the closed loop's yardstick for a first plan that stopped short.
+pub fn cheapest_minimum(
+    problem: &Problem,
+    from: &[Pose],
+    hops: usize,
+    rng: &mut dyn RngCore,
+    stop: &dyn Fn() -> bool,
+) -> f64 {
+    let settings = DescentSettings::default();
+    let base = descend(problem, from, &settings, stop);
+    hop(problem, base, hops, &settings, rng, stop)
+        .iter()
+        .map(|m| m.0)
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// The minima basin hopping visits from the minimum `base`, each with its cost, `base` first:
 /// `hops` times, [`perturb`] the cheapest minimum so far and descend again.
 pub fn hop(
