@@ -460,6 +460,7 @@ async fn shutdown_stops_a_running_push_within_a_second() {
         listener,
         limits,
         Default::default(),
+        Default::default(),
         async {
             let _ = stopped.await;
         },

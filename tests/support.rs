@@ -79,7 +79,18 @@ pub async fn start_planner_with(
 ) -> Server {
     let tls = security.tls.is_some();
     spawn_server(tls, |l, stop| {
-        taskspace_server::serve_with(l, service, security, stop)
+        taskspace_server::serve_with(l, service, security, Default::default(), stop)
+    })
+    .await
+}
+
+/// Starts a planner serving `service` under `transport`'s HTTP/2 limits (plaintext, no token).
+pub async fn start_planner_on(
+    service: taskspace_server::PlannerService,
+    transport: taskspace_proto::transport::Transport,
+) -> Server {
+    spawn_server(false, |l, stop| {
+        taskspace_server::serve_with(l, service, Default::default(), transport, stop)
     })
     .await
 }
@@ -91,7 +102,7 @@ pub async fn start_sim_with(
 ) -> Server {
     let tls = security.tls.is_some();
     spawn_server(tls, |l, stop| {
-        taskspace_sim::serve_with(l, limits, security, stop)
+        taskspace_sim::serve_with(l, limits, security, Default::default(), stop)
     })
     .await
 }

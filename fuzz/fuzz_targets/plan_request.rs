@@ -35,7 +35,7 @@ fuzz_target!(
             let tolerance = job.reliability_tolerance.unwrap_or_else(|| {
                 reliability::default_tolerance(outcome.initial_cost, &outcome.plan)
             });
-            reliability::estimate(p, &outcome.plan, job.reliability_samples.min(8), tolerance, &mut rng)
+            reliability::estimate(p, &outcome.plan, job.reliability_samples.min(8), tolerance, &mut rng, &|| false)
         });
         let wire = plan_to(&p.scene, &p.objective, &outcome.plan, reliability.as_ref());
         let violations = violations_to(&p.scene, &outcome.violations);

@@ -28,6 +28,7 @@ pub mod request;
 pub mod scene;
 pub mod security;
 pub mod serving;
+pub mod transport;
 
 pub use error::{ApiError, FieldError};
 pub use request::{EvaluateJob, PlanJob};

@@ -1,6 +1,6 @@
 //! Optional transport security shared by both services: TLS (rustls with ring) and a bearer
 //! token checked by an interceptor on the Planner and Bridge services. Both are off unless
-//! configured; health and reflection stay open for probes.
+//! configured; health stays open for probes (reflection is behind the token too).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -75,7 +75,8 @@ pub struct SecurityArgs {
     /// The certificate's private key (PEM).
     #[arg(long)]
     pub tls_key: Option<PathBuf>,
-    /// Require `authorization: Bearer TOKEN` on every call but the health checks.
+    /// Require `authorization: Bearer TOKEN` on every call but grpc.health.v1 (server
+    /// reflection needs it too).
     #[arg(long, env = "TASKSPACE_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
     /// Read the token from the first line of this file (wins over --token).

@@ -42,6 +42,9 @@ pub struct Cli {
     /// TLS and token.
     #[command(flatten)]
     pub security: taskspace_proto::security::SecurityArgs,
+    /// HTTP/2 limits: streams per connection, keepalive, body timeout, bytes in flight.
+    #[command(flatten)]
+    pub transport: taskspace_proto::transport::TransportArgs,
 }
 
 /// The subcommands.

@@ -17,6 +17,7 @@ pub use service::PlannerService;
 
 use std::future::Future;
 pub use taskspace_proto::security::Security;
+use taskspace_proto::transport::Transport;
 use taskspace_proto::v1::planner_server::PlannerServer;
 use tokio::net::TcpListener;
 use tonic::codec::CompressionEncoding;
@@ -34,7 +35,7 @@ pub enum ServeError {
 }
 
 /// Serves the planner on `listener` until `shutdown` completes, then drains in-flight
-/// streams. Plaintext and without a token; see [`serve_with`].
+/// streams. Plaintext, without a token, default transport limits; see [`serve_with`].
 pub async fn serve(
     listener: TcpListener,
     limits: Limits,
@@ -44,17 +45,22 @@ pub async fn serve(
         listener,
         PlannerService::new(limits),
         Security::default(),
+        Transport::default(),
         shutdown,
     )
     .await
 }
 
 /// Serves `service` (keep a clone to read its [`PlannerService::active_jobs`] gauge) with
-/// optional TLS and bearer token on the Planner; health and reflection stay open for probes.
+/// optional TLS and bearer token on the Planner and reflection (health stays open for probes),
+/// under `transport`'s HTTP/2 limits. When `shutdown` completes every running job is stopped
+/// ([`PlannerService::shut_down`]: each stream ends with its best plan), and streams get
+/// [`Transport::drain`] to finish before this returns.
 pub async fn serve_with(
     listener: TcpListener,
     service: PlannerService,
     security: Security,
+    transport: Transport,
     shutdown: impl Future<Output = ()> + Send,
 ) -> Result<(), ServeError> {
     let max_bytes = service.limits().max_message_bytes;
@@ -62,10 +68,14 @@ pub async fn serve_with(
     reporter
         .set_serving::<PlannerServer<PlannerService>>()
         .await;
-    let reflection = tonic_reflection::server::Builder::configure()
-        .register_encoded_file_descriptor_set(taskspace_proto::FILE_DESCRIPTOR_SET)
-        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
-        .build_v1()?;
+    let reflection = InterceptedService::new(
+        tonic_reflection::server::Builder::configure()
+            .register_encoded_file_descriptor_set(taskspace_proto::FILE_DESCRIPTOR_SET)
+            .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+            .build_v1()?,
+        security.interceptor(),
+    );
+    let stopper = service.clone();
     let planner = InterceptedService::new(
         PlannerServer::new(service)
             .max_decoding_message_size(max_bytes)
@@ -73,20 +83,24 @@ pub async fn serve_with(
             .send_compressed(CompressionEncoding::Gzip),
         security.interceptor(),
     );
-    let mut builder = tonic::transport::Server::builder();
+    let mut builder = transport.server();
     if let Some(tls) = security.server_tls() {
         builder = builder.tls_config(tls)?;
     }
-    builder
+    let (fired_tx, fired) = tokio::sync::oneshot::channel::<()>();
+    let shutdown = async move {
+        shutdown.await;
+        stopper.shut_down();
+        let _ = fired_tx.send(());
+    };
+    let serving = builder
         .add_service(health)
         .add_service(reflection)
         .add_service(planner)
-        .serve_with_incoming_shutdown(
-            // TCP_NODELAY: a streamed plan (or a push's outcome) leaves at once instead of
-            // waiting out Nagle and the peer's delayed ACK (≈ 40 ms a message).
-            tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
-            shutdown,
-        )
-        .await?;
+        .serve_with_incoming_shutdown(transport.incoming(listener), shutdown);
+    let fired = async move {
+        let _ = fired.await;
+    };
+    transport.drain(serving, fired).await?;
     Ok(())
 }

@@ -35,6 +35,8 @@ async fn main() -> anyhow::Result<ExitCode> {
         limits.max_workers = w.max(1);
     }
     let security = cli.security.load()?;
+    let transport = cli.transport.load();
+    tracing::debug!(?transport, "transport limits");
     let listener = tokio::net::TcpListener::bind(&cli.listen).await?;
     let addr = listener.local_addr()?;
     serving::warn_exposure(addr, &security, "plan");
@@ -43,6 +45,7 @@ async fn main() -> anyhow::Result<ExitCode> {
         listener,
         PlannerService::new(limits),
         security,
+        transport,
         serving::shutdown_signal(),
     )
     .await?;

@@ -27,6 +27,7 @@ pub struct PlannerService {
     jobs: Arc<Semaphore>,
     next_id: Arc<AtomicU64>,
     active: Arc<AtomicUsize>,
+    shutdown: StopFlag,
 }
 
 /// Counts a planning thread as busy while alive.
@@ -54,7 +55,15 @@ impl PlannerService {
             jobs,
             next_id: Arc::new(AtomicU64::new(1)),
             active: Arc::new(AtomicUsize::new(0)),
+            shutdown: StopFlag::new(),
         }
+    }
+
+    /// Stops every running job at once and refuses new ones (`UNAVAILABLE`): each stream ends
+    /// with its best plan so far and reason `SERVER_SHUTDOWN`. Called when the server is told
+    /// to shut down, so draining takes one planner iteration, not the jobs' budgets.
+    pub fn shut_down(&self) {
+        self.shutdown.stop();
     }
 
     /// The limits this service enforces.
@@ -73,6 +82,10 @@ impl PlannerService {
         self.next_id.load(Ordering::Relaxed) - 1
     }
 }
+
+/// Messages a stream holds for a slow reader. Past it, progress is dropped and only the newest
+/// improvement waits (see [`StreamObserver`]); the last message always has its room.
+const STREAM_BUFFER: usize = 64;
 
 type PlanStream = Pin<Box<dyn Stream<Item = Result<v1::PlanUpdate, tonic::Status>> + Send>>;
 
@@ -102,6 +115,7 @@ impl Planner for PlannerService {
         request: tonic::Request<v1::PlanRequest>,
     ) -> Result<tonic::Response<PlanStream>, tonic::Status> {
         let id = self.next_id.fetch_add(1, Ordering::Relaxed);
+        let received = Instant::now();
         let deadline = request_timeout(&request);
         let msg = request.into_inner();
         let objects = msg.scene.as_ref().map_or(0, |s| s.objects.len());
@@ -113,12 +127,20 @@ impl Planner for PlannerService {
             ms = tracing::field::Empty
         );
         let _entered = span.enter();
+        if self.shutdown.is_stopped() {
+            return Err(tonic::Status::unavailable(
+                "the planner is shutting down; retry on another",
+            ));
+        }
         let mut job = self
             .limits
             .admit(&msg)
             .inspect_err(|e| warn!(error = %e, "invalid request"))?;
         let stop = StopFlag::new();
-        let termination = self.limits.termination(&job, deadline, &stop);
+        let termination = self
+            .limits
+            .termination(&job, deadline, &stop)
+            .or(Termination::Flag(self.shutdown.clone()));
         let permit = self.jobs.clone().try_acquire_owned().map_err(|_| {
             ApiError::Exhausted(format!(
                 "all {} planning slots are busy; retry later",
@@ -126,9 +148,17 @@ impl Planner for PlannerService {
             ))
         })?;
         job.options.improve_interval = job.options.improve_interval.max(Duration::from_millis(5));
-        let (tx, rx) = mpsc::channel(64);
+        let (tx, rx) = mpsc::channel(STREAM_BUFFER);
+        // The last message's room, taken now: planning never waits on a reader to finish, and
+        // the job's slot is free the moment it stops, read or not.
+        let last_slot = tx
+            .clone()
+            .try_reserve_owned()
+            .map_err(|_| ApiError::Internal("a new stream has no room".into()))?;
         let worker_span = span.clone();
         let flag = stop.clone();
+        let worker_flag = stop.clone();
+        let shutdown = self.shutdown.clone();
         let busy = Busy::new(&self.active);
         drop(_entered);
         tokio::task::spawn_blocking(move || {
@@ -139,7 +169,7 @@ impl Planner for PlannerService {
                 &job,
                 &termination,
                 &tx,
-                flag,
+                worker_flag,
                 taskspace_core::plan_parallel,
             );
             drop(busy);
@@ -148,7 +178,11 @@ impl Planner for PlannerService {
                 worker_span.record("outcome", format!("{:?}", outcome.status));
                 info!(nodes = outcome.nodes, cost = outcome.plan.cost, pushes = outcome.plan.len(), reason = ?outcome.reason, "finished");
             }
-            let _ = tx.blocking_send(last.and_then(|outcome| fit(finished(&job, &outcome))));
+            let until = final_estimate_until(deadline, received);
+            let stop = || flag.is_stopped() || shutdown.is_stopped() || Instant::now() >= until;
+            let down = shutdown.is_stopped();
+            let last = last.and_then(|outcome| fit(finished(&job, &outcome, down, &stop)));
+            last_slot.send(last);
             drop(permit);
         });
         let stream = Guarded {
@@ -202,6 +236,17 @@ fn evaluate(job: &EvaluateJob) -> Result<v1::EvaluateResponse, tonic::Status> {
     })
 }
 
+/// How long the final plan's reliability estimate may draw samples once planning has stopped.
+const FINAL_ESTIMATE: Duration = Duration::from_millis(50);
+
+/// When the final plan's reliability estimate stops drawing samples: [`FINAL_ESTIMATE`] from
+/// now, and never past 95 % of the client's `deadline` (from `received`), which keeps its last
+/// tenth for the final message (see [`Limits::termination`]).
+fn final_estimate_until(deadline: Option<Duration>, received: Instant) -> Instant {
+    let soon = Instant::now() + FINAL_ESTIMATE;
+    deadline.map_or(soon, |d| soon.min(received + d.mul_f64(0.95)))
+}
+
 /// The core's planner, as `plan_parallel` is called.
 type PlanFn = fn(
     &taskspace_core::Problem,
@@ -222,11 +267,7 @@ fn run_job(
     stop: StopFlag,
     plan: PlanFn,
 ) -> Result<Outcome, tonic::Status> {
-    let observer = StreamObserver {
-        tx: tx.clone(),
-        job,
-        stop,
-    };
+    let observer = StreamObserver::new(tx.clone(), job, stop, termination);
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         plan(&job.problem, &job.options, termination, job.seed, &observer)
     }))
@@ -248,17 +289,28 @@ fn internal_panic(id: u64, what: &str, panic: &(dyn std::any::Any + Send)) -> to
     .into()
 }
 
-fn finished(job: &PlanJob, outcome: &Outcome) -> v1::PlanUpdate {
+/// The stream's last message. A job stopped by its flag while the server is `shutting_down`
+/// says `SERVER_SHUTDOWN`, not that its client cancelled.
+fn finished(
+    job: &PlanJob,
+    outcome: &Outcome,
+    shutting_down: bool,
+    stop: &dyn Fn() -> bool,
+) -> v1::PlanUpdate {
     let scene = &job.problem.scene;
+    let reason = match outcome.reason {
+        taskspace_core::StopReason::Cancelled if shutting_down => v1::StopReason::ServerShutdown,
+        r => reason_to(r),
+    };
     v1::PlanUpdate {
         update: Some(v1::plan_update::Update::Finished(v1::PlanFinished {
             status: status_to(outcome.status) as i32,
-            reason: reason_to(outcome.reason) as i32,
+            reason: reason as i32,
             plan: Some(plan_to(
                 scene,
                 &job.problem.objective,
                 &outcome.plan,
-                reliability_of(job, &outcome.plan).as_ref(),
+                reliability_of(job, &outcome.plan, stop).as_ref(),
             )),
             nodes: outcome.nodes as u64,
             elapsed_s: outcome.elapsed.as_secs_f64(),

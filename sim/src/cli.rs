@@ -36,6 +36,9 @@ pub struct Cli {
     /// TLS and token.
     #[command(flatten)]
     pub security: taskspace_proto::security::SecurityArgs,
+    /// HTTP/2 limits: streams per connection, keepalive, body timeout, bytes in flight.
+    #[command(flatten)]
+    pub transport: taskspace_proto::transport::TransportArgs,
     /// A subcommand (none: serve).
     #[command(subcommand)]
     pub command: Option<Command>,

@@ -21,6 +21,7 @@ pub mod service;
 
 pub use service::{BridgeService, DEFAULT_MAX_WORLDS, SimLimits};
 pub use taskspace_proto::security::Security;
+pub use taskspace_proto::transport::Transport;
 
 use std::future::Future;
 use taskspace_proto::v1::bridge_server::BridgeServer;
@@ -54,23 +55,35 @@ pub async fn serve(
         max_worlds,
         ..SimLimits::default()
     };
-    serve_with(listener, limits, Security::default(), shutdown).await
+    serve_with(
+        listener,
+        limits,
+        Security::default(),
+        Transport::default(),
+        shutdown,
+    )
+    .await
 }
 
-/// Serves the Bridge under `limits`, with optional TLS and bearer token on the Bridge (health
-/// and reflection stay open for probes).
+/// Serves the Bridge under `limits`, with optional TLS and bearer token on the Bridge and
+/// reflection (health stays open for probes), under `transport`'s HTTP/2 limits; on shutdown,
+/// running pushes stop at their next step and calls get [`Transport::drain`] to finish.
 pub async fn serve_with(
     listener: TcpListener,
     limits: SimLimits,
     security: Security,
+    transport: Transport,
     shutdown: impl Future<Output = ()> + Send,
 ) -> Result<(), ServeError> {
     let (reporter, health) = tonic_health::server::health_reporter();
     reporter.set_serving::<BridgeServer<BridgeService>>().await;
-    let reflection = tonic_reflection::server::Builder::configure()
-        .register_encoded_file_descriptor_set(taskspace_proto::FILE_DESCRIPTOR_SET)
-        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
-        .build_v1()?;
+    let reflection = InterceptedService::new(
+        tonic_reflection::server::Builder::configure()
+            .register_encoded_file_descriptor_set(taskspace_proto::FILE_DESCRIPTOR_SET)
+            .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+            .build_v1()?,
+        security.interceptor(),
+    );
     let max_bytes = limits.max_message_bytes;
     let service = BridgeService::with_limits(limits);
     let stop_pushes = service.shutdown_flag();
@@ -83,24 +96,24 @@ pub async fn serve_with(
     );
     // On shutdown, stop running pushes first: draining then waits one physics step, not a
     // whole push.
+    let (fired_tx, fired) = tokio::sync::oneshot::channel::<()>();
     let shutdown = async move {
         shutdown.await;
         stop_pushes.store(true, std::sync::atomic::Ordering::Relaxed);
+        let _ = fired_tx.send(());
     };
-    let mut builder = tonic::transport::Server::builder();
+    let mut builder = transport.server();
     if let Some(tls) = security.server_tls() {
         builder = builder.tls_config(tls)?;
     }
-    builder
+    let serving = builder
         .add_service(health)
         .add_service(reflection)
         .add_service(bridge)
-        .serve_with_incoming_shutdown(
-            // TCP_NODELAY: a streamed plan (or a push's outcome) leaves at once instead of
-            // waiting out Nagle and the peer's delayed ACK (≈ 40 ms a message).
-            tonic::transport::server::TcpIncoming::from(listener).with_nodelay(Some(true)),
-            shutdown,
-        )
-        .await?;
+        .serve_with_incoming_shutdown(transport.incoming(listener), shutdown);
+    let fired = async move {
+        let _ = fired.await;
+    };
+    transport.drain(serving, fired).await?;
     Ok(())
 }

@@ -103,6 +103,8 @@ fn serve(listen: &str, cli: &Cli) -> anyhow::Result<ExitCode> {
         max_polygon_points: cli.max_polygon_points,
     };
     let security = cli.security.load()?;
+    let transport = cli.transport.load();
+    tracing::debug!(?transport, "transport limits");
     runtime()?.block_on(async {
         let listener = tokio::net::TcpListener::bind(listen)
             .await
@@ -110,7 +112,8 @@ fn serve(listen: &str, cli: &Cli) -> anyhow::Result<ExitCode> {
         let addr = listener.local_addr()?;
         serving::warn_exposure(addr, &security, "push");
         tracing::info!(%addr, tls = security.tls.is_some(), token = security.token.is_some(), ?limits, "taskspace-sim listening");
-        taskspace_sim::serve_with(listener, limits, security, serving::shutdown_signal()).await?;
+        let stop = serving::shutdown_signal();
+        taskspace_sim::serve_with(listener, limits, security, transport, stop).await?;
         Ok(ExitCode::SUCCESS)
     })
 }

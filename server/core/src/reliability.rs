@@ -27,14 +27,21 @@ pub fn default_tolerance(initial: f64, plan: &Plan) -> f64 {
     (0.1 * (initial - plan.cost).abs()).max(1e-3)
 }
 
+/// Samples an estimate draws even when told to stop at once (fewer if fewer are asked), so it
+/// always rests on something; each costs one objective evaluation and a constraint check per
+/// push.
+pub const MIN_SAMPLES: usize = 16;
+
 /// Estimates the reliability of `plan` (from the problem's start) from `samples` sampled
-/// executions, drawing from `rng`.
+/// executions, drawing from `rng` — or from as many as were drawn when `stop()` turned true
+/// (at least [`MIN_SAMPLES`]; the estimate says how many).
 pub fn estimate(
     problem: &Problem,
     plan: &Plan,
     samples: usize,
     tolerance: f64,
     rng: &mut dyn RngCore,
+    stop: &dyn Fn() -> bool,
 ) -> Reliability {
     let models: Vec<PrimitiveModel> = plan
         .steps
@@ -46,17 +53,22 @@ pub fn estimate(
         })
         .collect();
     let factors: Vec<[[f64; 3]; 3]> = models.iter().map(|m| cholesky(&m.covariance)).collect();
-    let ok = (0..samples)
-        .filter(|_| sample_succeeds(problem, plan, &models, &factors, tolerance, rng))
-        .count();
+    let mut drawn = 0;
+    let mut ok = 0;
+    while drawn < samples && (drawn < MIN_SAMPLES || !stop()) {
+        ok += usize::from(sample_succeeds(
+            problem, plan, &models, &factors, tolerance, rng,
+        ));
+        drawn += 1;
+    }
     Reliability {
-        probability: if samples == 0 {
+        probability: if drawn == 0 {
             0.0
         } else {
-            ok as f64 / samples as f64
+            ok as f64 / drawn as f64
         },
         tolerance,
-        samples,
+        samples: drawn,
     }
 }
 
@@ -170,10 +182,10 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let exact = noisy(problem(poses.clone(), false), 0.0);
         let plan = pushes_toward_the_other(&exact, 4);
-        let r = estimate(&exact, &plan, 50, 1e-3, &mut rng);
+        let r = estimate(&exact, &plan, 50, 1e-3, &mut rng, &|| false);
         assert_eq!(r.probability, 1.0);
         let loose = noisy(problem(poses, false), 0.01);
-        let r = estimate(&loose, &plan, 400, 10.0, &mut rng);
+        let r = estimate(&loose, &plan, 400, 10.0, &mut rng, &|| false);
         // The end's x error has std 1 cm · √4 = 2 cm, so it often hits b, 2 cm away.
         assert!(
             r.probability > 0.5 && r.probability < 0.99,
@@ -181,5 +193,17 @@ mod tests {
             r.probability
         );
         assert_eq!(r.samples, 400);
+    }
+
+    #[test]
+    fn a_stopped_estimate_draws_the_minimum_and_says_so() {
+        let poses = vec![Pose::new(0.2, 0.3, 0.0), Pose::new(0.48, 0.3, 0.0)];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let p = noisy(problem(poses, false), 0.01);
+        let plan = pushes_toward_the_other(&p, 4);
+        let r = estimate(&p, &plan, 4096, 10.0, &mut rng, &|| true);
+        assert_eq!(r.samples, MIN_SAMPLES);
+        let r = estimate(&p, &plan, 5, 10.0, &mut rng, &|| true);
+        assert_eq!(r.samples, 5);
     }
 }
