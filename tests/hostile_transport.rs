@@ -449,3 +449,85 @@ fn the_token_help_says_reflection_needs_it_too() {
         .collect::<String>();
     assert!(line.contains("reflection"), "{line}");
 }
+
+/// A plan of `n` disks in a grid under one spread term (Eq. 1, O(n²) per evaluation), with
+/// `reliability_samples` Monte Carlo samples per plan.
+fn crowd_plan(n: usize, budget_ms: u64, reliability_samples: u32) -> v1::PlanRequest {
+    let big = big_evaluate(n);
+    let scene = big.scene.unwrap();
+    let mut r = tset3(budget_ms);
+    let class = scene.objects[0].class_name.clone();
+    r.models
+        .retain(|m| matches!(&m.key, Some(v1::action_model::Key::ClassName(c)) if *c == class));
+    let options = r.options.as_mut().unwrap();
+    options.reliability_samples = Some(reliability_samples);
+    options.progress_interval_ms = None;
+    v1::PlanRequest {
+        scene: Some(scene),
+        objective: big.objective,
+        ..r
+    }
+}
+
+/// Row 3: a large scene ends at its budget, Monte Carlo estimates included. Greedy descent,
+/// PACK's ordering and the assignment of interchangeable objects each ran O(n³) without looking
+/// at the clock, and every plan's 4 096-sample estimate ran to its end.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_large_scene_ends_at_its_budget_with_its_final_message() {
+    let server =
+        start_planner_on(PlannerService::new(Limits::default()), Transport::default()).await;
+    let mut client = PlannerClient::connect(server.url.clone()).await.unwrap();
+    for n in [150, 300] {
+        let started = Instant::now();
+        let f = plan_to_end(&mut client, crowd_plan(n, 400, 4096))
+            .await
+            .unwrap();
+        let took = started.elapsed();
+        let plan = f.plan.expect("a plan, empty or not");
+        let samples = plan.reliability.map(|r| r.samples);
+        eprintln!(
+            "{n} disks, 400 ms budget: final message after {} ms, {} pushes, reliability on {samples:?} samples",
+            took.as_millis(),
+            plan.steps.len(),
+        );
+        assert_eq!(f.reason, v1::StopReason::Budget as i32);
+        // An unoptimised build checks the clock every few evaluations of the objective.
+        assert!(took < Duration::from_millis(1_100), "{n}: {took:?}");
+        if n == 150 {
+            assert!(
+                !plan.steps.is_empty(),
+                "the greedy pushes lower a crowd's spread"
+            );
+            assert!(
+                samples.is_some_and(|s| (16..=4096).contains(&s)),
+                "{samples:?}"
+            );
+        }
+    }
+}
+
+/// Row 3: a cancelled large plan stops at once (the slot and the thread are free).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_large_plan_stops_soon_after_its_client_goes_away() {
+    let service = PlannerService::new(Limits::default());
+    let server = start_planner_on(service.clone(), Transport::default()).await;
+    let mut client = PlannerClient::connect(server.url.clone()).await.unwrap();
+    let stream = client.plan(crowd_plan(300, 30_000, 64)).await.unwrap();
+    while service.active_jobs() == 0 {
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(150)).await;
+    drop(stream);
+    let dropped = Instant::now();
+    while service.active_jobs() > 0 {
+        assert!(
+            dropped.elapsed() < Duration::from_millis(700),
+            "still planning after the client went away"
+        );
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    eprintln!(
+        "300 disks: planner stopped {} ms after the stream was dropped",
+        dropped.elapsed().as_millis()
+    );
+}

@@ -7,6 +7,12 @@
 /// (`cost[object][slot]`); non-finite entries count as a very large cost. A permutation of
 /// `0..n`.
 pub fn assign(cost: &[Vec<f64>]) -> Vec<usize> {
+    assign_until(cost, &|| false).expect("never stopped")
+}
+
+/// [`assign`], or `None` when `stop()` turns true first (checked once per object: each
+/// augmenting path costs O(n²), so a 500-object solve stops within a millisecond or so).
+pub fn assign_until(cost: &[Vec<f64>], stop: &dyn Fn() -> bool) -> Option<Vec<usize>> {
     let n = cost.len();
     let at = |i: usize, j: usize| {
         let c = cost[i][j];
@@ -17,6 +23,9 @@ pub fn assign(cost: &[Vec<f64>]) -> Vec<usize> {
     let mut slot = vec![0usize; n + 1];
     let mut way = vec![0usize; n + 1];
     for i in 1..=n {
+        if stop() {
+            return None;
+        }
         slot[0] = i;
         let mut j0 = 0;
         let mut least = vec![f64::INFINITY; n + 1];
@@ -63,7 +72,7 @@ pub fn assign(cost: &[Vec<f64>]) -> Vec<usize> {
     for j in 1..=n {
         out[slot[j] - 1] = j - 1;
     }
-    out
+    Some(out)
 }
 
 #[cfg(test)]

@@ -24,6 +24,11 @@ impl Search<'_> {
             let cost = self.tree.node(at).cost;
             scratch.copy_from_slice(self.tree.config(at));
             for i in 0..scratch.len() {
+                // One object's pushes cost six evaluations of the objective (O(n²) for a
+                // spread over n objects): on a large scene the scan is checked per object.
+                if self.out_of_time() {
+                    return at;
+                }
                 let keep = scratch[i];
                 for &primitive in &Primitive::ALL {
                     let action = Action::whole(i, primitive);

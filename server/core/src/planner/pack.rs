@@ -46,8 +46,13 @@ impl Search<'_> {
         let config = self.tree.config(from);
         let stop = || self.out_of_time();
         let settings = &self.options.descent;
+        // Each lone descent evaluates the objective tens of times (O(n²) for a spread over n
+        // objects): once out of time the rest keep their index order, and PACK stops anyway.
         let mut far: Vec<(f64, usize)> = (0..config.len())
             .map(|i| {
+                if stop() {
+                    return (f64::INFINITY, i);
+                }
                 let alone = descend_one(self.problem, config, i, Others::Absent, settings, &stop);
                 (planar_distance(&config[i], &alone), i)
             })

@@ -37,7 +37,7 @@ pub fn basin_hop(
     minima
         .into_iter()
         .filter(|(c, _)| *c <= best_cost + near)
-        .map(|(_, m)| (reach(problem, start, &m), m))
+        .map(|(_, m)| (reach(problem, start, &m, stop), m))
         .min_by(|a, b| a.0.total_cmp(&b.0))
         .map(|(_, m)| m)
         .expect("the base is among the minima")
@@ -97,8 +97,8 @@ pub fn hop(
 const NEAR_EQUAL: f64 = 0.01;
 
 /// The pushes an arrangement needs at least from `from`, objects assigned as [`assign`] does.
-fn reach(problem: &Problem, from: &[Pose], target: &[Pose]) -> f64 {
-    let assigned = assign(problem, from, target);
+fn reach(problem: &Problem, from: &[Pose], target: &[Pose], stop: &dyn Fn() -> bool) -> f64 {
+    let assigned = assign(problem, from, target, stop);
     (0..from.len())
         .map(|i| pushes_between(problem, i, &from[i], &assigned[i]))
         .sum()
@@ -177,12 +177,22 @@ pub fn random_pose(problem: &Problem, i: usize, rng: &mut dyn RngCore) -> Pose {
 /// its own, and interchangeable objects — same class and shape, selected by the same terms,
 /// so that permuting their targets leaves the cost as it is — take the slots that an
 /// assignment solve ([`crate::assignment::assign`]) finds cheapest in estimated pushes.
-pub fn assign(problem: &Problem, from: &[Pose], target: &[Pose]) -> Vec<Pose> {
+///
+/// When `stop()` turns true mid-way, the groups not yet solved keep their listed slots.
+pub fn assign(
+    problem: &Problem,
+    from: &[Pose],
+    target: &[Pose],
+    stop: &dyn Fn() -> bool,
+) -> Vec<Pose> {
     let cost = problem.objective.cost(target);
     let mut out: Vec<Pose> = (0..target.len())
         .map(|i| nearest_equivalent(problem, i, &from[i], &target[i]))
         .collect();
     for group in interchangeable_groups(problem) {
+        if stop() {
+            break;
+        }
         let matrix: Vec<Vec<f64>> = group
             .iter()
             .map(|&a| {
@@ -192,7 +202,9 @@ pub fn assign(problem: &Problem, from: &[Pose], target: &[Pose]) -> Vec<Pose> {
                     .collect()
             })
             .collect();
-        let slots = crate::assignment::assign(&matrix);
+        let Some(slots) = crate::assignment::assign_until(&matrix, stop) else {
+            break;
+        };
         let mut trial = out.clone();
         for (k, &a) in group.iter().enumerate() {
             trial[a] = nearest_equivalent(problem, a, &from[a], &target[group[slots[k]]]);
@@ -270,7 +282,7 @@ mod tests {
             false,
         );
         let target = [Pose::new(0.9, 0.3, 0.0), Pose::new(0.1, 0.3, 0.0)];
-        let out = assign(&p, &p.start.poses, &target);
+        let out = assign(&p, &p.start.poses, &target, &|| false);
         assert_eq!((out[0].x, out[1].x), (0.1, 0.9));
         // Disks keep their own orientation.
         assert_eq!((out[0].theta, out[1].theta), (0.5, 1.0));
@@ -320,13 +332,13 @@ mod tests {
             false,
         );
         let start = p.start.poses.clone();
-        assert_eq!(reach(&p, &start, &start), 0.0);
+        assert_eq!(reach(&p, &start, &start, &|| false), 0.0);
         // The fixture's longest push is 4 cm: 0.1 m each is 2.5 pushes each.
         let near = [Pose::new(0.1, 0.3, 0.0), Pose::new(0.9, 0.3, 0.0)];
-        assert!((reach(&p, &start, &near) - 5.0).abs() < 1e-9);
+        assert!((reach(&p, &start, &near, &|| false) - 5.0).abs() < 1e-9);
         // The same slots listed the other way round cost the same: the disks are assigned.
         let swapped = [near[1], near[0]];
-        assert!((reach(&p, &start, &swapped) - 5.0).abs() < 1e-9);
+        assert!((reach(&p, &start, &swapped, &|| false) - 5.0).abs() < 1e-9);
     }
 
     #[test]

@@ -212,7 +212,8 @@ impl<'a> Search<'a> {
         // The same minimum, in the orientations and object assignment nearest the start: the
         // RRT's samples and connects head for it, and a box turned half a turn from where it
         // started is the same footprint but many pushes away.
-        let found = restart::assign(self.problem, &self.problem.start.poses, &found);
+        let stop = || termination.out_of_time();
+        let found = restart::assign(self.problem, &self.problem.start.poses, &found, &stop);
         let found_cost = self.problem.objective.cost(&found);
         let new_target = found_cost < self.gd_target_cost - self.switch_margin();
         if new_target {
@@ -232,7 +233,7 @@ impl<'a> Search<'a> {
             return;
         };
         let target = self.gd_target.as_deref().expect("set above");
-        let target = restart::assign(self.problem, self.tree.config(from), target);
+        let target = restart::assign(self.problem, self.tree.config(from), target, &stop);
         let reached = self.connect(from, &target);
         self.descend_with_pushes(reached);
         self.refresh_kept();
