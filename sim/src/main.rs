@@ -93,6 +93,7 @@ fn serve(listen: &str, cli: &Cli) -> anyhow::Result<ExitCode> {
         .with_env_filter(
             EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
         )
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stdout()))
         .init();
     let limits = taskspace_sim::SimLimits {
         max_worlds: cli.max_worlds.max(1),

@@ -1,0 +1,144 @@
+//! SIGTERM to the `taskspace-planner` binary during 50 streams with 30 s budgets: every stream
+//! ends within 2 s with its final message (reason SERVER_SHUTDOWN) and the process exits 0
+//! (issue 25, row 4: it used to run each stream's budget out, past compose's 10 s grace).
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use taskspace_proto::v1::{self, planner_client::PlannerClient};
+
+/// Two disks on a table under one spread term, a model for every primitive, a 30 s budget.
+fn long_plan() -> v1::PlanRequest {
+    let disk = |id: &str, x: f64| v1::Object {
+        id: id.into(),
+        class_name: "disk".into(),
+        shape: Some(v1::Shape {
+            kind: Some(v1::shape::Kind::Disk(v1::Disk { radius: 0.05 })),
+        }),
+        pose: Some(v1::Pose2 {
+            x,
+            y: 0.4,
+            theta: 0.0,
+        }),
+        movable: true,
+        physics: None,
+    };
+    let primitives = (1..=6)
+        .map(|p| v1::PrimitiveModel {
+            primitive: p,
+            mean: Some(v1::Displacement {
+                dx: 0.01,
+                dy: 0.0,
+                dtheta: 0.0,
+            }),
+            covariance: vec![],
+            std: None,
+            samples: 1,
+        })
+        .collect();
+    v1::PlanRequest {
+        scene: Some(v1::Scene {
+            table: Some(v1::Table {
+                x_min: 0.0,
+                x_max: 1.0,
+                y_min: 0.0,
+                y_max: 0.8,
+            }),
+            objects: vec![disk("a", 0.4), disk("b", 0.6)],
+        }),
+        objective: Some(v1::Objective {
+            terms: vec![v1::Term {
+                kind: v1::TermKind::Spread as i32,
+                select: vec!["*".into()],
+                weight: 1.0,
+                target: None,
+                period: None,
+            }],
+        }),
+        models: vec![v1::ActionModel {
+            key: Some(v1::action_model::Key::ClassName("disk".into())),
+            primitives,
+        }],
+        options: Some(v1::PlannerOptions {
+            budget_ms: 30_000,
+            workers: 1,
+            ..Default::default()
+        }),
+        target_poses: vec![],
+        warm_start: vec![],
+    }
+}
+
+async fn final_message(
+    mut client: PlannerClient<tonic::transport::Channel>,
+) -> Result<v1::PlanFinished, tonic::Status> {
+    let mut stream = client.plan(long_plan()).await?.into_inner();
+    let mut last = None;
+    while let Some(u) = stream.message().await? {
+        if let Some(v1::plan_update::Update::Finished(f)) = u.update {
+            last = Some(f);
+        }
+    }
+    last.ok_or_else(|| tonic::Status::internal("the stream ended without PlanFinished"))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigterm_ends_fifty_long_streams_within_two_seconds_each_with_its_plan() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_taskspace-planner"))
+        .args(["--listen", "127.0.0.1:0", "--max-jobs", "64"])
+        .env("RUST_LOG", "info")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut log = BufReader::new(child.stderr.take().unwrap());
+    let addr = loop {
+        let mut line = String::new();
+        assert!(log.read_line(&mut line).unwrap() > 0, "the planner exited");
+        if let Some(rest) = line.split("addr=").nth(1) {
+            break rest.split_whitespace().next().unwrap().to_string();
+        }
+    };
+    // Keep reading the log so the planner never blocks on a full pipe.
+    std::thread::spawn(move || for _ in log.lines() {});
+    let channel = tonic::transport::Endpoint::from_shared(format!("http://{addr}"))
+        .unwrap()
+        .connect()
+        .await
+        .unwrap();
+    let streams: Vec<_> = (0..50)
+        .map(|_| tokio::spawn(final_message(PlannerClient::new(channel.clone()))))
+        .collect();
+    tokio::time::sleep(Duration::from_millis(1_500)).await;
+    let signalled = Instant::now();
+    let kill = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    for s in streams {
+        let f = tokio::time::timeout(Duration::from_secs(2), s)
+            .await
+            .expect("every stream ends within 2 s of SIGTERM")
+            .unwrap()
+            .expect("with its final message");
+        assert_eq!(f.reason, v1::StopReason::ServerShutdown as i32);
+        assert!(f.plan.is_some());
+    }
+    let ended = signalled.elapsed();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        assert!(
+            signalled.elapsed() < Duration::from_secs(3),
+            "the planner did not exit"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    assert!(status.success(), "{status:?}");
+    eprintln!(
+        "SIGTERM during 50 streams: all ended after {} ms, the process exited after {} ms",
+        ended.as_millis(),
+        signalled.elapsed().as_millis()
+    );
+}
