@@ -42,31 +42,33 @@ pub fn models_from(
     scene: &Scene,
     models: &[v1::ActionModel],
 ) -> Result<Vec<ActionModel>, FieldError> {
-    let mut by_id: HashMap<&str, Table6> = HashMap::new();
-    let mut by_class: HashMap<&str, Table6> = HashMap::new();
+    let mut by_id: HashMap<&str, (usize, Table6)> = HashMap::new();
+    let mut by_class: HashMap<&str, (usize, Table6)> = HashMap::new();
     for (k, m) in models.iter().enumerate() {
         let path = format!("models[{k}]");
         let v1::ActionModel { key, primitives } = m;
         let slot = match key {
             Some(v1::action_model::Key::ObjectId(id)) => {
-                bounded_id(format!("{path}.object_id"), id)?;
+                let field = format!("{path}.object_id");
+                bounded_id(&field, id)?;
                 if scene.object_index(id).is_none() {
                     return Err(FieldError::new(
-                        format!("{path}.object_id"),
+                        field,
                         format!("{:?} is not a movable object of the scene", clip(id)),
                     ));
                 }
-                by_id.entry(id.as_str()).or_default()
+                first_of(&mut by_id, id, k, &field, "object")?
             }
             Some(v1::action_model::Key::ClassName(c)) => {
-                bounded_id(format!("{path}.class_name"), c)?;
+                let field = format!("{path}.class_name");
+                bounded_id(&field, c)?;
                 if !scene.objects.iter().any(|o| &o.class == c) {
                     return Err(FieldError::new(
-                        format!("{path}.class_name"),
+                        field,
                         format!("no movable object has class {:?}", clip(c)),
                     ));
                 }
-                by_class.entry(c.as_str()).or_default()
+                first_of(&mut by_class, c, k, &field, "class")?
             }
             None => {
                 return Err(FieldError::new(
@@ -90,8 +92,8 @@ pub fn models_from(
         .objects
         .iter()
         .map(|o| {
-            let own = by_id.get(o.id.as_str());
-            let shared = by_class.get(o.class.as_str());
+            let own = by_id.get(o.id.as_str()).map(|(_, t)| t);
+            let shared = by_class.get(o.class.as_str()).map(|(_, t)| t);
             let table: Result<Vec<PrimitiveModel>, FieldError> = Primitive::ALL
                 .iter()
                 .map(|p| {
@@ -113,6 +115,28 @@ pub fn models_from(
             Ok(ActionModel::new(table))
         })
         .collect()
+}
+
+/// The table of the model keyed `key`, first given at `models[k]`: a key given again is an
+/// error at `field` naming the model it repeats (`kind` is `object` or `class`).
+fn first_of<'a, 't>(
+    tables: &'t mut HashMap<&'a str, (usize, Table6)>,
+    key: &'a str,
+    k: usize,
+    field: &str,
+    kind: &str,
+) -> Result<&'t mut Table6, FieldError> {
+    let (first, table) = tables.entry(key).or_insert((k, Default::default()));
+    if *first != k {
+        return Err(FieldError::new(
+            field,
+            format!(
+                "{kind} {:?} is given twice (first at models[{first}])",
+                clip(key)
+            ),
+        ));
+    }
+    Ok(table)
 }
 
 fn primitive_model_from(

@@ -467,4 +467,33 @@ mod tests {
         });
         assert_eq!(e.field, "models[0].primitives[2].covariance[4]", "{e}");
     }
+
+    #[test]
+    fn a_model_given_twice_names_its_first_occurrence() {
+        let e = error_of(|r| {
+            let class = r.models[0].clone();
+            let own = v1::ActionModel {
+                key: Some(v1::action_model::Key::ObjectId("a".into())),
+                ..class.clone()
+            };
+            r.models = vec![class.clone(), own.clone(), class];
+        });
+        assert_eq!(e.field, "models[2].class_name", "{e}");
+        assert_eq!(
+            e.reason, "class \"disk\" is given twice (first at models[0])",
+            "{e}"
+        );
+        let e = error_of(|r| {
+            let own = v1::ActionModel {
+                key: Some(v1::action_model::Key::ObjectId("a".into())),
+                ..r.models[0].clone()
+            };
+            r.models = vec![own.clone(), r.models[0].clone(), own];
+        });
+        assert_eq!(e.field, "models[2].object_id", "{e}");
+        assert_eq!(
+            e.reason, "object \"a\" is given twice (first at models[0])",
+            "{e}"
+        );
+    }
 }
