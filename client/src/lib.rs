@@ -9,6 +9,7 @@ pub mod generated_bench;
 pub mod latency;
 pub mod learn;
 pub mod loop_bench;
+pub mod output;
 pub mod plan;
 pub mod report;
 pub mod run;

@@ -152,7 +152,8 @@ pub async fn loop_once(
     report: Option<&std::path::Path>,
 ) -> anyhow::Result<LoopRun> {
     let dir = std::env::temp_dir().join(format!("taskspace-bench-loop-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
+    std::fs::create_dir_all(&dir)
+        .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
     let t = Instant::now();
     let noise = v1::SimSettings {
         position_noise: 0.001,

@@ -12,12 +12,19 @@ const PALETTE: [&str; 10] = [
     "#bcbd22", "#7f7f7f",
 ];
 
+/// The files [`write`] puts in its folder.
+pub const FILES: &[&str] = &["run.json", "index.html"];
+
 /// Writes `index.html` and `run.json` into `dir`.
 pub fn write(dir: &Path, scenario: &Scenario, record: &RunRecord) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir)?;
-    std::fs::write(dir.join("run.json"), serde_json::to_string_pretty(record)?)?;
-    std::fs::write(dir.join("index.html"), html(scenario, record))?;
-    Ok(())
+    use anyhow::Context;
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let write = |name: &str, text: String| {
+        let path = dir.join(name);
+        std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))
+    };
+    write("run.json", serde_json::to_string_pretty(record)?)?;
+    write("index.html", html(scenario, record))
 }
 
 fn esc(s: &str) -> String {

@@ -180,7 +180,7 @@ pub fn write(layout: &Layout, out: &Path, reference: &Path) -> anyhow::Result<()
     std::fs::write(out, text + "\n").with_context(|| format!("writing {}", out.display()))?;
     let mut refs: serde_json::Map<String, serde_json::Value> =
         match std::fs::read_to_string(reference) {
-            Ok(text) => serde_json::from_str(&text)
+            Ok(text) => serde_json::from_str(crate::output::strip_bom(&text))
                 .with_context(|| format!("reading {}", reference.display()))?,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Default::default(),
             Err(e) => return Err(e).with_context(|| format!("reading {}", reference.display())),
