@@ -1,6 +1,7 @@
 //! The scenario format `tabletop-scenario/1` (see scenarios/README.md) and model files, read
 //! into wire messages.
 
+use crate::output::strip_bom;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -132,12 +133,14 @@ impl Scenario {
         Self::from_json(&text, &p)
     }
 
-    /// Reads a scenario from its JSON text; `origin` names it in errors.
+    /// Reads a scenario from its JSON text (a leading byte-order mark is dropped); `origin`
+    /// names it in errors.
     pub fn from_json(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
-        let s: Scenario = serde_json::from_str(text).map_err(|source| ScenarioError::Json {
-            path: origin.to_string(),
-            source,
-        })?;
+        let s: Scenario =
+            serde_json::from_str(strip_bom(text)).map_err(|source| ScenarioError::Json {
+                path: origin.to_string(),
+                source,
+            })?;
         if s.format != "tabletop-scenario/1" {
             return Err(ScenarioError::Format {
                 path: origin.to_string(),
@@ -264,6 +267,28 @@ impl ModelsFile {
             .map(|g| g.mean)
     }
 
+    /// Checks every mean, std and covariance entry is finite, so the file never carries a
+    /// JSON `null` (serde_json writes NaN and infinities as `null`, which no reader takes
+    /// back); `origin` names where the models came from in the error.
+    pub fn check_finite(&self, origin: &str) -> Result<(), ScenarioError> {
+        let tables = [("objects", &self.objects), ("classes", &self.classes)];
+        for (part, table) in tables {
+            for (key, prims) in table {
+                for (name, g) in prims {
+                    let values = g.mean.iter().chain(g.std.iter().flatten());
+                    let mut values = values.chain(g.covariance.iter().flatten().flatten());
+                    if let Some(v) = values.find(|v| !v.is_finite()) {
+                        return Err(ScenarioError::Format {
+                            path: format!("{origin}: {part}.{key}.{name}"),
+                            reason: format!("the model holds {v}, which JSON cannot carry"),
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Reads a model file.
     pub fn load(path: &Path) -> Result<ModelsFile, ScenarioError> {
         let p = path.display().to_string();
@@ -276,7 +301,7 @@ impl ModelsFile {
 
     /// Reads models from their JSON text; `origin` names them in errors.
     pub fn from_json(text: &str, origin: &str) -> Result<ModelsFile, ScenarioError> {
-        serde_json::from_str(text).map_err(|source| ScenarioError::Json {
+        serde_json::from_str(strip_bom(text)).map_err(|source| ScenarioError::Json {
             path: origin.to_string(),
             source,
         })
@@ -350,7 +375,7 @@ pub fn load_references(path: &Path) -> Result<BTreeMap<String, Reference>, Scena
         path: p.clone(),
         source,
     })?;
-    serde_json::from_str(&text).map_err(|source| ScenarioError::Json { path: p, source })
+    serde_json::from_str(strip_bom(&text)).map_err(|source| ScenarioError::Json { path: p, source })
 }
 
 #[cfg(test)]
@@ -423,5 +448,17 @@ mod tests {
         let p = scene.objects[0].pose.unwrap();
         assert_eq!((p.x, p.y, p.theta), (0.123, 0.456, 0.5));
         assert_eq!(scene.objects[1].pose.unwrap().x, s.objects[1].pose.x);
+    }
+
+    #[test]
+    fn a_model_with_a_non_finite_entry_is_refused_rather_than_written_as_null() {
+        let mut g = crate::learn::welford::RunningGaussian::new();
+        g.push([1e300, 0.0, 0.0]);
+        g.push([-1e300, 0.0, 0.0]);
+        let key = ("eraser".to_string(), "push+x".to_string());
+        let file = crate::learn::models_file(&BTreeMap::from([(key, g)]));
+        assert!(serde_json::to_string(&file).unwrap().contains("null"));
+        let e = file.check_finite("m.json").unwrap_err().to_string();
+        assert!(e.contains("m.json: objects.eraser.push+x"), "{e}");
     }
 }

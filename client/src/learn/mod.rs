@@ -19,7 +19,7 @@ pub mod welford;
 use crate::plan::{Backoff, Conn as Channel, retryable};
 use crate::scenario::{GaussianSpec, ModelsFile, ObjectSpec, Pose, Scenario};
 use indicatif::ProgressBar;
-use samples::{Sample, SampleLog};
+use samples::{LogScene, Sample, SampleLog};
 use std::collections::BTreeMap;
 use std::path::Path;
 use stopping::StoppingRule;
@@ -67,10 +67,15 @@ pub struct Learned {
 
 /// The key of an object's model.
 fn key_of(o: &ObjectSpec, share_class: bool) -> String {
+    key_for(&o.id, &o.class, share_class)
+}
+
+/// The key of the model of object `id` of class `class`.
+fn key_for(id: &str, class: &str, share_class: bool) -> String {
     if share_class {
-        format!("class:{}", o.class)
+        format!("class:{class}")
     } else {
-        o.id.clone()
+        id.to_string()
     }
 }
 
@@ -82,15 +87,10 @@ pub async fn learn(
     log_path: &Path,
     bar: Option<&ProgressBar>,
 ) -> anyhow::Result<Learned> {
-    let (mut log, old) = SampleLog::open(log_path)?;
+    let scene = LogScene::of(scenario);
+    let (mut log, old) = SampleLog::open(log_path, &scene)?;
     let resumed = old.len();
-    let mut gaussians: BTreeMap<(String, String), RunningGaussian> = BTreeMap::new();
-    for s in &old {
-        gaussians
-            .entry((s.key.clone(), s.primitive.clone()))
-            .or_default()
-            .push(s.displacement);
-    }
+    let mut gaussians = resumed_gaussians(&old, &scene, settings.share_class);
     let movable: Vec<&ObjectSpec> = scenario.objects.iter().filter(|o| o.movable).collect();
     let total = movable.len() as u64 * 6 * settings.rule.max_samples;
     if let Some(b) = bar {
@@ -127,6 +127,9 @@ pub async fn learn(
                     primitive: p.name().into(),
                     displacement: d,
                 };
+                scene.check(&sample).map_err(|reason| {
+                    anyhow::anyhow!("the bridge's answer to {p} on {}: {reason}", o.id)
+                })?;
                 log.append(&sample)?;
                 g.push(d);
                 pushes += 1;
@@ -144,12 +147,32 @@ pub async fn learn(
         }
         world.close(bridge).await;
     }
+    let models = models_file(&gaussians);
+    models.check_finite(&log_path.display().to_string())?;
     Ok(Learned {
-        models: models_file(&gaussians),
+        models,
         pushes,
         resumed,
         reconnects,
     })
+}
+
+/// The Gaussians of the samples read back from the log (each checked against `scene`), keyed
+/// by this session's `share_class`: a sample is its object's, and its class's.
+fn resumed_gaussians(
+    old: &[Sample],
+    scene: &LogScene,
+    share_class: bool,
+) -> BTreeMap<(String, String), RunningGaussian> {
+    let mut gaussians: BTreeMap<(String, String), RunningGaussian> = BTreeMap::new();
+    for s in old {
+        let class = scene.class_of(&s.object).unwrap_or_default();
+        gaussians
+            .entry((key_for(&s.object, class, share_class), s.primitive.clone()))
+            .or_default()
+            .push(s.displacement);
+    }
+    gaussians
 }
 
 /// The model file of the learned Gaussians: per object id, or per class for `class:` keys.
