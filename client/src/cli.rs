@@ -11,7 +11,10 @@ use std::path::PathBuf;
 #[command(
     name = "taskspace",
     version,
-    about = "Plan pushes toward abstract goals on a tabletop"
+    about = "Plan pushes toward abstract goals on a tabletop",
+    after_help = "Errors print `error: <what>: <cause>` on stderr and exit 1 (2 for a usage \
+        error); a stack backtrace only with RUST_LIB_BACKTRACE=1. JSON files may begin with a \
+        UTF-8 byte-order mark. Output paths are checked writable before the work."
 )]
 pub struct Cli {
     /// What to do.
@@ -29,9 +32,24 @@ pub struct Cli {
 #[derive(Subcommand)]
 pub enum Command {
     /// Plans pushes for a scenario on a planner service (embedded by default) and writes PLAN.json.
+    #[command(
+        after_help = "Exit status: 0 a plan (EXACT_SOLUTION, APPROXIMATE_SOLUTION) or \
+        NO_IMPROVEMENT (the start is already a minimum); 1 an error (a file, the connection, a \
+        refused request: nothing written); 2 a usage error; 3 INVALID_START (the start violates \
+        the constraints); 4 no plan: TIMEOUT (nothing found within the budget) or CANCELLED. \
+        PLAN.json is written for 0, 3 and 4."
+    )]
     Plan(PlanCommand),
     /// LEARN_MODEL (Fig. 2): pushes every movable object with every primitive on the bridge
     /// until each model's mean is known; saves every sample as it arrives and resumes from them.
+    #[command(
+        after_help = "The sample log MODELS.samples.jsonl begins with the scene's name and \
+        a fingerprint of its movable objects. On resume every line is checked — the log's \
+        scene, the object (a movable object of this scene), the key (its id or class), the \
+        primitive (one of the six), the displacement (finite, moving at most the table's \
+        diagonal, turning at most pi) — and the first line that fails refuses the log by its \
+        line number, leaving it as it was: move it away or learn into another --out."
+    )]
     Learn(LearnCommand),
     /// The closed loop: learn (or load --models), plan, execute on the bridge, replan on drift;
     /// prints a summary and writes a report.

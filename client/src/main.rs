@@ -2,23 +2,52 @@
 
 use anyhow::Context;
 use clap::Parser;
+use std::io::IsTerminal;
 use std::path::PathBuf;
+use std::process::ExitCode;
 use std::time::Duration;
 use taskspace_client::cli::{
     BenchCommand, Cli, Command, GenerateCommand, LearnCommand, PlanCommand, RunCommand,
 };
-use taskspace_client::{bench, embedded, learn, plan, report, run, scenario};
+use taskspace_client::{bench, embedded, learn, output, plan, report, run, scenario};
+
+/// Exit status of an error (a file, a connection, a refused request); clap exits 2 on usage.
+const EXIT_ERROR: u8 = 1;
 
 #[tokio::main]
-async fn main() -> anyhow::Result<()> {
+async fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
         .init();
     let cli = Cli::parse();
+    match dispatch(cli).await {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("{}", describe(&e));
+            ExitCode::from(EXIT_ERROR)
+        }
+    }
+}
+
+/// `error: <context>: <cause>: …`, and the backtrace only when `RUST_LIB_BACKTRACE` asks for
+/// one (`RUST_BACKTRACE` alone is for panics: an ordinary error is no crash).
+fn describe(e: &anyhow::Error) -> String {
+    let mut text = format!("error: {e:#}");
+    let asked = std::env::var_os("RUST_LIB_BACKTRACE").is_some_and(|v| v != "0");
+    let trace = e.backtrace();
+    if asked && trace.status() == std::backtrace::BacktraceStatus::Captured {
+        text.push_str(&format!("\n\nStack backtrace:\n{trace}"));
+    }
+    text
+}
+
+/// Runs the command; its exit status on success (non-zero for `plan`'s failed statuses).
+async fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
     let security = plan::ClientSecurity {
         token: cli.token.clone(),
         tls_ca: match &cli.tls_ca {
@@ -26,12 +55,13 @@ async fn main() -> anyhow::Result<()> {
             None => None,
         },
     };
+    let done = ExitCode::SUCCESS;
     match cli.command {
         Command::Plan(args) => exec_plan(args, &security).await,
-        Command::Learn(args) => exec_learn(args, &security).await,
-        Command::Run(args) => exec_run(args, &security).await,
-        Command::Bench(args) => exec_bench(args).await,
-        Command::Generate(args) => exec_generate(args).await,
+        Command::Learn(args) => exec_learn(args, &security).await.map(|()| done),
+        Command::Run(args) => exec_run(args, &security).await.map(|()| done),
+        Command::Bench(args) => exec_bench(args).await.map(|()| done),
+        Command::Generate(args) => exec_generate(args).await.map(|()| done),
     }
 }
 
@@ -56,8 +86,8 @@ async fn start_planner() -> anyhow::Result<embedded::Embedded> {
     embedded::start_planner(taskspace_server::Limits::default()).await
 }
 
-/// `taskspace plan`.
-async fn exec_plan(args: PlanCommand, security: &plan::ClientSecurity) -> anyhow::Result<()> {
+/// `taskspace plan`: exits with [`plan::PlanFile::exit_code`] once the plan is written.
+async fn exec_plan(args: PlanCommand, security: &plan::ClientSecurity) -> anyhow::Result<ExitCode> {
     let PlanCommand {
         scenario,
         server,
@@ -72,6 +102,7 @@ async fn exec_plan(args: PlanCommand, security: &plan::ClientSecurity) -> anyhow
     } = args;
     let s = scenario::Scenario::load(&scenario)?;
     let models = plan::models_for(&s, models.as_deref())?;
+    output::check_file(&out, false)?;
     let settings = plan::PlanSettings {
         budget_ms,
         max_nodes,
@@ -95,7 +126,8 @@ async fn exec_plan(args: PlanCommand, security: &plan::ClientSecurity) -> anyhow
     )
     .await?;
     bar.finish_and_clear();
-    std::fs::write(&out, serde_json::to_string_pretty(&file)?)?;
+    std::fs::write(&out, serde_json::to_string_pretty(&file)?)
+        .with_context(|| format!("writing {}", out.display()))?;
     println!(
         "{}: {} ({}), {} pushes, cost {:.4} -> {:.4}, {} nodes in {:.3} s; wrote {}",
         file.scenario,
@@ -108,7 +140,11 @@ async fn exec_plan(args: PlanCommand, security: &plan::ClientSecurity) -> anyhow
         file.seconds,
         out.display()
     );
-    Ok(())
+    let code = file.exit_code();
+    if code != 0 {
+        eprintln!("error: the planner answered {}", file.status);
+    }
+    Ok(ExitCode::from(code))
 }
 
 /// `taskspace learn`.
@@ -157,6 +193,17 @@ async fn exec_run(args: RunCommand, security: &plan::ClientSecurity) -> anyhow::
         stopping,
     } = args;
     let s = scenario::Scenario::load(&scenario)?;
+    let models_out = models_out.unwrap_or_else(|| {
+        report
+            .as_ref()
+            .map_or(PathBuf::from("models.json"), |d| d.join("models.json"))
+    });
+    if models.is_none() {
+        output::check_file(&models_out, true)?;
+    }
+    if let Some(dir) = &report {
+        output::check_dir(dir, report::FILES)?;
+    }
     let mut started = Vec::new();
     let planner_url = url_or_start(planner, start_planner(), &mut started).await?;
     let sim_url = url_or_start(sim, embedded::start_sim(), &mut started).await?;
@@ -169,16 +216,11 @@ async fn exec_run(args: RunCommand, security: &plan::ClientSecurity) -> anyhow::
     let (models, learn_pushes, learn_seconds) = match models {
         Some(p) => (scenario::ModelsFile::load(&p)?, 0, 0.0),
         None => {
-            let out = models_out.unwrap_or_else(|| {
-                report
-                    .as_ref()
-                    .map_or(PathBuf::from("models.json"), |d| d.join("models.json"))
-            });
             learn_and_save(
                 &mut services.bridge,
                 &s,
                 &learning.settings(seed.wrapping_add(1)),
-                &out,
+                &models_out,
             )
             .await?
         }
@@ -235,6 +277,9 @@ async fn exec_bench(args: BenchCommand) -> anyhow::Result<()> {
         first_seed,
         open_loop_ms,
     } = args;
+    if let Some(dir) = &report {
+        output::check_dir(dir, &[])?;
+    }
     if closed_loop {
         let defaults = run::RunSettings::default();
         let settings = stopping.apply(run::RunSettings {
@@ -286,6 +331,8 @@ async fn exec_generate(args: GenerateCommand) -> anyhow::Result<()> {
         out,
         reference,
     } = args;
+    output::check_file(&out, false)?;
+    output::check_file(&reference, false)?;
     let layout = taskspace_client::generate::Layout {
         kind,
         objects,
@@ -428,7 +475,8 @@ fn log_path(models: &std::path::Path) -> PathBuf {
     models.with_extension("samples.jsonl")
 }
 
-/// Learns and saves the models; returns them with the pushes it made and the seconds it took.
+/// Learns and saves the models (`out` checked writable first); returns them with the pushes it
+/// made and the seconds it took.
 async fn learn_and_save(
     bridge: &mut taskspace_proto::v1::bridge_client::BridgeClient<plan::Conn>,
     s: &scenario::Scenario,
@@ -436,9 +484,7 @@ async fn learn_and_save(
     out: &std::path::Path,
 ) -> anyhow::Result<(scenario::ModelsFile, usize, f64)> {
     let t = std::time::Instant::now();
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
-    }
+    output::check_file(out, true)?;
     let bar = indicatif::ProgressBar::new(0);
     bar.set_style(
         indicatif::ProgressStyle::with_template("learning {bar:30} {pos}/{len} {msg}")
@@ -446,10 +492,8 @@ async fn learn_and_save(
     );
     let learned = learn::learn(bridge, s, settings, &log_path(out), Some(&bar)).await?;
     bar.finish_and_clear();
-    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
-    }
-    std::fs::write(out, serde_json::to_string_pretty(&learned.models)?)?;
+    std::fs::write(out, serde_json::to_string_pretty(&learned.models)?)
+        .with_context(|| format!("writing {}", out.display()))?;
     eprintln!(
         "learned {} models ({} pushes now, {} resumed from {})",
         learned.models.objects.len() + learned.models.classes.len(),

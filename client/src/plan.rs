@@ -225,6 +225,30 @@ pub struct PlanFile {
     pub improvements: Vec<(f64, f64)>,
 }
 
+/// `taskspace plan`'s exit status when the planner answered `INVALID_START`.
+pub const EXIT_INVALID_START: u8 = 3;
+/// `taskspace plan`'s exit status when the planner found nothing in its budget (`TIMEOUT`),
+/// was cancelled, or answered a status this client does not know.
+pub const EXIT_NO_PLAN: u8 = 4;
+
+impl PlanFile {
+    /// The exit status of `taskspace plan` for this plan: 0 for a plan (`EXACT_SOLUTION`,
+    /// `APPROXIMATE_SOLUTION`) or `NO_IMPROVEMENT` (the start is already a minimum: an answer,
+    /// not a failure); [`EXIT_INVALID_START`]; else [`EXIT_NO_PLAN`]. (1 is an error, 2 a usage
+    /// error.)
+    pub fn exit_code(&self) -> u8 {
+        match v1::PlannerStatus::from_str_name(&self.status) {
+            Some(
+                v1::PlannerStatus::ExactSolution
+                | v1::PlannerStatus::ApproximateSolution
+                | v1::PlannerStatus::NoImprovement,
+            ) => 0,
+            Some(v1::PlannerStatus::InvalidStart) => EXIT_INVALID_START,
+            _ => EXIT_NO_PLAN,
+        }
+    }
+}
+
 /// One step of PLAN.json.
 #[derive(Clone, Debug, Serialize)]
 pub struct StepEntry {
