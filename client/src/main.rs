@@ -193,17 +193,7 @@ async fn exec_run(args: RunCommand, security: &plan::ClientSecurity) -> anyhow::
         stopping,
     } = args;
     let s = scenario::Scenario::load(&scenario)?;
-    let models_out = models_out.unwrap_or_else(|| {
-        report
-            .as_ref()
-            .map_or(PathBuf::from("models.json"), |d| d.join("models.json"))
-    });
-    if models.is_none() {
-        output::check_file(&models_out, true)?;
-    }
-    if let Some(dir) = &report {
-        output::check_dir(dir, report::FILES)?;
-    }
+    let models_out = run_outputs(models.is_none(), models_out, report.as_deref())?;
     let mut started = Vec::new();
     let planner_url = url_or_start(planner, start_planner(), &mut started).await?;
     let sim_url = url_or_start(sim, embedded::start_sim(), &mut started).await?;
@@ -256,6 +246,24 @@ async fn exec_run(args: RunCommand, security: &plan::ClientSecurity) -> anyhow::
         println!("report: {}", dir.join("index.html").display());
     }
     Ok(())
+}
+
+/// Where `taskspace run` keeps learned models (`models_out`, else beside the report, else
+/// `models.json`), checked writable when it will learn (`learns`), with the report's folder.
+fn run_outputs(
+    learns: bool,
+    models_out: Option<PathBuf>,
+    report: Option<&std::path::Path>,
+) -> anyhow::Result<PathBuf> {
+    let models_out = models_out
+        .unwrap_or_else(|| report.map_or(PathBuf::from("models.json"), |d| d.join("models.json")));
+    if learns {
+        output::check_file(&models_out, true)?;
+    }
+    if let Some(dir) = report {
+        output::check_dir(dir, report::FILES)?;
+    }
+    Ok(models_out)
 }
 
 /// `taskspace bench`.
