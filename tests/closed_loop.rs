@@ -258,17 +258,18 @@ async fn an_interrupted_learn_resumes_without_losing_a_sample() {
     let first = learn::learn(&mut bridge, &s, &full, &log, None)
         .await
         .unwrap();
-    let lines = std::fs::read_to_string(&log).unwrap().lines().count();
+    // The log's first line is its header (the scene), then one line per push.
+    let lines = std::fs::read_to_string(&log).unwrap().lines().count() - 1;
     assert_eq!(lines, first.pushes, "every push is logged");
     // Cut the log as an interruption would, mid-way through and mid-line.
     let text = std::fs::read_to_string(&log).unwrap();
-    let keep: Vec<&str> = text.lines().take(lines / 2).collect();
+    let keep: Vec<&str> = text.lines().take(1 + lines / 2).collect();
     std::fs::write(
         &log,
         format!(
             "{}\n{}",
             keep.join("\n"),
-            &text.lines().nth(lines / 2).unwrap()[..10]
+            &text.lines().nth(1 + lines / 2).unwrap()[..10]
         ),
     )
     .unwrap();

@@ -53,8 +53,11 @@ impl Sim {
     }
 }
 
+/// The samples in a learn log (its lines but the header).
 fn lines(path: &std::path::Path) -> usize {
-    std::fs::read_to_string(path).map_or(0, |t| t.lines().count())
+    std::fs::read_to_string(path).map_or(0, |t| {
+        t.lines().filter(|l| !l.starts_with("{\"format\"")).count()
+    })
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
