@@ -14,9 +14,21 @@ pub enum SimRequestError {
         /// What is wrong, with the value.
         reason: String,
     },
-    /// No world has this id (never created, or closed): `NOT_FOUND`.
-    #[error("world_id: no world {:?} (never created, or closed)", clip(.0))]
+    /// No world has this id (never created, closed, or expired long ago): `NOT_FOUND`.
+    #[error("world_id: no world {:?} (never created, closed, or expired)", clip(.0))]
     UnknownWorld(String),
+    /// The world was removed after `ttl_s` seconds without a call: `NOT_FOUND` (create a new
+    /// one; the server's `--world-ttl-s`).
+    #[error(
+        "world_id: world {:?} expired after {ttl_s} s without a call (--world-ttl-s); create a new one",
+        clip(id)
+    )]
+    ExpiredWorld {
+        /// The world's id.
+        id: String,
+        /// The idle time after which worlds are removed, seconds.
+        ttl_s: f64,
+    },
     /// No object has this id in the world: `INVALID_ARGUMENT`.
     #[error("object_id: no object {:?} in the world", clip(.0))]
     UnknownObject(String),
@@ -30,14 +42,58 @@ pub enum SimRequestError {
     /// The server holds as many worlds as it may: `RESOURCE_EXHAUSTED` (close some).
     #[error("the server already holds its limit of {0} worlds; close some")]
     TooManyWorlds(usize),
+    /// This client (by its IP address) holds as many worlds as one client may:
+    /// `RESOURCE_EXHAUSTED` (close some, or let idle ones expire).
+    #[error(
+        "client {client} already holds its limit of {cap} worlds (--max-worlds-per-client); close some, or idle ones expire after {ttl_s} s (--world-ttl-s)"
+    )]
+    TooManyClientWorlds {
+        /// The client's key: its IP address.
+        client: String,
+        /// Worlds one client may hold at once.
+        cap: usize,
+        /// The idle time after which worlds are removed, seconds (0: never).
+        ttl_s: f64,
+    },
+    /// The new world's objects would take the live worlds' objects beyond the server's
+    /// budget: `RESOURCE_EXHAUSTED` (close some worlds; admission is by size, since a world's
+    /// memory grows with its objects).
+    #[error(
+        "the server's budget of {budget} objects over all live worlds (--max-world-objects) has {used} in use; this world asks {asked}; close some worlds"
+    )]
+    ObjectBudget {
+        /// Objects all live worlds may hold together.
+        budget: usize,
+        /// Objects the live (and being created) worlds hold.
+        used: usize,
+        /// Objects of the refused scene.
+        asked: usize,
+    },
+    /// The client's deadline (`grpc-timeout`) passed before the call finished:
+    /// `DEADLINE_EXCEEDED`. A push may have started: the world may be part-pushed.
+    #[error("{0}")]
+    DeadlineExceeded(String),
     /// The push was stopped before its end: `DEADLINE_EXCEEDED` (the client's deadline
     /// passed), `CANCELLED` (the client went away), `UNAVAILABLE` (the server is shutting
-    /// down; retry elsewhere) or `OUT_OF_RANGE` (its bound of simulated time).
-    #[error("{0}")]
+    /// down; retry elsewhere) or `OUT_OF_RANGE` (its bound of simulated time). The message
+    /// says how far it got and whether anything moved.
+    #[error("{}", interrupted(.0))]
     Interrupted(PhysicsError),
     /// The physics worker failed (a bug): `INTERNAL`.
     #[error("internal: {0}")]
     Internal(String),
+}
+
+/// What a client must know after a push was cut short: how far it got, and whether the world
+/// is part-pushed (then `Observe` before retrying, or the retry pushes twice).
+fn interrupted(e: &PhysicsError) -> String {
+    match e {
+        PhysicsError::Interrupted { sim_s, .. } if *sim_s > 0.0 => format!(
+            "{e}; the world is part-pushed (objects where the cut-short push left them): Observe before retrying"
+        ),
+        PhysicsError::Interrupted { .. } => format!("{e}; nothing moved"),
+        e => e.to_string(),
+    }
 }
 
 impl From<FieldError> for SimRequestError {
@@ -69,9 +125,14 @@ impl From<SimRequestError> for tonic::Status {
             SimRequestError::Invalid { .. }
             | SimRequestError::UnknownObject(_)
             | SimRequestError::FixedObstacle(_) => tonic::Status::invalid_argument(message),
-            SimRequestError::UnknownWorld(_) => tonic::Status::not_found(message),
+            SimRequestError::UnknownWorld(_) | SimRequestError::ExpiredWorld { .. } => {
+                tonic::Status::not_found(message)
+            }
             SimRequestError::OffTable(_) => tonic::Status::failed_precondition(message),
-            SimRequestError::TooManyWorlds(_) => tonic::Status::resource_exhausted(message),
+            SimRequestError::TooManyWorlds(_)
+            | SimRequestError::TooManyClientWorlds { .. }
+            | SimRequestError::ObjectBudget { .. } => tonic::Status::resource_exhausted(message),
+            SimRequestError::DeadlineExceeded(_) => tonic::Status::deadline_exceeded(message),
             SimRequestError::Interrupted(PhysicsError::Interrupted { why, .. }) => match why {
                 Interruption::Deadline => tonic::Status::deadline_exceeded(message),
                 Interruption::Cancelled => tonic::Status::cancelled(message),
