@@ -18,6 +18,17 @@ pub struct Cli {
     /// Most worlds held at once (one more gets RESOURCE_EXHAUSTED until one is closed).
     #[arg(long, default_value_t = crate::DEFAULT_MAX_WORLDS)]
     pub max_worlds: usize,
+    /// Most worlds one client (by IP address) holds at once (one more gets RESOURCE_EXHAUSTED
+    /// naming this cap).
+    #[arg(long, default_value_t = crate::service::DEFAULT_MAX_WORLDS_PER_CLIENT)]
+    pub max_worlds_per_client: usize,
+    /// Most objects over all live worlds (≈ 75 KB each): admission by size, RESOURCE_EXHAUSTED
+    /// beyond.
+    #[arg(long, default_value_t = crate::service::DEFAULT_MAX_WORLD_OBJECTS)]
+    pub max_world_objects: usize,
+    /// Seconds without a call after which a world is removed (0: never); every call restarts it.
+    #[arg(long, default_value_t = crate::service::DEFAULT_WORLD_TTL.as_secs_f64())]
+    pub world_ttl_s: f64,
     /// Most objects in one scene.
     #[arg(long, default_value_t = crate::service::MAX_OBJECTS)]
     pub max_objects: usize,

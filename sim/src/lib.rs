@@ -17,7 +17,9 @@
 
 pub mod bench;
 pub mod cli;
+pub mod deadline;
 pub mod service;
+pub mod worlds;
 
 pub use service::{BridgeService, DEFAULT_MAX_WORLDS, SimLimits};
 pub use taskspace_proto::security::Security;
@@ -72,13 +74,18 @@ pub async fn serve_with(
         .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
         .build_v1()?;
     let max_bytes = limits.max_message_bytes;
-    let service = BridgeService::with_limits(limits);
+    let service = std::sync::Arc::new(BridgeService::with_limits(limits));
     let stop_pushes = service.shutdown_flag();
+    // Idle worlds expire even when no call comes; the sweeper ends with the service.
+    tokio::spawn(service::sweep_idle(std::sync::Arc::downgrade(&service)));
+    // Every call answers DEADLINE_EXCEEDED by its deadline, before tonic's own timer.
     let bridge = InterceptedService::new(
-        BridgeServer::new(service)
-            .max_decoding_message_size(max_bytes)
-            .accept_compressed(CompressionEncoding::Gzip)
-            .send_compressed(CompressionEncoding::Gzip),
+        deadline::ByDeadline(
+            BridgeServer::from_arc(service)
+                .max_decoding_message_size(max_bytes)
+                .accept_compressed(CompressionEncoding::Gzip)
+                .send_compressed(CompressionEncoding::Gzip),
+        ),
         security.interceptor(),
     );
     // On shutdown, stop running pushes first: draining then waits one physics step, not a

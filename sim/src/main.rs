@@ -88,6 +88,16 @@ fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
         .build()?)
 }
 
+/// `--world-ttl-s` as a duration: 0 is never; negative or not finite is refused.
+fn world_ttl(secs: f64) -> anyhow::Result<Option<std::time::Duration>> {
+    if secs == 0.0 {
+        return Ok(None);
+    }
+    std::time::Duration::try_from_secs_f64(secs)
+        .map(Some)
+        .map_err(|_| anyhow::anyhow!("--world-ttl-s: must be a number of seconds ≥ 0, got {secs}"))
+}
+
 fn serve(listen: &str, cli: &Cli) -> anyhow::Result<ExitCode> {
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -101,6 +111,9 @@ fn serve(listen: &str, cli: &Cli) -> anyhow::Result<ExitCode> {
         max_message_bytes: cli.max_message_bytes,
         max_sim_seconds: cli.max_sim_seconds,
         max_polygon_points: cli.max_polygon_points,
+        max_worlds_per_client: cli.max_worlds_per_client,
+        max_world_objects: cli.max_world_objects,
+        world_ttl: world_ttl(cli.world_ttl_s)?,
     };
     let security = cli.security.load()?;
     runtime()?.block_on(async {
