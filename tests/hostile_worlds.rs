@@ -290,7 +290,9 @@ async fn raw_push_status(url: &str, w: &str, timeout: &str) -> String {
     let mut frame = vec![0u8];
     frame.extend_from_slice(&(message.len() as u32).to_be_bytes());
     frame.extend_from_slice(&message);
-    body.send_data(frame.into(), true).unwrap();
+    // The server may answer (and close the stream) before reading the body: the deadline has
+    // passed already. The answer is what counts.
+    let _ = body.send_data(frame.into(), true);
     let response = answer.await.unwrap();
     let status = |h: &http::HeaderMap| {
         h.get("grpc-status")

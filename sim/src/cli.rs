@@ -22,7 +22,7 @@ pub struct Cli {
     /// naming this cap).
     #[arg(long, default_value_t = crate::service::DEFAULT_MAX_WORLDS_PER_CLIENT)]
     pub max_worlds_per_client: usize,
-    /// Most objects over all live worlds (≈ 75 KB each): admission by size, RESOURCE_EXHAUSTED
+    /// Most objects over all live worlds (≈ 85 KB each): admission by size, RESOURCE_EXHAUSTED
     /// beyond.
     #[arg(long, default_value_t = crate::service::DEFAULT_MAX_WORLD_OBJECTS)]
     pub max_world_objects: usize,
