@@ -15,7 +15,13 @@ use tonic::body::Body;
 use tonic::codegen::{Service, http};
 use tonic::server::NamedService;
 
-use crate::service::Arrival;
+/// When a Bridge call arrived, stamped by [`ByDeadline`] before
+/// the body is decoded: the client's deadline counts from here, as tonic's own timer does.
+#[derive(Clone, Copy, Debug)]
+pub struct Arrival(pub Instant);
+
+/// What a push stopped by its deadline leaves (the proto's contract on ApplyPrimitive).
+pub(crate) const PART_PUSHED: &str = "the push may have started, so the world may be part-pushed: Observe before retrying (Observe waits for the stopped push and shows where it left the objects)";
 
 /// How much earlier than the client's deadline (from the call's arrival) [`ByDeadline`]
 /// answers: one tick of tokio's millisecond timer wheel.
@@ -62,7 +68,9 @@ where
         let Some(timeout) = timeout else {
             return Box::pin(call);
         };
-        let at = (arrived + timeout).checked_sub(MARGIN).unwrap_or(arrived);
+        let at = (arrived + timeout)
+            .checked_sub(MARGIN)
+            .map_or(arrived, |d| d.max(arrived));
         Box::pin(async move {
             tokio::select! {
                 biased;
@@ -76,7 +84,7 @@ where
 /// The `DEADLINE_EXCEEDED` answer of a call cut by its deadline.
 fn expired(push: bool) -> http::Response<Body> {
     let after = if push {
-        crate::service::PART_PUSHED
+        PART_PUSHED
     } else {
         "the call may not have finished"
     };

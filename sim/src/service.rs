@@ -11,6 +11,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use crate::deadline::{Arrival, PART_PUSHED};
 use crate::worlds::{Lease, TableLimits, WorldTable};
 use taskspace_physics::{StepBound, World};
 use taskspace_proto::deadline::request_timeout;
@@ -114,11 +115,6 @@ pub struct BridgeService {
     shutdown: Arc<AtomicBool>,
 }
 
-/// When a Bridge call arrived, stamped by [`ByDeadline`](crate::deadline::ByDeadline) before
-/// the body is decoded: the client's deadline counts from here, as tonic's own timer does.
-#[derive(Clone, Copy, Debug)]
-pub struct Arrival(pub Instant);
-
 /// When a call must have answered: the client's deadline less [`DEADLINE_MARGIN`], counted
 /// from its [`Arrival`] (or now, unstamped); `None` without a deadline.
 fn deadline<T>(request: &Request<T>) -> Option<Instant> {
@@ -127,11 +123,8 @@ fn deadline<T>(request: &Request<T>) -> Option<Instant> {
         .get::<Arrival>()
         .map_or_else(Instant::now, |a| a.0);
     let timeout = request_timeout(request)?;
-    Some(
-        (arrived + timeout)
-            .checked_sub(DEADLINE_MARGIN)
-            .unwrap_or(arrived),
-    )
+    let at = (arrived + timeout).checked_sub(DEADLINE_MARGIN);
+    Some(at.map_or(arrived, |at| at.max(arrived)))
 }
 
 /// Runs `work` until `deadline`: DEADLINE_EXCEEDED at once if it has passed (nothing done),
@@ -159,9 +152,6 @@ async fn by_deadline<T>(
             )))
         })
 }
-
-/// What a push stopped by its deadline leaves (the proto's contract on ApplyPrimitive).
-pub(crate) const PART_PUSHED: &str = "the push may have started, so the world may be part-pushed: Observe before retrying (Observe waits for the stopped push and shows where it left the objects)";
 
 /// The key of a client's per-client cap: its IP address (`local` when not over TCP).
 fn client_key<T>(request: &Request<T>) -> String {
