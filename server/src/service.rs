@@ -155,36 +155,22 @@ impl Planner for PlannerService {
             .clone()
             .try_reserve_owned()
             .map_err(|_| ApiError::Internal("a new stream has no room".into()))?;
-        let worker_span = span.clone();
-        let flag = stop.clone();
-        let worker_flag = stop.clone();
-        let shutdown = self.shutdown.clone();
-        let busy = Busy::new(&self.active);
+        let running = Running {
+            id,
+            job,
+            termination,
+            tx,
+            last_slot,
+            stop: stop.clone(),
+            shutdown: self.shutdown.clone(),
+            deadline,
+            received,
+            span: span.clone(),
+            busy: Busy::new(&self.active),
+            permit,
+        };
         drop(_entered);
-        tokio::task::spawn_blocking(move || {
-            let _entered = worker_span.enter();
-            let started = Instant::now();
-            let last = run_job(
-                id,
-                &job,
-                &termination,
-                &tx,
-                worker_flag,
-                taskspace_core::plan_parallel,
-            );
-            drop(busy);
-            worker_span.record("ms", started.elapsed().as_millis() as u64);
-            if let Ok(outcome) = &last {
-                worker_span.record("outcome", format!("{:?}", outcome.status));
-                info!(nodes = outcome.nodes, cost = outcome.plan.cost, pushes = outcome.plan.len(), reason = ?outcome.reason, "finished");
-            }
-            let until = final_estimate_until(deadline, received);
-            let stop = || flag.is_stopped() || shutdown.is_stopped() || Instant::now() >= until;
-            let down = shutdown.is_stopped();
-            let last = last.and_then(|outcome| fit(finished(&job, &outcome, down, &stop)));
-            last_slot.send(last);
-            drop(permit);
-        });
+        tokio::task::spawn_blocking(move || running.run());
         let stream = Guarded {
             inner: ReceiverStream::new(rx),
             _guard: StopOnDrop(stop),
@@ -234,6 +220,53 @@ fn evaluate(job: &EvaluateJob) -> Result<v1::EvaluateResponse, tonic::Status> {
         valid: violations.is_empty(),
         violations: violations_to(&job.scene, &violations),
     })
+}
+
+/// One admitted job on its blocking thread: what it plans, where its stream goes, and what it
+/// holds — the busy gauge until planning stops, the planning slot until the final message is
+/// in the stream (which never waits: its room was reserved when the stream opened).
+struct Running {
+    id: u64,
+    job: PlanJob,
+    termination: Termination,
+    tx: mpsc::Sender<Result<v1::PlanUpdate, tonic::Status>>,
+    last_slot: mpsc::OwnedPermit<Result<v1::PlanUpdate, tonic::Status>>,
+    stop: StopFlag,
+    shutdown: StopFlag,
+    deadline: Option<Duration>,
+    received: Instant,
+    span: tracing::Span,
+    busy: Busy,
+    permit: tokio::sync::OwnedSemaphorePermit,
+}
+
+impl Running {
+    /// Plans, streaming improvements, then sends the final message and frees the slot.
+    fn run(self) {
+        let _entered = self.span.enter();
+        let started = Instant::now();
+        let last = run_job(
+            self.id,
+            &self.job,
+            &self.termination,
+            &self.tx,
+            self.stop.clone(),
+            taskspace_core::plan_parallel,
+        );
+        drop(self.busy);
+        self.span.record("ms", started.elapsed().as_millis() as u64);
+        if let Ok(outcome) = &last {
+            self.span.record("outcome", format!("{:?}", outcome.status));
+            info!(nodes = outcome.nodes, cost = outcome.plan.cost, pushes = outcome.plan.len(), reason = ?outcome.reason, "finished");
+        }
+        let until = final_estimate_until(self.deadline, self.received);
+        let (stop, shutdown) = (&self.stop, &self.shutdown);
+        let halt = || stop.is_stopped() || shutdown.is_stopped() || Instant::now() >= until;
+        let down = shutdown.is_stopped();
+        let last = last.and_then(|outcome| fit(finished(&self.job, &outcome, down, &halt)));
+        self.last_slot.send(last);
+        drop(self.permit);
+    }
 }
 
 /// How long the final plan's reliability estimate may draw samples once planning has stopped.
