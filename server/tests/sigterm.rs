@@ -110,8 +110,9 @@ async fn sigterm_ends_fifty_long_streams_within_two_seconds_each_with_its_plan()
         .collect();
     tokio::time::sleep(Duration::from_millis(1_500)).await;
     let signalled = Instant::now();
-    let kill = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
+    // The shell's own `kill`, so no procps is needed.
+    let kill = Command::new("sh")
+        .args(["-c", &format!("kill -TERM {}", child.id())])
         .status()
         .unwrap();
     assert!(kill.success());
