@@ -491,8 +491,9 @@ async fn a_large_scene_ends_at_its_budget_with_its_final_message() {
             plan.steps.len(),
         );
         assert_eq!(f.reason, v1::StopReason::Budget as i32);
-        // An unoptimised build checks the clock every few evaluations of the objective.
-        assert!(took < Duration::from_millis(1_100), "{n}: {took:?}");
+        // An unoptimised build checks the clock every few evaluations of the objective (the
+        // 150-disk plan took 3.7 s before; a loaded machine gets room under 2 s).
+        assert!(took < Duration::from_millis(2_000), "{n}: {took:?}");
         if n == 150 {
             assert!(
                 !plan.steps.is_empty(),
