@@ -7,7 +7,7 @@
 use std::time::{Duration, Instant};
 use taskspace_proto::v1::{self, bridge_client::BridgeClient, planner_client::PlannerClient};
 use taskspace_server::Limits;
-use taskspace_tests::{plan_request, start_planner, start_sim_with};
+use taskspace_tests::{plan_request, plan_to_end, start_planner, start_sim_with};
 use tokio::net::TcpListener;
 use tonic::Code;
 use tonic::codec::CompressionEncoding;
@@ -27,22 +27,6 @@ fn tset3() -> v1::PlanRequest {
             ..Default::default()
         },
     )
-}
-
-/// The stream's outcome: `Ok(final message)` or the status it ended with. A stream that ends
-/// OK without `PlanFinished` is a failure of the test.
-async fn run_plan(
-    client: &mut PlannerClient<Channel>,
-    r: v1::PlanRequest,
-) -> Result<v1::PlanFinished, tonic::Status> {
-    let mut stream = client.plan(r).await?.into_inner();
-    let mut finished = None;
-    while let Some(u) = stream.message().await? {
-        if let Some(v1::plan_update::Update::Finished(f)) = u.update {
-            finished = Some(f);
-        }
-    }
-    Ok(finished.expect("the stream ended OK without a PlanFinished"))
 }
 
 fn assert_invalid(r: Result<impl std::fmt::Debug, tonic::Status>, field: &str) {
@@ -69,9 +53,9 @@ async fn a_table_whose_depth_overflows_is_refused_naming_the_field() {
     let t = r.scene.as_mut().unwrap().table.as_mut().unwrap();
     t.y_min = -1e308;
     t.y_max = 1e308;
-    assert_invalid(run_plan(&mut client, r).await, "scene.table.y_");
+    assert_invalid(plan_to_end(&mut client, r).await, "scene.table.y_");
     // The server still plans.
-    run_plan(&mut client, tset3()).await.unwrap();
+    plan_to_end(&mut client, tset3()).await.unwrap();
 }
 
 // 7. Finite inputs overflowed to ±inf results with OK.
@@ -100,7 +84,7 @@ async fn coordinates_beyond_the_physical_range_are_refused_and_nothing_is_non_fi
         }],
     });
     assert_invalid(
-        run_plan(&mut client, far).await,
+        plan_to_end(&mut client, far).await,
         "objective.terms[0].target.x",
     );
     // Within the range every number answered is finite.
@@ -122,16 +106,16 @@ async fn long_ids_and_selectors_are_refused_with_short_messages() {
     let long = "x".repeat(16 * 1024);
     let mut r = tset3();
     r.scene.as_mut().unwrap().objects[0].id = long.clone();
-    assert_invalid(run_plan(&mut client, r).await, "scene.objects[0].id");
+    assert_invalid(plan_to_end(&mut client, r).await, "scene.objects[0].id");
     let mut r = tset3();
     r.objective.as_mut().unwrap().terms[0].select = vec![long.clone()];
     assert_invalid(
-        run_plan(&mut client, r).await,
+        plan_to_end(&mut client, r).await,
         "objective.terms[0].select[0]",
     );
     let mut r = tset3();
     r.models[0].key = Some(v1::action_model::Key::ClassName(long.clone()));
-    assert_invalid(run_plan(&mut client, r).await, "models[0].class_name");
+    assert_invalid(plan_to_end(&mut client, r).await, "models[0].class_name");
 }
 
 /// `n` boxes with ids of `id_bytes`, on a grid (spread) or all at one pose (overlapping).
@@ -181,18 +165,20 @@ async fn every_streamed_message_fits_a_default_client_at_the_limits() {
     let (_server, mut client) = planner().await;
     // 500 objects (the default limit) with 256-byte ids (the limit), all overlapping: an
     // invalid start with 124 750 overlapping pairs.
-    let f = run_plan(&mut client, crowd(500, 256, true))
+    let f = plan_to_end(&mut client, crowd(500, 256, true))
         .await
         .expect("the final message reaches a client with a 4 MiB limit");
     assert_eq!(f.status, v1::PlannerStatus::InvalidStart as i32);
     assert!(!f.violations.is_empty() && f.violations.len() <= 100);
     // 400 spread objects with 256-byte ids plan, every update within the limit.
-    let f = run_plan(&mut client, crowd(400, 256, false)).await.unwrap();
+    let f = plan_to_end(&mut client, crowd(400, 256, false))
+        .await
+        .unwrap();
     assert_ne!(f.status, v1::PlannerStatus::InvalidStart as i32);
     assert_eq!(f.plan.unwrap().final_poses.len(), 400);
     // Ids one byte over the limit are refused.
     assert_invalid(
-        run_plan(&mut client, crowd(2, 257, false)).await,
+        plan_to_end(&mut client, crowd(2, 257, false)).await,
         "scene.objects[0].id",
     );
 }
@@ -244,11 +230,11 @@ async fn invalid_covariances_are_refused_with_the_field_path() {
         ),
     ];
     for (what, cov, std, field) in cases {
-        let r = run_plan(&mut client, with_cov(cov, std)).await;
+        let r = plan_to_end(&mut client, with_cov(cov, std)).await;
         assert!(r.is_err(), "{what}: planned");
         assert_invalid(r, field);
     }
-    run_plan(
+    plan_to_end(
         &mut client,
         with_cov(vec![d, 1e-5, 0.0, 1e-5, d, 0.0, 0.0, 0.0, d], false),
     )
@@ -268,7 +254,9 @@ async fn both_servers_accept_and_send_gzip() {
     let mut client = PlannerClient::new(channel)
         .send_compressed(CompressionEncoding::Gzip)
         .accept_compressed(CompressionEncoding::Gzip);
-    let f = run_plan(&mut client, tset3()).await.expect("a gzip plan");
+    let f = plan_to_end(&mut client, tset3())
+        .await
+        .expect("a gzip plan");
     assert!(f.plan.is_some());
     let sim = start_sim_with(Default::default(), Default::default()).await;
     let channel = Channel::from_shared(sim.url.clone())

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use taskspace_proto::transport::Transport;
 use taskspace_proto::v1::{self, planner_client::PlannerClient};
 use taskspace_server::{Limits, PlannerService, Security};
-use taskspace_tests::{plan_request, start_planner_on, start_planner_with};
+use taskspace_tests::{plan_request, plan_to_end, start_planner_on, start_planner_with};
 use tokio::net::TcpStream;
 use tonic::Code;
 use tonic::transport::Channel;
@@ -33,6 +33,29 @@ fn framed(msg: &impl Message) -> Bytes {
     out.extend_from_slice(&(body.len() as u32).to_be_bytes());
     out.extend_from_slice(&body);
     out.into()
+}
+
+/// An HTTP/2 connection to `url` (`http://HOST:PORT`) under `builder`'s settings, driven in the
+/// background.
+async fn h2_connect(url: &str, builder: &h2::client::Builder) -> h2::client::SendRequest<Bytes> {
+    let tcp = TcpStream::connect(url.trim_start_matches("http://"))
+        .await
+        .unwrap();
+    let (send, connection) = builder.handshake::<_, Bytes>(tcp).await.unwrap();
+    tokio::spawn(connection);
+    send
+}
+
+/// A planner that requires the bearer token `s3cret`.
+async fn token_planner() -> taskspace_tests::Server {
+    start_planner_with(
+        PlannerService::new(Limits::default()),
+        Security {
+            token: Some("s3cret".into()),
+            ..Default::default()
+        },
+    )
+    .await
 }
 
 /// A gRPC request on `path` with `metadata`, its head only (the body follows).
@@ -63,20 +86,6 @@ async fn grpc_status(response: h2::client::ResponseFuture) -> Option<i32> {
         let _ = body.flow_control().release_capacity(n);
     }
     status(&body.trailers().await.ok()??)
-}
-
-async fn plan_to_end(
-    client: &mut PlannerClient<Channel>,
-    r: v1::PlanRequest,
-) -> Result<v1::PlanFinished, tonic::Status> {
-    let mut stream = client.plan(r).await?.into_inner();
-    let mut finished = None;
-    while let Some(u) = stream.message().await? {
-        if let Some(v1::plan_update::Update::Finished(f)) = u.update {
-            finished = Some(f);
-        }
-    }
-    Ok(finished.expect("a stream that ends OK ends with PlanFinished"))
 }
 
 /// Row 1: two streams nobody reads, at a server with two planning slots. Planning used to wait
@@ -153,11 +162,7 @@ async fn a_body_that_never_finishes_ends_at_the_body_timeout() {
         },
     )
     .await;
-    let tcp = TcpStream::connect(server.url.trim_start_matches("http://"))
-        .await
-        .unwrap();
-    let (mut send, connection) = h2::client::handshake(tcp).await.unwrap();
-    tokio::spawn(connection);
+    let mut send = h2_connect(&server.url, &h2::client::Builder::new()).await;
     let (response, mut body) = send
         .send_request(head(&server.url, "/taskspace.v1.Planner/Plan", &[]), false)
         .unwrap();
@@ -190,14 +195,7 @@ async fn bodies_in_flight_are_held_to_a_byte_budget() {
     let mut held = Vec::new();
     let mut statuses = Vec::new();
     for _ in 0..3 {
-        let tcp = TcpStream::connect(server.url.trim_start_matches("http://"))
-            .await
-            .unwrap();
-        let (mut send, connection) = h2::client::Builder::new()
-            .handshake::<_, Bytes>(tcp)
-            .await
-            .unwrap();
-        tokio::spawn(connection);
+        let mut send = h2_connect(&server.url, &h2::client::Builder::new()).await;
         let (response, mut body) = send
             .send_request(head(&server.url, "/taskspace.v1.Planner/Plan", &[]), false)
             .unwrap();
@@ -306,11 +304,7 @@ async fn shutdown_ends_fifty_long_streams_at_once_each_with_its_plan() {
 async fn calls_past_their_deadline_are_deadline_exceeded_not_cancelled() {
     let server =
         start_planner_on(PlannerService::new(Limits::default()), Transport::default()).await;
-    let tcp = TcpStream::connect(server.url.trim_start_matches("http://"))
-        .await
-        .unwrap();
-    let (send, connection) = h2::client::handshake(tcp).await.unwrap();
-    tokio::spawn(connection);
+    let send = h2_connect(&server.url, &h2::client::Builder::new()).await;
     let body = framed(&big_evaluate(400));
     let mut codes = Vec::new();
     for timeout in ["1u", "100u"] {
@@ -374,19 +368,8 @@ fn big_evaluate(n: usize) -> v1::EvaluateRequest {
 /// Row 13: with a token set, reflection needs it too (the help says every call but health).
 #[tokio::test]
 async fn reflection_needs_the_token_when_one_is_set() {
-    let server = start_planner_with(
-        PlannerService::new(Limits::default()),
-        Security {
-            token: Some("s3cret".into()),
-            ..Default::default()
-        },
-    )
-    .await;
-    let tcp = TcpStream::connect(server.url.trim_start_matches("http://"))
-        .await
-        .unwrap();
-    let (mut send, connection) = h2::client::handshake(tcp).await.unwrap();
-    tokio::spawn(connection);
+    let server = token_planner().await;
+    let mut send = h2_connect(&server.url, &h2::client::Builder::new()).await;
     let path = "/grpc.reflection.v1.ServerReflection/ServerReflectionInfo";
     let (response, mut body) = send
         .send_request(head(&server.url, path, &[]), false)
@@ -401,19 +384,8 @@ async fn reflection_needs_the_token_when_one_is_set() {
 /// Row 13: a 100 KB token is refused on its own stream; the connection goes on serving.
 #[tokio::test]
 async fn an_oversized_token_is_refused_per_stream_and_the_connection_goes_on() {
-    let server = start_planner_with(
-        PlannerService::new(Limits::default()),
-        Security {
-            token: Some("s3cret".into()),
-            ..Default::default()
-        },
-    )
-    .await;
-    let tcp = TcpStream::connect(server.url.trim_start_matches("http://"))
-        .await
-        .unwrap();
-    let (mut send, connection) = h2::client::handshake(tcp).await.unwrap();
-    tokio::spawn(connection);
+    let server = token_planner().await;
+    let mut send = h2_connect(&server.url, &h2::client::Builder::new()).await;
     let huge = format!("Bearer {}", "x".repeat(100_000));
     let path = "/taskspace.v1.Planner/Evaluate";
     let (response, mut body) = send

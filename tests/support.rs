@@ -30,6 +30,22 @@ pub fn plan_request(name: &str, options: v1::PlannerOptions) -> v1::PlanRequest 
     )
 }
 
+/// A plan stream's outcome: `Ok(final message)` or the status it ended with. A stream that
+/// ends OK without `PlanFinished` fails the test.
+pub async fn plan_to_end(
+    client: &mut v1::planner_client::PlannerClient<tonic::transport::Channel>,
+    r: v1::PlanRequest,
+) -> Result<v1::PlanFinished, tonic::Status> {
+    let mut stream = client.plan(r).await?.into_inner();
+    let mut finished = None;
+    while let Some(u) = stream.message().await? {
+        if let Some(v1::plan_update::Update::Finished(f)) = u.update {
+            finished = Some(f);
+        }
+    }
+    Ok(finished.expect("the stream ended OK without a PlanFinished"))
+}
+
 /// A server on a free port until dropped.
 pub struct Server {
     /// `http://127.0.0.1:PORT` (or `https://` with TLS).

@@ -135,21 +135,32 @@ impl Transport {
         TcpIncoming::from(listener).with_nodelay(Some(true))
     }
 
-    /// Waits for `serve` (a server run until `shutdown` completes) to drain, but no longer
-    /// than [`Transport::drain`] after `shutdown` fired: a stream whose reader has stopped
-    /// reading cannot hold the process up.
-    pub async fn drain<E>(
+    /// Runs `serve` — a server given the signal it drains on — until `shutdown` completes;
+    /// then `on_shutdown` runs (stop every job, every push), the signal fires, and in-flight
+    /// streams get [`Transport::drain`] to finish before this returns anyway: a stream whose
+    /// reader has stopped reading cannot hold the process up.
+    pub async fn serve_until<'a, E, F>(
         &self,
-        serve: impl Future<Output = Result<(), E>>,
-        fired: impl Future<Output = ()>,
-    ) -> Result<(), E> {
+        shutdown: impl Future<Output = ()> + Send + 'a,
+        on_shutdown: impl FnOnce() + Send + 'a,
+        serve: impl FnOnce(Pin<Box<dyn Future<Output = ()> + Send + 'a>>) -> F,
+    ) -> Result<(), E>
+    where
+        F: Future<Output = Result<(), E>>,
+    {
+        let (fired_tx, fired) = tokio::sync::oneshot::channel::<()>();
+        let signal = Box::pin(async move {
+            shutdown.await;
+            on_shutdown();
+            let _ = fired_tx.send(());
+        });
         let grace = self.drain;
         let late = async move {
-            fired.await;
+            let _ = fired.await;
             tokio::time::sleep(grace).await;
         };
         tokio::select! {
-            r = serve => r,
+            r = serve(signal) => r,
             () = late => {
                 tracing::warn!(grace_s = grace.as_secs_f64(), "streams still open after the drain grace; exiting");
                 Ok(())
@@ -180,6 +191,12 @@ impl Budget {
     }
 }
 
+/// When a call arrived, stamped into its request's extensions by [`Guard`] before the body is
+/// read: the client's `grpc-timeout` counts from here (as tonic's own timer does), so a handler
+/// that answers by its deadline reads it from [`Arrival`], not from when it started.
+#[derive(Clone, Copy, Debug)]
+pub struct Arrival(pub std::time::Instant);
+
 /// The tower layer of [`Guard`].
 #[derive(Clone, Debug)]
 pub struct GuardLayer {
@@ -200,7 +217,7 @@ impl<S> tower_layer::Layer<S> for GuardLayer {
 
 /// Bounds every call: its body must arrive within the body timeout and within the in-flight
 /// byte budget, and a call past the client's `grpc-timeout` ends `DEADLINE_EXCEEDED` (tonic's
-/// own timer, which fires no earlier, would say `CANCELLED`).
+/// own timer, which fires no earlier, would say `CANCELLED`). Stamps the call's [`Arrival`].
 #[derive(Clone, Debug)]
 pub struct Guard<S> {
     inner: S,
@@ -223,10 +240,11 @@ where
         self.inner.poll_ready(cx).map_err(Into::into)
     }
 
-    fn call(&mut self, request: http::Request<Body>) -> Self::Future {
+    fn call(&mut self, mut request: http::Request<Body>) -> Self::Future {
         // Read now, before tonic starts its own timer for the same header, so this one is due
         // no later than tonic's.
         let now = Instant::now();
+        request.extensions_mut().insert(Arrival(now.into_std()));
         let deadline = request
             .headers()
             .get("grpc-timeout")

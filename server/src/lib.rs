@@ -87,20 +87,16 @@ pub async fn serve_with(
     if let Some(tls) = security.server_tls() {
         builder = builder.tls_config(tls)?;
     }
-    let (fired_tx, fired) = tokio::sync::oneshot::channel::<()>();
-    let shutdown = async move {
-        shutdown.await;
-        stopper.shut_down();
-        let _ = fired_tx.send(());
-    };
-    let serving = builder
+    let router = builder
         .add_service(health)
         .add_service(reflection)
-        .add_service(planner)
-        .serve_with_incoming_shutdown(transport.incoming(listener), shutdown);
-    let fired = async move {
-        let _ = fired.await;
-    };
-    transport.drain(serving, fired).await?;
+        .add_service(planner);
+    transport
+        .serve_until(
+            shutdown,
+            move || stopper.shut_down(),
+            |signal| router.serve_with_incoming_shutdown(transport.incoming(listener), signal),
+        )
+        .await?;
     Ok(())
 }

@@ -17,7 +17,6 @@
 
 pub mod bench;
 pub mod cli;
-pub mod deadline;
 pub mod service;
 pub mod worlds;
 
@@ -69,7 +68,8 @@ pub async fn serve(
 
 /// Serves the Bridge under `limits`, with optional TLS and bearer token on the Bridge and
 /// reflection (health stays open for probes), under `transport`'s HTTP/2 limits; on shutdown,
-/// running pushes stop at their next step and calls get [`Transport::drain`] to finish.
+/// running pushes stop at their next step and calls get the drain grace to finish
+/// ([`Transport::serve_until`]).
 pub async fn serve_with(
     listener: TcpListener,
     limits: SimLimits,
@@ -91,36 +91,31 @@ pub async fn serve_with(
     let stop_pushes = service.shutdown_flag();
     // Idle worlds expire even when no call comes; the sweeper ends with the service.
     tokio::spawn(service::sweep_idle(std::sync::Arc::downgrade(&service)));
-    // Every call answers DEADLINE_EXCEEDED by its deadline, before tonic's own timer.
+    // A call past its deadline is DEADLINE_EXCEEDED: the handlers answer it with the state
+    // the call left, the transport's guard for a call still arriving.
     let bridge = InterceptedService::new(
-        deadline::ByDeadline(
-            BridgeServer::from_arc(service)
-                .max_decoding_message_size(max_bytes)
-                .accept_compressed(CompressionEncoding::Gzip)
-                .send_compressed(CompressionEncoding::Gzip),
-        ),
+        BridgeServer::from_arc(service)
+            .max_decoding_message_size(max_bytes)
+            .accept_compressed(CompressionEncoding::Gzip)
+            .send_compressed(CompressionEncoding::Gzip),
         security.interceptor(),
     );
-    // On shutdown, stop running pushes first: draining then waits one physics step, not a
-    // whole push.
-    let (fired_tx, fired) = tokio::sync::oneshot::channel::<()>();
-    let shutdown = async move {
-        shutdown.await;
-        stop_pushes.store(true, std::sync::atomic::Ordering::Relaxed);
-        let _ = fired_tx.send(());
-    };
     let mut builder = transport.server();
     if let Some(tls) = security.server_tls() {
         builder = builder.tls_config(tls)?;
     }
-    let serving = builder
+    let router = builder
         .add_service(health)
         .add_service(reflection)
-        .add_service(bridge)
-        .serve_with_incoming_shutdown(transport.incoming(listener), shutdown);
-    let fired = async move {
-        let _ = fired.await;
-    };
-    transport.drain(serving, fired).await?;
+        .add_service(bridge);
+    // On shutdown, stop running pushes first: draining then waits one physics step, not a
+    // whole push.
+    transport
+        .serve_until(
+            shutdown,
+            move || stop_pushes.store(true, std::sync::atomic::Ordering::Relaxed),
+            |signal| router.serve_with_incoming_shutdown(transport.incoming(listener), signal),
+        )
+        .await?;
     Ok(())
 }

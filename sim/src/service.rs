@@ -11,7 +11,6 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use crate::deadline::{Arrival, PART_PUSHED};
 use crate::worlds::{Lease, TableLimits, WorldTable};
 use taskspace_physics::{StepBound, World};
 use taskspace_proto::deadline::request_timeout;
@@ -19,6 +18,7 @@ use taskspace_proto::error::clip as conv_clip;
 use taskspace_proto::sim::{
     self as conv, ApplyPrimitive, ApplyTipPath, CreateWorld, ResetWorld, SimRequestError,
 };
+use taskspace_proto::transport::Arrival;
 use taskspace_proto::v1;
 use tonic::{Request, Response, Status};
 use tracing::{Instrument, debug, info, info_span};
@@ -35,10 +35,11 @@ pub const DEFAULT_MAX_WORLD_OBJECTS: usize = 20_000;
 /// Idle time after which a world is removed, unless configured otherwise: every call on a
 /// world restarts it, so a client that dies holding worlds frees them within this time.
 pub const DEFAULT_WORLD_TTL: Duration = Duration::from_secs(300);
-/// How much earlier than the client's deadline (`grpc-timeout`, from the call's arrival) a
-/// handler answers DEADLINE_EXCEEDED itself, saying what state the call left: a tick before
-/// [`crate::deadline::MARGIN`], the backstop that answers for a call still decoding. A deadline
-/// shorter than this is answered DEADLINE_EXCEEDED at once, before any work.
+/// How much earlier than the client's deadline (`grpc-timeout`, from the call's [`Arrival`]) a
+/// handler answers DEADLINE_EXCEEDED itself, saying what state the call left: two ticks before
+/// the transport's guard (`taskspace_proto::transport::Guard`), the backstop that answers at the
+/// deadline for a call still arriving. A deadline shorter than this is answered
+/// DEADLINE_EXCEEDED at once, before any work.
 pub const DEADLINE_MARGIN: Duration = Duration::from_millis(2);
 /// Most objects in one world's scene, unless configured otherwise.
 pub const MAX_OBJECTS: usize = 500;
@@ -106,6 +107,9 @@ impl SimLimits {
         }
     }
 }
+
+/// What a push stopped by its deadline leaves (the proto's contract on ApplyPrimitive).
+const PART_PUSHED: &str = "the push may have started, so the world may be part-pushed: Observe before retrying (Observe waits for the stopped push and shows where it left the objects)";
 
 /// The Bridge service: a table of worlds by id.
 #[derive(Debug)]
