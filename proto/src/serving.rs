@@ -1,12 +1,36 @@
 //! What both service binaries do around serving, written once: warn when a listener is exposed,
-//! stop on SIGINT/SIGTERM, and answer `probe` (one grpc.health.v1 check) with the same lines.
+//! stop on SIGINT/SIGTERM, serve reflection behind the token, and answer `probe` (one
+//! grpc.health.v1 check) with the same lines.
 
-use crate::security::Security;
+use crate::security::{RequireToken, Security};
 use std::net::SocketAddr;
 use std::process::ExitCode;
 use std::time::Duration;
 use tonic_health::pb::health_check_response::ServingStatus;
 use tonic_health::pb::{HealthCheckRequest, health_client::HealthClient};
+
+/// Server reflection (v1) over the taskspace and health descriptors, behind `security`'s token
+/// like every call but health.
+pub fn reflection(
+    security: &Security,
+) -> Result<
+    tonic::service::interceptor::InterceptedService<
+        tonic_reflection::server::v1::ServerReflectionServer<
+            impl tonic_reflection::server::v1::ServerReflection,
+        >,
+        RequireToken,
+    >,
+    tonic_reflection::server::Error,
+> {
+    let service = tonic_reflection::server::Builder::configure()
+        .register_encoded_file_descriptor_set(crate::FILE_DESCRIPTOR_SET)
+        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
+        .build_v1()?;
+    Ok(tonic::service::interceptor::InterceptedService::new(
+        service,
+        security.interceptor(),
+    ))
+}
 
 /// The longest a `probe` waits for its answer, connecting included.
 pub const PROBE_TIMEOUT: Duration = Duration::from_secs(5);

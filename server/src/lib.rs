@@ -68,13 +68,7 @@ pub async fn serve_with(
     reporter
         .set_serving::<PlannerServer<PlannerService>>()
         .await;
-    let reflection = InterceptedService::new(
-        tonic_reflection::server::Builder::configure()
-            .register_encoded_file_descriptor_set(taskspace_proto::FILE_DESCRIPTOR_SET)
-            .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
-            .build_v1()?,
-        security.interceptor(),
-    );
+    let reflection = taskspace_proto::serving::reflection(&security)?;
     let stopper = service.clone();
     let planner = InterceptedService::new(
         PlannerServer::new(service)

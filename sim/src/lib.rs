@@ -79,13 +79,7 @@ pub async fn serve_with(
 ) -> Result<(), ServeError> {
     let (reporter, health) = tonic_health::server::health_reporter();
     reporter.set_serving::<BridgeServer<BridgeService>>().await;
-    let reflection = InterceptedService::new(
-        tonic_reflection::server::Builder::configure()
-            .register_encoded_file_descriptor_set(taskspace_proto::FILE_DESCRIPTOR_SET)
-            .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
-            .build_v1()?,
-        security.interceptor(),
-    );
+    let reflection = taskspace_proto::serving::reflection(&security)?;
     let max_bytes = limits.max_message_bytes;
     let service = std::sync::Arc::new(BridgeService::with_limits(limits));
     let stop_pushes = service.shutdown_flag();
