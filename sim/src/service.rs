@@ -28,9 +28,10 @@ pub const DEFAULT_MAX_WORLDS: usize = 256;
 /// Most worlds one client (one IP address) holds at once, unless configured otherwise.
 pub const DEFAULT_MAX_WORLDS_PER_CLIENT: usize = 32;
 /// Most objects over all live worlds, unless configured otherwise: admission by size. A world
-/// costs ≈ 85 KB per object (a 500-disk world ≈ 42 MB resident, measured with
-/// `/proc/self/statm` around creating 500-disk worlds), so 20 000 objects bound the worlds to
-/// ≈ 1.7 GB whatever the other limits (256 worlds × 500 objects would be 128 000, ≈ 10.9 GB).
+/// costs ≈ 85 KB per object (a 500-disk world ≈ 42 MB resident, measured by
+/// `examples/world_memory.rs` with `/proc/self/statm` around creating such worlds), so 20 000
+/// objects bound the worlds to ≈ 1.7 GB whatever the other limits (256 worlds × 500 objects
+/// would be 128 000, ≈ 10.9 GB).
 pub const DEFAULT_MAX_WORLD_OBJECTS: usize = 20_000;
 /// Idle time after which a world is removed, unless configured otherwise: every call on a
 /// world restarts it, so a client that dies holding worlds frees them within this time.
