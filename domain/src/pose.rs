@@ -35,6 +35,7 @@ impl Pose {
 
     /// The pose reached by displacing this one by `d` given in this pose's own frame: the
     /// forward model of Eq. 7, `pose ∘ d`.
+    #[inline]
     pub fn compose(&self, d: &Displacement) -> Pose {
         let (s, c) = self.theta.sin_cos();
         Pose {
@@ -46,6 +47,7 @@ impl Pose {
 
     /// The displacement, in this pose's own frame, that leads to `to` (the inverse of
     /// [`Pose::compose`]; what the learner observes, Eq. 8).
+    #[inline]
     pub fn displacement_to(&self, to: &Pose) -> Displacement {
         let (s, c) = self.theta.sin_cos();
         let (wx, wy) = (to.x - self.x, to.y - self.y);
@@ -57,6 +59,7 @@ impl Pose {
     }
 
     /// A point given in this pose's own frame, in the table frame.
+    #[inline]
     pub fn to_world(&self, local: [f64; 2]) -> [f64; 2] {
         let (s, c) = self.theta.sin_cos();
         [
@@ -66,6 +69,7 @@ impl Pose {
     }
 
     /// A direction given in this pose's own frame, in the table frame.
+    #[inline]
     pub fn rotate(&self, v: [f64; 2]) -> [f64; 2] {
         let (s, c) = self.theta.sin_cos();
         [c * v[0] - s * v[1], s * v[0] + c * v[1]]
@@ -73,6 +77,7 @@ impl Pose {
 
     /// The pose a fraction `t` ∈ [0, 1] of the way to `to`, interpolating x, y and θ linearly:
     /// the motion assumed along one push.
+    #[inline]
     pub fn lerp(&self, to: &Pose, t: f64) -> Pose {
         Pose {
             x: self.x + (to.x - self.x) * t,
@@ -82,17 +87,20 @@ impl Pose {
     }
 
     /// Euclidean distance between the positions of two poses.
+    #[inline]
     pub fn distance(&self, other: &Pose) -> f64 {
         (self.x - other.x).hypot(self.y - other.y)
     }
 
     /// True when every component is a finite number.
+    #[inline]
     pub fn is_finite(&self) -> bool {
         self.x.is_finite() && self.y.is_finite() && self.theta.is_finite()
     }
 }
 
 /// An angle wrapped to [−π, π).
+#[inline]
 pub fn wrap_angle(a: f64) -> f64 {
     // Most angles the planner wraps are differences already within a turn or two: those skip
     // the floating-point remainder, which is slow.

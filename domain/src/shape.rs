@@ -51,6 +51,7 @@ impl Shape {
     }
 
     /// Half-extents of the smallest origin-centred box holding the footprint.
+    #[inline]
     pub fn half_extents(&self) -> [f64; 2] {
         let (lo, hi) = self.bounding_box();
         [lo[0].abs().max(hi[0].abs()), lo[1].abs().max(hi[1].abs())]
@@ -74,6 +75,7 @@ impl Shape {
     }
 
     /// The footprint's axis-aligned bounding box at `pose`: `[x_min, x_max, y_min, y_max]`.
+    #[inline]
     pub fn aabb(&self, pose: &Pose) -> [f64; 4] {
         let [hx, hy] = match self {
             Shape::Disk { radius } => [*radius, *radius],

@@ -73,6 +73,16 @@ impl Metric {
             .sum()
     }
 
+    /// The weight of position error, per metre.
+    pub fn position_weight(&self) -> f64 {
+        self.position
+    }
+
+    /// The weight of object `i`'s orientation error, per radian (0 for a disk).
+    pub fn orientation_weight(&self, i: usize) -> f64 {
+        self.orientation[i]
+    }
+
     /// Whether object `i`'s orientation counts.
     pub fn counts_orientation(&self, i: usize) -> bool {
         self.orientation[i] > 0.0

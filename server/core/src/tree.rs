@@ -133,7 +133,7 @@ impl Tree {
     /// The node nearest to `q` under ρ, and its distance.
     pub fn nearest(&self, q: &[Pose]) -> (usize, f64) {
         self.index
-            .nearest(|k| self.metric.distance(self.config(k), q))
+            .nearest(q, &self.metric, |k| self.config(k))
             .expect("a tree always holds its root")
     }
 
@@ -153,11 +153,9 @@ impl Tree {
         let id = self.nodes.len();
         self.poses.extend_from_slice(config);
         self.nodes.push(node);
-        let (poses, objects, metric) = (&self.poses, self.objects, &self.metric);
-        let me = &poses[id * objects..(id + 1) * objects];
-        self.index.insert(id, |k| {
-            metric.distance(&poses[k * objects..(k + 1) * objects], me)
-        });
+        let (poses, objects) = (&self.poses, self.objects);
+        self.index
+            .insert(id, &self.metric, |k| &poses[k * objects..(k + 1) * objects]);
         id
     }
 }
