@@ -34,6 +34,8 @@ pub struct Run {
     pub samples: Vec<Sample>,
     /// The objective at the start.
     pub initial_cost: f64,
+    /// Tree nodes grown per second of the run.
+    pub nodes_per_s: f64,
 }
 
 impl Run {
@@ -149,6 +151,7 @@ pub fn run_once(
     Ok(Run {
         samples: recorder.samples.into_inner().unwrap_or_default(),
         initial_cost: outcome.initial_cost,
+        nodes_per_s: outcome.nodes as f64 / outcome.elapsed.as_secs_f64().max(1e-9),
     })
 }
 
@@ -200,6 +203,8 @@ pub struct Row {
     pub final_pushes: Option<f64>,
     /// Median share of the gap the final plans closed.
     pub final_gap: Option<f64>,
+    /// Median tree nodes grown per second (without DIRECTGD: the rate of the RRT's own step).
+    pub nodes_per_s: Option<f64>,
 }
 
 /// Runs `seeds` seeds of one scenario and summarises.
@@ -255,6 +260,7 @@ pub fn bench_scenario(
         min_efficiency: finals.iter().map(|x| x.efficiency).reduce(f64::min),
         final_pushes: median(finals.iter().map(|x| x.pushes as f64).collect()),
         final_gap: median(runs.iter().map(|r| r.final_gap(reference)).collect()),
+        nodes_per_s: median(runs.iter().map(|r| r.nodes_per_s).collect()),
     })
 }
 
@@ -265,7 +271,7 @@ pub fn format_rows(rows: &[Row]) -> String {
             .map_or("-".to_string(), |x| format!("{x:.d$}"))
     };
     let mut out = format!(
-        "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>7} {:>6} {:>6} {:>6}\n",
+        "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>7} {:>6} {:>6} {:>6} {:>8}\n",
         "scenario",
         "gd",
         "seeds",
@@ -279,11 +285,12 @@ pub fn format_rows(rows: &[Row]) -> String {
         "pushes",
         "eff.f",
         "min.f",
-        "gap"
+        "gap",
+        "knodes/s"
     );
     for r in rows {
         out += &format!(
-            "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>7} {:>6} {:>6} {:>6}\n",
+            "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>7} {:>6} {:>6} {:>6} {:>8}\n",
             r.scenario,
             if r.gd { "on" } else { "off" },
             r.seeds,
@@ -298,6 +305,7 @@ pub fn format_rows(rows: &[Row]) -> String {
             f(r.final_efficiency, 2),
             f(r.min_efficiency, 2),
             f(r.final_gap, 3),
+            f(r.nodes_per_s.map(|n| n / 1e3), 1),
         );
     }
     out

@@ -60,6 +60,20 @@ impl ActionModel {
         pose.compose(&self.primitives[p.index()].mean)
     }
 
+    /// The predicted pose after each whole primitive at `pose`, indexed as
+    /// [`Primitive::ALL`] (Eq. 7 six times, the pose's rotation computed once).
+    pub fn predict_all(&self, pose: &Pose) -> [Pose; 6] {
+        let (s, c) = pose.theta.sin_cos();
+        std::array::from_fn(|k| {
+            let d = &self.primitives[Primitive::ALL[k].index()].mean;
+            Pose {
+                x: pose.x + c * d.dx - s * d.dy,
+                y: pose.y + s * d.dx + c * d.dy,
+                theta: pose.theta + d.dtheta,
+            }
+        })
+    }
+
     /// The predicted pose after a push of `fraction` of `p`'s full length at `pose`:
     /// `pose ∘ (fraction · μ(p))` (Eq. 7 for a shorter push).
     pub fn predict_fraction(&self, pose: &Pose, p: Primitive, fraction: f64) -> Pose {
@@ -135,6 +149,28 @@ mod tests {
         assert!((p.x - 0.5).abs() < 1e-12 && (p.y - 0.54).abs() < 1e-12);
         let r = model().predict(&Pose::new(0.5, 0.5, 0.0), Primitive::RotNeg);
         assert!((r.y - 0.48).abs() < 1e-12 && (r.theta + 0.14).abs() < 1e-12);
+    }
+
+    #[test]
+    fn predicting_all_six_is_predicting_each() {
+        let m = ActionModel::new(std::array::from_fn(|k| PrimitiveModel {
+            mean: Displacement {
+                dx: 0.01 * k as f64,
+                dy: -0.02 + 0.005 * k as f64,
+                dtheta: 0.1 * k as f64 - 0.2,
+            },
+            covariance: [[0.0; 3]; 3],
+            samples: 0,
+        }));
+        let at = Pose::new(0.3, 0.4, 2.5);
+        for (p, got) in Primitive::ALL.iter().zip(m.predict_all(&at)) {
+            let want = m.predict(&at, *p);
+            assert!(
+                (got.x - want.x).abs() + (got.y - want.y).abs() < 1e-15,
+                "{p:?}"
+            );
+            assert_eq!(got.theta, want.theta);
+        }
     }
 
     #[test]

@@ -6,7 +6,10 @@
 //! finely) stays on the table and clear of everything, and the pusher disk at the primitive's
 //! contact point is clear of every other object and obstacle from approach to release.
 
+mod sweep;
+
 use crate::metric::{planar_distance, within};
+use crate::narrow::Footprint;
 use crate::pose::Pose;
 use crate::primitive::Primitive;
 use crate::scene::Scene;
@@ -14,7 +17,8 @@ use crate::shape::{Collider, Shape, parry_pose};
 use crate::table::Table;
 use crate::tolerance::LENGTH_EPS;
 use parry2d::query::intersection_test;
-use parry2d::shape::{Ball, SharedShape};
+use parry2d::shape::SharedShape;
+use sweep::Sweep;
 
 /// Default pusher (end-effector) radius: 1 cm.
 pub const DEFAULT_PUSHER_RADIUS: f64 = 0.01;
@@ -50,12 +54,14 @@ pub enum Violation {
 
 struct Body {
     shape: Shape,
+    footprint: Footprint,
     collider: SharedShape,
     radius: f64,
     half_extents: [f64; 2],
 }
 
 struct Fixed {
+    footprint: Footprint,
     collider: SharedShape,
     pose: Pose,
     radius: f64,
@@ -66,7 +72,7 @@ pub struct Constraints {
     table: Table,
     bodies: Vec<Body>,
     obstacles: Vec<Fixed>,
-    pusher: SharedShape,
+    pusher: Footprint,
     pusher_radius: f64,
     clearance: f64,
 }
@@ -78,6 +84,7 @@ impl Constraints {
             .objects
             .iter()
             .map(|o| Body {
+                footprint: Footprint::new(&o.shape),
                 collider: o.shape.collider(0.0),
                 radius: o.shape.bounding_radius(),
                 half_extents: o.shape.half_extents(),
@@ -88,6 +95,7 @@ impl Constraints {
             .obstacles
             .iter()
             .map(|o| Fixed {
+                footprint: Footprint::new(&o.shape),
                 collider: o.shape.collider(0.0),
                 pose: o.pose,
                 radius: o.shape.bounding_radius(),
@@ -97,7 +105,7 @@ impl Constraints {
             table: scene.table,
             bodies,
             obstacles,
-            pusher: SharedShape::new(Ball::new(pusher_radius as f32)),
+            pusher: Footprint::disk(pusher_radius),
             pusher_radius,
             clearance: 0.0,
         }
@@ -193,13 +201,12 @@ impl Constraints {
     /// True when objects `i` at `pi` and `j` at `pj` overlap.
     pub fn objects_overlap(&self, i: usize, pi: &Pose, j: usize, pj: &Pose) -> bool {
         let (a, b) = (&self.bodies[i], &self.bodies[j]);
-        within(pi, pj, a.radius + b.radius) && intersects(pi, &a.collider, pj, &b.collider)
+        within(pi, pj, a.radius + b.radius) && a.footprint.overlaps(pi, &b.footprint, pj)
     }
 
     fn overlaps_obstacle(&self, i: usize, pi: &Pose, k: usize) -> bool {
         let (a, o) = (&self.bodies[i], &self.obstacles[k]);
-        within(pi, &o.pose, a.radius + o.radius)
-            && intersects(pi, &a.collider, &o.pose, &o.collider)
+        within(pi, &o.pose, a.radius + o.radius) && a.footprint.overlaps(pi, &o.footprint, &o.pose)
     }
 
     /// The first thing object `i` at `pose` overlaps, with the others at `poses`.
@@ -258,7 +265,10 @@ impl Constraints {
     /// approach to the end.
     pub fn push_valid(&self, poses: &[Pose], i: usize, primitive: Primitive, to: &Pose) -> bool {
         let from = poses[i];
-        if !self.pusher_clear(i, &from, primitive, poses) {
+        // Only what the object or its pusher can reach anywhere along the motion is checked
+        // at each step; the rest could never pass the bounding-disk test there.
+        let sweep = Sweep::new(self, poses, i, primitive, &from, to);
+        if !sweep.pusher_clear(self, &from, poses) {
             return false;
         }
         let travel =
@@ -266,7 +276,7 @@ impl Constraints {
         let steps = (travel / MOTION_RESOLUTION).ceil().max(1.0) as usize;
         (1..=steps).all(|s| {
             let p = from.lerp(to, s as f64 / steps as f64);
-            self.object_clear(i, &p, poses) && self.pusher_clear(i, &p, primitive, poses)
+            sweep.object_clear(self, i, &p, poses) && sweep.pusher_clear(self, &p, poses)
         }) && self.keeps_clearance(i, &from, to, poses)
     }
 
@@ -335,11 +345,10 @@ impl Constraints {
         let hits_object = poses.iter().enumerate().any(|(j, q)| {
             j != i
                 && within(&at, q, r + self.bodies[j].radius)
-                && intersects(&at, &self.pusher, q, &self.bodies[j].collider)
+                && self.pusher.overlaps(&at, &self.bodies[j].footprint, q)
         });
         let hits_obstacle = self.obstacles.iter().any(|o| {
-            within(&at, &o.pose, r + o.radius)
-                && intersects(&at, &self.pusher, &o.pose, &o.collider)
+            within(&at, &o.pose, r + o.radius) && self.pusher.overlaps(&at, &o.footprint, &o.pose)
         });
         !hits_object && !hits_obstacle
     }
@@ -424,13 +433,6 @@ impl Constraints {
     }
 }
 
-fn intersects(p1: &Pose, s1: &SharedShape, p2: &Pose, s2: &SharedShape) -> bool {
-    // Every pair of shapes built here (balls, cuboids, convex polygons) is supported; treat an
-    // unsupported pair as a collision, which is the safe answer.
-    intersection_test(&parry_pose(p1), s1.as_ref(), &parry_pose(p2), s2.as_ref())
-        .map_or(true, |hit| hit.intersecting)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -479,6 +481,56 @@ mod tests {
                 },
             ],
         }
+    }
+
+    /// [`Constraints::push_valid`] without the broad phase: every step against everything.
+    fn push_valid_everywhere(
+        c: &Constraints,
+        poses: &[Pose],
+        i: usize,
+        pr: Primitive,
+        to: &Pose,
+    ) -> bool {
+        let from = poses[i];
+        if !c.pusher_clear(i, &from, pr, poses) {
+            return false;
+        }
+        let travel =
+            planar_distance(&from, to) + c.bodies[i].radius * (to.theta - from.theta).abs();
+        let steps = (travel / MOTION_RESOLUTION).ceil().max(1.0) as usize;
+        (1..=steps).all(|s| {
+            let p = from.lerp(to, s as f64 / steps as f64);
+            c.object_clear(i, &p, poses) && c.pusher_clear(i, &p, pr, poses)
+        }) && c.keeps_clearance(i, &from, to, poses)
+    }
+
+    #[test]
+    fn the_broad_phase_never_changes_a_push_s_validity() {
+        let scene = scene();
+        let mut c = Constraints::new(&scene, DEFAULT_PUSHER_RADIUS);
+        c.set_clearance(0.005);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let mut seen = [0usize; 2];
+        for _ in 0..20_000 {
+            let poses: Vec<Pose> = (0..2)
+                .map(|_| Pose::new(rng.random(), rng.random(), rng.random_range(-4.0..4.0)))
+                .collect();
+            let i = rng.random_range(0..2);
+            let pr = Primitive::ALL[rng.random_range(0..6)];
+            let to = Pose::new(
+                poses[i].x + rng.random_range(-0.1..0.1),
+                poses[i].y + rng.random_range(-0.1..0.1),
+                poses[i].theta + rng.random_range(-0.5..0.5),
+            );
+            let want = push_valid_everywhere(&c, &poses, i, pr, &to);
+            assert_eq!(
+                c.push_valid(&poses, i, pr, &to),
+                want,
+                "{poses:?} {i} {pr:?} {to:?}"
+            );
+            seen[want as usize] += 1;
+        }
+        assert!(seen.iter().all(|&n| n > 2_000), "{seen:?}");
     }
 
     #[test]

@@ -21,6 +21,7 @@ pub mod estimate;
 pub mod fraction;
 pub mod kept_target;
 pub mod metric;
+mod narrow;
 pub mod nearest;
 pub mod objective;
 pub mod plan;

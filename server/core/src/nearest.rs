@@ -6,8 +6,9 @@
 //! (per object, `w_p·‖gap in x, y‖ + w_θ·gap in heading`, the heading's gap taken the short way
 //! round the circle), a true lower bound of ρ to anything in it, so the search is exact once
 //! the best bound left reaches the best distance found. In many dimensions (thirty objects are
-//! ninety) proving that can mean scanning most of the tree, so a query scans at most
-//! [`LEAF_BUDGET`] leaves, the most promising first, and returns the nearest among them: the
+//! ninety) proving that can mean scanning most of the tree, so a query does at most
+//! [`QUERY_WORK`] per-object terms of work, the most promising leaves first, and returns the
+//! nearest among those it scanned: the
 //! exact nearest on small scenes, and on large ones a near one, as approximate k-d trees do for
 //! sampling planners; either way a query costs the same however large the tree grows.
 //!
@@ -28,8 +29,11 @@ const LEAF: usize = 8;
 /// The largest share of a split cell's points one side may hold before the cell is rebuilt.
 const BALANCE: f64 = 0.8;
 
-/// Leaves a query scans at most.
-pub const LEAF_BUDGET: usize = 24;
+/// The work a query may do, in per-object terms of ρ: a point's distance costs one term per
+/// object, and so does a cell's bound. The query's own leaf is always scanned, then cells best
+/// first until the work is spent — about 700 distances or bounds for three objects, 70 for
+/// thirty.
+pub const QUERY_WORK: usize = 600;
 
 /// Smallest cell the balance rule rebuilds: below it, a chain is short anyway.
 const REBUILD_FROM: usize = 8 * LEAF;
@@ -87,7 +91,8 @@ pub struct NearestIndex {
     boxes: Vec<Span>,
     objects: usize,
     len: usize,
-    budget: usize,
+    /// The work a query may do ([`QUERY_WORK`]); `None`: unbounded, always exact.
+    work: Option<usize>,
 }
 
 impl Default for NearestIndex {
@@ -97,19 +102,22 @@ impl Default for NearestIndex {
 }
 
 impl NearestIndex {
-    /// An empty index whose queries scan at most [`LEAF_BUDGET`] leaves.
+    /// An empty index whose queries do at most [`QUERY_WORK`].
     pub fn new() -> Self {
-        Self::with_budget(LEAF_BUDGET)
-    }
-
-    /// An empty index whose queries scan at most `leaves` leaves (`usize::MAX`: always exact).
-    pub fn with_budget(leaves: usize) -> Self {
         NearestIndex {
             cells: vec![Cell::Leaf(Vec::new())],
             boxes: Vec::new(),
             objects: 0,
             len: 0,
-            budget: leaves.max(1),
+            work: Some(QUERY_WORK),
+        }
+    }
+
+    /// An empty index whose queries always find the exact nearest, however long it takes.
+    pub fn exact() -> Self {
+        NearestIndex {
+            work: None,
+            ..Self::new()
         }
     }
 
@@ -164,7 +172,7 @@ impl NearestIndex {
         }
     }
 
-    /// The nearest configuration to `q` under `metric` found within the leaf budget, and its
+    /// The nearest configuration to `q` under `metric` found within the query's work, and its
     /// distance; `config(k)` gives configuration `k`. `None` when empty.
     pub fn nearest<'a>(
         &self,
@@ -176,34 +184,68 @@ impl NearestIndex {
             return None;
         }
         let coords: Vec<[f64; 3]> = q.iter().map(|p| [p.x, p.y, wrap_angle(p.theta)]).collect();
-        let mut best = (usize::MAX, f64::INFINITY);
-        let mut leaves = self.budget;
+        let mut search = Query {
+            q,
+            metric,
+            best: (usize::MAX, f64::INFINITY),
+            work: self.work.unwrap_or(usize::MAX),
+        };
+        // The query's own leaf first, found by the split planes alone: a candidate to prune
+        // by before any bound is computed.
+        let home = self.leaf_of(q);
+        self.scan(home, &mut search, &config);
         let mut open = BinaryHeap::with_capacity(64);
         open.push(Reverse((Bound(self.bound(0, &coords, metric)), 0u32)));
         while let Some(Reverse((Bound(bound), cell))) = open.pop() {
-            if bound >= best.1 || leaves == 0 {
+            if bound >= search.best.1 || search.work == 0 {
                 break;
             }
             match &self.cells[cell as usize] {
-                Cell::Leaf(ids) => {
-                    leaves -= 1;
-                    for &id in ids {
-                        if let Some(d) = distance_below(metric, config(id as usize), q, best.1) {
-                            best = (id as usize, d);
-                        }
-                    }
-                }
+                Cell::Leaf(_) if cell == home => {}
+                Cell::Leaf(_) => self.scan(cell, &mut search, &config),
                 Cell::Split { below, above, .. } => {
                     for child in [*below, *above] {
+                        search.work = search.work.saturating_sub(self.objects);
                         let b = self.bound(child, &coords, metric);
-                        if b < best.1 {
+                        if b < search.best.1 {
                             open.push(Reverse((Bound(b), child)));
                         }
                     }
                 }
             }
         }
+        let best = search.best;
         (best.0 != usize::MAX).then_some(best)
+    }
+
+    /// The leaf whose cell holds `q`.
+    fn leaf_of(&self, q: &[Pose]) -> u32 {
+        let mut at = 0u32;
+        while let Cell::Split {
+            axis,
+            at: split,
+            below,
+            above,
+            ..
+        } = &self.cells[at as usize]
+        {
+            at = if axis.of(q) < *split { *below } else { *above };
+        }
+        at
+    }
+
+    /// Takes the nearest point of leaf `cell` into the search's best.
+    fn scan<'a>(&self, cell: u32, search: &mut Query, config: &impl Fn(usize) -> &'a [Pose]) {
+        let Cell::Leaf(ids) = &self.cells[cell as usize] else {
+            return;
+        };
+        search.work = search.work.saturating_sub(self.objects * ids.len());
+        for &id in ids {
+            let limit = search.best.1;
+            if let Some(d) = distance_below(search.metric, config(id as usize), search.q, limit) {
+                search.best = (id as usize, d);
+            }
+        }
     }
 
     /// ρ from the query's coordinates to cell `cell`'s box: no point in it is nearer.
@@ -327,6 +369,14 @@ impl NearestIndex {
         self.cells[cell as usize] = self.build(ids, metric, config);
         cell
     }
+}
+
+/// One query: what it asks, the best point so far and the work left.
+struct Query<'q> {
+    q: &'q [Pose],
+    metric: &'q Metric,
+    best: (usize, f64),
+    work: usize,
 }
 
 /// A cell's bound, ordered for the heap (bounds are never NaN).
@@ -476,7 +526,7 @@ mod tests {
         let m = metric();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let points: Vec<Vec<Pose>> = (0..3000).map(|_| random_config(&mut rng)).collect();
-        let mut index = NearestIndex::with_budget(usize::MAX);
+        let mut index = NearestIndex::exact();
         for id in 0..points.len() {
             index.insert(id, &m, |k| &points[k]);
         }
@@ -504,7 +554,7 @@ mod tests {
             }
             points.push(at.clone());
         }
-        let mut index = NearestIndex::with_budget(usize::MAX);
+        let mut index = NearestIndex::exact();
         for id in 0..points.len() {
             index.insert(id, &m, |k| &points[k]);
         }
@@ -526,7 +576,7 @@ mod tests {
                 vec![Pose::new(0.5, 0.5, 0.0), box_at, box_at]
             })
             .collect();
-        let mut index = NearestIndex::with_budget(usize::MAX);
+        let mut index = NearestIndex::exact();
         for id in 0..points.len() {
             index.insert(id, &m, |k| &points[k]);
         }
@@ -544,7 +594,7 @@ mod tests {
     }
 
     #[test]
-    fn within_the_leaf_budget_best_first_finds_the_exact_nearest_on_a_small_scene() {
+    fn within_its_work_best_first_finds_the_exact_nearest_on_a_small_scene() {
         let m = metric();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let points: Vec<Vec<Pose>> = (0..20_000).map(|_| random_config(&mut rng)).collect();

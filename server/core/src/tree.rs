@@ -65,6 +65,16 @@ pub struct Tree {
     nodes: Vec<Node>,
     index: NearestIndex,
     metric: Metric,
+    focus: Option<Focus>,
+}
+
+/// A configuration the tree keeps its exact nearest node to as it grows — the DIRECTGD state
+/// most RRT samples are (Fig. 4) — so the query asked most often costs one comparison per new
+/// node, not a search.
+struct Focus {
+    config: Vec<Pose>,
+    nearest: usize,
+    distance: f64,
 }
 
 impl Tree {
@@ -76,6 +86,7 @@ impl Tree {
             nodes: Vec::with_capacity(1024),
             index: NearestIndex::new(),
             metric,
+            focus: None,
         };
         tree.push(
             root,
@@ -130,8 +141,26 @@ impl Tree {
         )
     }
 
-    /// The node nearest to `q` under ρ, and its distance.
+    /// Keeps the exact nearest node to `q` from now on (replacing any earlier focus); found
+    /// by one scan of the nodes now.
+    pub fn focus(&mut self, q: &[Pose]) {
+        let (nearest, distance) = (0..self.len())
+            .map(|k| (k, self.metric.distance(self.config(k), q)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .expect("a tree always holds its root");
+        self.focus = Some(Focus {
+            config: q.to_vec(),
+            nearest,
+            distance,
+        });
+    }
+
+    /// The node nearest to `q` under ρ, and its distance: exact for the focus, else found
+    /// within the index's work per query (see [`NearestIndex`]).
     pub fn nearest(&self, q: &[Pose]) -> (usize, f64) {
+        if let Some(f) = self.focus.as_ref().filter(|f| f.config == q) {
+            return (f.nearest, f.distance);
+        }
         self.index
             .nearest(q, &self.metric, |k| self.config(k))
             .expect("a tree always holds its root")
@@ -156,6 +185,56 @@ impl Tree {
         let (poses, objects) = (&self.poses, self.objects);
         self.index
             .insert(id, &self.metric, |k| &poses[k * objects..(k + 1) * objects]);
+        if let Some(f) = &mut self.focus {
+            let d = self.metric.distance(config, &f.config);
+            if d < f.distance {
+                (f.nearest, f.distance) = (id, d);
+            }
+        }
         id
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Object, Scene};
+    use crate::shape::Shape;
+    use crate::table::Table;
+
+    #[test]
+    fn the_focus_is_the_exact_nearest_node_as_the_tree_grows() {
+        let scene = Scene {
+            table: Table {
+                x_min: 0.0,
+                x_max: 1.0,
+                y_min: 0.0,
+                y_max: 1.0,
+            },
+            objects: vec![Object {
+                id: "d".into(),
+                class: "d".into(),
+                shape: Shape::Disk { radius: 0.05 },
+            }],
+            obstacles: vec![],
+        };
+        let metric = Metric::new(&scene, 1.0, 40.0);
+        let mut tree = Tree::new(&[Pose::new(0.1, 0.1, 0.0)], 0.0, metric);
+        let push = Action::whole(0, Primitive::PushPosX);
+        let a = tree.add_child(0, push, Pose::new(0.3, 0.1, 0.0), 0.0);
+        let target = [Pose::new(0.9, 0.1, 0.0)];
+        tree.focus(&target);
+        assert_eq!(tree.nearest(&target).0, a, "found by the scan");
+        let b = tree.add_child(a, push, Pose::new(0.5, 0.1, 0.0), 0.0);
+        let (near, d) = tree.nearest(&target);
+        assert_eq!(near, b, "kept as the tree grows");
+        assert!((d - 0.4).abs() < 1e-12);
+        tree.add_child(0, push, Pose::new(0.1, 0.4, 0.0), 0.0);
+        assert_eq!(tree.nearest(&target).0, b, "a farther node leaves it");
+        assert_eq!(
+            tree.nearest(&[Pose::new(0.1, 0.5, 0.0)]).0,
+            3,
+            "other queries search"
+        );
     }
 }

@@ -23,7 +23,9 @@ const HOPS_PER_OBJECT: usize = 4;
 /// find must still be connected and stream out within the budget.
 const HOP_SHARE: f64 = 0.3;
 
-/// Tree nodes between two extractions of the best plan outside DIRECTGD rounds.
+/// Fewest tree nodes between two extractions of the best plan outside DIRECTGD rounds. An
+/// extraction shortcuts the plan, whose work grows as the square of its pushes, so a deeper best
+/// node waits longer: [`Search::extract_interval`].
 const EXTRACT_EVERY: usize = 64;
 
 /// The state of one tree search.
@@ -69,9 +71,13 @@ impl<'a> Search<'a> {
         let gd_target_cost = gd_target
             .as_deref()
             .map_or(f64::INFINITY, |t| problem.objective.cost(t));
+        let mut tree = Tree::new(start, cost, metric);
+        if let Some(t) = &gd_target {
+            tree.focus(t);
+        }
         Search {
             problem,
-            tree: Tree::new(start, cost, metric),
+            tree,
             options,
             termination,
             observer,
@@ -217,6 +223,7 @@ impl<'a> Search<'a> {
         let found_cost = self.problem.objective.cost(&found);
         let new_target = found_cost < self.gd_target_cost - self.switch_margin();
         if new_target {
+            self.tree.focus(&found);
             self.gd_target = Some(found);
             self.gd_target_cost = found_cost;
         }
@@ -309,9 +316,9 @@ impl<'a> Search<'a> {
         let mut candidates = Vec::with_capacity(config.len() * 6);
         for i in 0..config.len() {
             let now = metric.object(i, &config[i], &sample[i]);
-            for &primitive in &Primitive::ALL {
+            let ends = self.problem.models[i].predict_all(&config[i]);
+            for (&primitive, to) in Primitive::ALL.iter().zip(ends) {
                 let action = Action::whole(i, primitive);
-                let to = self.problem.predict(config, action);
                 let gain = now - metric.object(i, &to, &sample[i]);
                 if gain > COST_EPS {
                     candidates.push((gain, action, to));
@@ -433,8 +440,16 @@ impl<'a> Search<'a> {
         self.observer.improved(&self.kept, &self.stats());
     }
 
+    /// Nodes between extractions: [`EXTRACT_EVERY`], or depth²/8 for a best node `depth` pushes
+    /// deep, so shortcutting a long plan stays a small share of the tree's work (a count of
+    /// nodes, not a clock, so a node-capped run stays reproducible).
+    fn extract_interval(&self) -> usize {
+        let depth = self.tree.node(self.best).depth as usize;
+        EXTRACT_EVERY.max(depth * depth / 8)
+    }
+
     fn maybe_progress(&mut self) {
-        if self.tree.len() >= self.extracted_at + EXTRACT_EVERY {
+        if self.tree.len() >= self.extracted_at + self.extract_interval() {
             self.refresh_kept();
         }
         self.maybe_emit();

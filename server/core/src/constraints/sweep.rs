@@ -1,0 +1,125 @@
+//! The broad phase of one push: before the motion is checked step by step, the objects and
+//! obstacles the pushed object or its pusher could touch anywhere along it — those whose
+//! bounding disk comes within reach of the straight way the object's centre takes — and whether
+//! the object's bounding disk stays on the table the whole way. Every step then tests only
+//! those, with the same tests as [`Constraints::object_clear`] and
+//! [`Constraints::pusher_clear`]: a body left out fails their bounding-disk test at every step,
+//! so the answer is the same, found without touching the rest of the table.
+
+use super::Constraints;
+use crate::pose::Pose;
+use crate::primitive::Primitive;
+
+/// What one push from `from` to `to` can reach.
+pub(super) struct Sweep {
+    /// Other objects within reach, by index.
+    objects: Vec<usize>,
+    /// Obstacles within reach, by index.
+    obstacles: Vec<usize>,
+    /// The object's bounding disk is on the table at both ends, so at every step between.
+    on_table: bool,
+    /// Where the pusher touches the object, in the object's frame.
+    contact: [f64; 2],
+}
+
+impl Sweep {
+    /// The sweep of object `i` pushed by `primitive` from `from` to `to`, the others at `poses`.
+    pub(super) fn new(
+        c: &Constraints,
+        poses: &[Pose],
+        i: usize,
+        primitive: Primitive,
+        from: &Pose,
+        to: &Pose,
+    ) -> Sweep {
+        let body = &c.bodies[i];
+        let contact = primitive.pusher_centre(&body.shape, c.pusher_radius);
+        let pusher_reach = contact[0].hypot(contact[1]) + c.pusher_radius;
+        let reach = body.radius.max(pusher_reach);
+        let near = |q: &Pose, radius: f64| segment_distance(from, to, q) < reach + radius;
+        let objects = (0..poses.len())
+            .filter(|&j| j != i && near(&poses[j], c.bodies[j].radius))
+            .collect();
+        let obstacles = (0..c.obstacles.len())
+            .filter(|&k| near(&c.obstacles[k].pose, c.obstacles[k].radius))
+            .collect();
+        let t = &c.table;
+        let r = body.radius;
+        let disk_on = |p: &Pose| {
+            p.x - r >= t.x_min && p.x + r <= t.x_max && p.y - r >= t.y_min && p.y + r <= t.y_max
+        };
+        Sweep {
+            objects,
+            obstacles,
+            on_table: disk_on(from) && disk_on(to),
+            contact,
+        }
+    }
+
+    /// [`Constraints::object_clear`] for object `i` at `pose`, a point of the motion.
+    pub(super) fn object_clear(
+        &self,
+        c: &Constraints,
+        i: usize,
+        pose: &Pose,
+        poses: &[Pose],
+    ) -> bool {
+        (self.on_table || c.on_table(i, pose))
+            && self
+                .objects
+                .iter()
+                .all(|&j| !c.objects_overlap(i, pose, j, &poses[j]))
+            && self
+                .obstacles
+                .iter()
+                .all(|&k| !c.overlaps_obstacle(i, pose, k))
+    }
+
+    /// [`Constraints::pusher_clear`] for object `i` at `pose`, a point of the motion.
+    pub(super) fn pusher_clear(&self, c: &Constraints, pose: &Pose, poses: &[Pose]) -> bool {
+        if self.objects.is_empty() && self.obstacles.is_empty() {
+            return true;
+        }
+        let [x, y] = pose.to_world(self.contact);
+        let at = Pose::new(x, y, 0.0);
+        let r = c.pusher_radius;
+        let hits_object = self.objects.iter().any(|&j| {
+            let q = &poses[j];
+            crate::metric::within(&at, q, r + c.bodies[j].radius)
+                && c.pusher.overlaps(&at, &c.bodies[j].footprint, q)
+        });
+        let hits_obstacle = self.obstacles.iter().any(|&k| {
+            let o = &c.obstacles[k];
+            crate::metric::within(&at, &o.pose, r + o.radius)
+                && c.pusher.overlaps(&at, &o.footprint, &o.pose)
+        });
+        !hits_object && !hits_obstacle
+    }
+}
+
+/// The distance from `p`'s position to the segment between the positions of `a` and `b`.
+fn segment_distance(a: &Pose, b: &Pose, p: &Pose) -> f64 {
+    let (ux, uy) = (b.x - a.x, b.y - a.y);
+    let (wx, wy) = (p.x - a.x, p.y - a.y);
+    let len2 = ux * ux + uy * uy;
+    let t = if len2 > 0.0 {
+        ((wx * ux + wy * uy) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (wx - t * ux).hypot(wy - t * uy)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_distance_to_a_segment_is_to_its_nearest_point() {
+        let (a, b) = (Pose::new(0.0, 0.0, 0.0), Pose::new(1.0, 0.0, 0.0));
+        assert!((segment_distance(&a, &b, &Pose::new(0.5, 0.3, 0.0)) - 0.3).abs() < 1e-12);
+        assert!((segment_distance(&a, &b, &Pose::new(-0.3, 0.4, 0.0)) - 0.5).abs() < 1e-12);
+        assert!((segment_distance(&a, &b, &Pose::new(1.3, -0.4, 0.0)) - 0.5).abs() < 1e-12);
+        assert!((segment_distance(&a, &a, &Pose::new(0.3, 0.4, 0.0)) - 0.5).abs() < 1e-12);
+    }
+}
