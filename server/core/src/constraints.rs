@@ -9,7 +9,7 @@
 mod sweep;
 
 use crate::metric::{planar_distance, within};
-use crate::narrow::Footprint;
+use crate::narrow::{Footprint, Placed};
 use crate::pose::Pose;
 use crate::primitive::Primitive;
 use crate::scene::Scene;
@@ -62,6 +62,7 @@ struct Body {
 
 struct Fixed {
     footprint: Footprint,
+    placed: Placed,
     collider: SharedShape,
     pose: Pose,
     radius: f64,
@@ -96,6 +97,7 @@ impl Constraints {
             .iter()
             .map(|o| Fixed {
                 footprint: Footprint::new(&o.shape),
+                placed: Placed::new(&o.pose),
                 collider: o.shape.collider(0.0),
                 pose: o.pose,
                 radius: o.shape.bounding_radius(),
@@ -206,7 +208,9 @@ impl Constraints {
 
     fn overlaps_obstacle(&self, i: usize, pi: &Pose, k: usize) -> bool {
         let (a, o) = (&self.bodies[i], &self.obstacles[k]);
-        within(pi, &o.pose, a.radius + o.radius) && a.footprint.overlaps(pi, &o.footprint, &o.pose)
+        within(pi, &o.pose, a.radius + o.radius)
+            && a.footprint
+                .overlaps_placed(&Placed::new(pi), &o.footprint, &o.placed)
     }
 
     /// The first thing object `i` at `pose` overlaps, with the others at `poses`.
@@ -268,16 +272,27 @@ impl Constraints {
         // Only what the object or its pusher can reach anywhere along the motion is checked
         // at each step; the rest could never pass the bounding-disk test there.
         let sweep = Sweep::new(self, poses, i, primitive, &from, to);
-        if !sweep.pusher_clear(self, &from, poses) {
+        if !sweep.pusher_clear(self, &Placed::new(&from), poses) {
             return false;
         }
         let travel =
             planar_distance(&from, to) + self.bodies[i].radius * (to.theta - from.theta).abs();
         let steps = (travel / MOTION_RESOLUTION).ceil().max(1.0) as usize;
-        (1..=steps).all(|s| {
+        // The heading turns by the same angle each step: its sine and cosine follow by one
+        // rotation a step rather than a fresh sin_cos.
+        let (step_sin, step_cos) = ((to.theta - from.theta) / steps as f64).sin_cos();
+        let (mut sin, mut cos) = from.theta.sin_cos();
+        for s in 1..=steps {
+            (sin, cos) = (
+                sin * step_cos + cos * step_sin,
+                cos * step_cos - sin * step_sin,
+            );
             let p = from.lerp(to, s as f64 / steps as f64);
-            sweep.object_clear(self, i, &p, poses) && sweep.pusher_clear(self, &p, poses)
-        }) && self.keeps_clearance(i, &from, to, poses)
+            if !sweep.clear_at(self, i, &p, &Placed::turned(&p, sin, cos), poses) {
+                return false;
+            }
+        }
+        self.keeps_clearance(i, &from, to, poses)
     }
 
     /// True when object `i`, moved from `from` to `to`, ends at least the clearance from the

@@ -23,6 +23,64 @@ enum Form {
     General,
 }
 
+/// A pose with its rotation computed: a footprint placed for any number of overlap tests.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Placed {
+    x: f64,
+    y: f64,
+    sin: f64,
+    cos: f64,
+}
+
+impl Placed {
+    /// `pose`, its heading's sine and cosine computed once.
+    #[inline]
+    pub(crate) fn new(pose: &Pose) -> Self {
+        let (sin, cos) = pose.theta.sin_cos();
+        Placed {
+            x: pose.x,
+            y: pose.y,
+            sin,
+            cos,
+        }
+    }
+
+    /// A point at (`x`, `y`) with no turn (a disk's centre, whose heading is immaterial).
+    #[inline]
+    pub(crate) fn upright(x: f64, y: f64) -> Self {
+        Placed {
+            x,
+            y,
+            sin: 0.0,
+            cos: 1.0,
+        }
+    }
+
+    /// `pose` with its heading's sine and cosine given (kept by the caller along a turn).
+    #[inline]
+    pub(crate) fn turned(pose: &Pose, sin: f64, cos: f64) -> Self {
+        Placed {
+            x: pose.x,
+            y: pose.y,
+            sin,
+            cos,
+        }
+    }
+
+    /// A point given in this pose's own frame, in the table frame.
+    #[inline]
+    pub(crate) fn to_world(&self, local: [f64; 2]) -> [f64; 2] {
+        [
+            self.x + self.cos * local[0] - self.sin * local[1],
+            self.y + self.sin * local[0] + self.cos * local[1],
+        ]
+    }
+
+    fn pose(&self) -> Pose {
+        Pose::new(self.x, self.y, self.sin.atan2(self.cos))
+    }
+}
+
 impl Footprint {
     /// The footprint of `shape`.
     pub(crate) fn new(shape: &Shape) -> Self {
@@ -48,6 +106,12 @@ impl Footprint {
     /// True when this footprint at `p` and `other` at `q` overlap.
     #[inline]
     pub(crate) fn overlaps(&self, p: &Pose, other: &Footprint, q: &Pose) -> bool {
+        self.overlaps_placed(&Placed::new(p), other, &Placed::new(q))
+    }
+
+    /// [`Footprint::overlaps`] for footprints already placed.
+    #[inline]
+    pub(crate) fn overlaps_placed(&self, p: &Placed, other: &Footprint, q: &Placed) -> bool {
         match (self.form, other.form) {
             (Form::Disk { radius: a }, Form::Disk { radius: b }) => {
                 let (dx, dy) = (p.x - q.x, p.y - q.y);
@@ -58,7 +122,7 @@ impl Footprint {
             (Form::Box { hx: ax, hy: ay }, Form::Box { hx: bx, hy: by }) => {
                 box_box(p, [ax, ay], q, [bx, by])
             }
-            _ => general(p, &self.collider, q, &other.collider),
+            _ => general(&p.pose(), &self.collider, &q.pose(), &other.collider),
         }
     }
 }
@@ -66,8 +130,8 @@ impl Footprint {
 /// A disk of `radius` at `c` against a box of half extents `hx`, `hy` at `b`: the box's
 /// nearest point to the centre is closer than the radius.
 #[inline]
-fn disk_box(c: &Pose, radius: f64, b: &Pose, hx: f64, hy: f64) -> bool {
-    let (s, co) = b.theta.sin_cos();
+fn disk_box(c: &Placed, radius: f64, b: &Placed, hx: f64, hy: f64) -> bool {
+    let (s, co) = (b.sin, b.cos);
     let (dx, dy) = (c.x - b.x, c.y - b.y);
     let (lx, ly) = (co * dx + s * dy, -s * dx + co * dy);
     let ex = (lx.abs() - hx).max(0.0);
@@ -78,9 +142,9 @@ fn disk_box(c: &Pose, radius: f64, b: &Pose, hx: f64, hy: f64) -> bool {
 /// Two boxes (half extents `ha` at `a`, `hb` at `b`) overlap unless one of their four edge
 /// normals separates them.
 #[inline]
-fn box_box(a: &Pose, ha: [f64; 2], b: &Pose, hb: [f64; 2]) -> bool {
-    let (sa, ca) = a.theta.sin_cos();
-    let (sb, cb) = b.theta.sin_cos();
+fn box_box(a: &Placed, ha: [f64; 2], b: &Placed, hb: [f64; 2]) -> bool {
+    let (sa, ca) = (a.sin, a.cos);
+    let (sb, cb) = (b.sin, b.cos);
     let axes = [[ca, sa], [-sa, ca], [cb, sb], [-sb, cb]];
     let t = [b.x - a.x, b.y - a.y];
     let dot = |u: [f64; 2], v: [f64; 2]| u[0] * v[0] + u[1] * v[1];

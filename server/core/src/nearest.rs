@@ -30,10 +30,13 @@ const LEAF: usize = 8;
 const BALANCE: f64 = 0.8;
 
 /// The work a query may do, in per-object terms of ρ: a point's distance costs one term per
-/// object, and so does a cell's bound. The query's own leaf is always scanned, then cells best
-/// first until the work is spent — about 700 distances or bounds for three objects, 70 for
-/// thirty.
+/// object and one more, a cell's bound one per object and [`CELL_COST`] more for the heap. The
+/// query's own leaf is always scanned, then cells best first until the work is spent — about
+/// 85 cells for one object, 20 for thirty.
 pub const QUERY_WORK: usize = 600;
+
+/// What visiting a cell costs beyond its per-object terms (the heap's push and pop), in terms.
+const CELL_COST: usize = 6;
 
 /// Smallest cell the balance rule rebuilds: below it, a chain is short anyway.
 const REBUILD_FROM: usize = 8 * LEAF;
@@ -205,7 +208,7 @@ impl NearestIndex {
                 Cell::Leaf(_) => self.scan(cell, &mut search, &config),
                 Cell::Split { below, above, .. } => {
                     for child in [*below, *above] {
-                        search.work = search.work.saturating_sub(self.objects);
+                        search.work = search.work.saturating_sub(self.objects + CELL_COST);
                         let b = self.bound(child, &coords, metric);
                         if b < search.best.1 {
                             open.push(Reverse((Bound(b), child)));
@@ -239,7 +242,7 @@ impl NearestIndex {
         let Cell::Leaf(ids) = &self.cells[cell as usize] else {
             return;
         };
-        search.work = search.work.saturating_sub(self.objects * ids.len());
+        search.work = search.work.saturating_sub((self.objects + 1) * ids.len());
         for &id in ids {
             let limit = search.best.1;
             if let Some(d) = distance_below(search.metric, config(id as usize), search.q, limit) {
@@ -594,7 +597,7 @@ mod tests {
     }
 
     #[test]
-    fn within_its_work_best_first_finds_the_exact_nearest_on_a_small_scene() {
+    fn within_its_work_best_first_mostly_finds_the_nearest_and_never_far_off() {
         let m = metric();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let points: Vec<Vec<Pose>> = (0..20_000).map(|_| random_config(&mut rng)).collect();
@@ -603,16 +606,24 @@ mod tests {
             index.insert(id, &m, |k| &points[k]);
         }
         let queries = 300;
-        let exact = (0..queries)
-            .filter(|_| {
-                let q = random_config(&mut rng);
-                let (_, d) = index.nearest(&q, &m, |k| &points[k]).unwrap();
-                let want = linear_nearest(&points, &m, &q);
-                assert!(d >= want - 1e-12, "nothing is nearer than the nearest");
-                d - want < 1e-12
-            })
-            .count();
-        assert!(exact * 100 >= queries * 95, "{exact} of {queries} exact");
+        let mut exact = 0;
+        let (mut worst, mut total): (f64, f64) = (1.0, 0.0);
+        for _ in 0..queries {
+            let q = random_config(&mut rng);
+            let (_, d) = index.nearest(&q, &m, |k| &points[k]).unwrap();
+            let want = linear_nearest(&points, &m, &q);
+            assert!(d >= want - 1e-12, "nothing is nearer than the nearest");
+            exact += usize::from(d - want < 1e-12);
+            worst = worst.max(d / want);
+            total += d / want;
+        }
+        assert!(exact * 4 >= queries * 3, "{exact} of {queries} exact");
+        let mean = total / queries as f64;
+        assert!(
+            mean < 1.03,
+            "answers are {mean} times the nearest on average"
+        );
+        assert!(worst < 1.6, "the worst answer is {worst} times the nearest");
     }
 
     #[test]

@@ -7,13 +7,15 @@
 //! so the answer is the same, found without touching the rest of the table.
 
 use super::Constraints;
+use crate::metric::within;
+use crate::narrow::Placed;
 use crate::pose::Pose;
 use crate::primitive::Primitive;
 
 /// What one push from `from` to `to` can reach.
 pub(super) struct Sweep {
-    /// Other objects within reach, by index.
-    objects: Vec<usize>,
+    /// Other objects within reach, by index, placed where they stand.
+    objects: Vec<(usize, Placed)>,
     /// Obstacles within reach, by index.
     obstacles: Vec<usize>,
     /// The object's bounding disk is on the table at both ends, so at every step between.
@@ -39,6 +41,7 @@ impl Sweep {
         let near = |q: &Pose, radius: f64| segment_distance(from, to, q) < reach + radius;
         let objects = (0..poses.len())
             .filter(|&j| j != i && near(&poses[j], c.bodies[j].radius))
+            .map(|j| (j, Placed::new(&poses[j])))
             .collect();
         let obstacles = (0..c.obstacles.len())
             .filter(|&k| near(&c.obstacles[k].pose, c.obstacles[k].radius))
@@ -56,42 +59,64 @@ impl Sweep {
         }
     }
 
-    /// [`Constraints::object_clear`] for object `i` at `pose`, a point of the motion.
-    pub(super) fn object_clear(
+    /// [`Constraints::object_clear`] and [`Constraints::pusher_clear`] for object `i` at
+    /// `pose`, a point of the motion: its footprint on the table and clear, and the pusher
+    /// touching it clear.
+    /// `me` is `pose` placed.
+    pub(super) fn clear_at(
         &self,
         c: &Constraints,
         i: usize,
         pose: &Pose,
+        me: &Placed,
         poses: &[Pose],
     ) -> bool {
-        (self.on_table || c.on_table(i, pose))
-            && self
-                .objects
-                .iter()
-                .all(|&j| !c.objects_overlap(i, pose, j, &poses[j]))
-            && self
-                .obstacles
-                .iter()
-                .all(|&k| !c.overlaps_obstacle(i, pose, k))
-    }
-
-    /// [`Constraints::pusher_clear`] for object `i` at `pose`, a point of the motion.
-    pub(super) fn pusher_clear(&self, c: &Constraints, pose: &Pose, poses: &[Pose]) -> bool {
+        if !(self.on_table || c.on_table(i, pose)) {
+            return false;
+        }
         if self.objects.is_empty() && self.obstacles.is_empty() {
             return true;
         }
-        let [x, y] = pose.to_world(self.contact);
-        let at = Pose::new(x, y, 0.0);
+        self.object_clear(c, i, pose, me, poses) && self.pusher_clear(c, me, poses)
+    }
+
+    fn object_clear(
+        &self,
+        c: &Constraints,
+        i: usize,
+        pose: &Pose,
+        me: &Placed,
+        poses: &[Pose],
+    ) -> bool {
+        let body = &c.bodies[i];
+        self.objects.iter().all(|(j, placed)| {
+            let other = &c.bodies[*j];
+            !(within(pose, &poses[*j], body.radius + other.radius)
+                && body.footprint.overlaps_placed(me, &other.footprint, placed))
+        }) && self.obstacles.iter().all(|&k| {
+            let o = &c.obstacles[k];
+            !(within(pose, &o.pose, body.radius + o.radius)
+                && body.footprint.overlaps_placed(me, &o.footprint, &o.placed))
+        })
+    }
+
+    /// [`Constraints::pusher_clear`] for the object placed at `me`, a point of the motion.
+    pub(super) fn pusher_clear(&self, c: &Constraints, me: &Placed, poses: &[Pose]) -> bool {
+        if self.objects.is_empty() && self.obstacles.is_empty() {
+            return true;
+        }
+        let [x, y] = me.to_world(self.contact);
+        let (at, tip) = (Pose::new(x, y, 0.0), Placed::upright(x, y));
         let r = c.pusher_radius;
-        let hits_object = self.objects.iter().any(|&j| {
-            let q = &poses[j];
-            crate::metric::within(&at, q, r + c.bodies[j].radius)
-                && c.pusher.overlaps(&at, &c.bodies[j].footprint, q)
+        let hits_object = self.objects.iter().any(|(j, placed)| {
+            within(&at, &poses[*j], r + c.bodies[*j].radius)
+                && c.pusher
+                    .overlaps_placed(&tip, &c.bodies[*j].footprint, placed)
         });
         let hits_obstacle = self.obstacles.iter().any(|&k| {
             let o = &c.obstacles[k];
-            crate::metric::within(&at, &o.pose, r + o.radius)
-                && c.pusher.overlaps(&at, &o.footprint, &o.pose)
+            within(&at, &o.pose, r + o.radius)
+                && c.pusher.overlaps_placed(&tip, &o.footprint, &o.placed)
         });
         !hits_object && !hits_obstacle
     }

@@ -23,6 +23,13 @@ const HOPS_PER_OBJECT: usize = 4;
 /// find must still be connected and stream out within the budget.
 const HOP_SHARE: f64 = 0.3;
 
+/// How far DIRECTGD rounds that find nothing back off: after each round that neither lowers the
+/// best node nor finds a better minimum, the tree grows twice as many nodes before the next,
+/// up to this many times the options' period. In a trap, descent and connect push against the
+/// same wall every round; the RRT's own samples are what find the way out, so they get the
+/// time. A round that helps brings the period back.
+const GD_BACKOFF: usize = 32;
+
 /// Fewest tree nodes between two extractions of the best plan outside DIRECTGD rounds. An
 /// extraction shortcuts the plan, whose work grows as the square of its pushes, so a deeper best
 /// node waits longer: [`Search::extract_interval`].
@@ -48,6 +55,10 @@ pub(crate) struct Search<'a> {
     dirty: bool,
     extracted_at: usize,
     last_progress: Instant,
+    /// Iterations between DIRECTGD rounds now ([`GD_BACKOFF`]).
+    gd_every: usize,
+    /// The iteration of the next DIRECTGD round.
+    next_gd: usize,
 }
 
 impl<'a> Search<'a> {
@@ -94,6 +105,8 @@ impl<'a> Search<'a> {
             dirty: false,
             extracted_at: 0,
             last_progress: now,
+            gd_every: options.gd_period.max(1),
+            next_gd: 0,
         }
     }
 
@@ -101,12 +114,8 @@ impl<'a> Search<'a> {
     /// best plan (shortcut if enabled).
     pub(crate) fn run(&mut self) -> (StopReason, Plan) {
         while !self.should_stop() {
-            if self.options.gradient_descent
-                && self
-                    .iterations
-                    .is_multiple_of(self.options.gd_period.max(1))
-            {
-                self.gd_round();
+            if self.options.gradient_descent && self.iterations >= self.next_gd {
+                self.paced_gd_round();
             }
             if self.should_stop() {
                 break;
@@ -185,6 +194,23 @@ impl<'a> Search<'a> {
             });
         }
         self.stop.is_some()
+    }
+
+    /// A DIRECTGD round, and when the next is due: the options' period after a round that
+    /// lowered the best node or found a better minimum, else twice the last, up to
+    /// [`GD_BACKOFF`] periods.
+    fn paced_gd_round(&mut self) {
+        let (best, minimum) = (self.tree.node(self.best).cost, self.gd_target_cost);
+        self.gd_round();
+        let helped = self.tree.node(self.best).cost < best - GAIN_EPS
+            || self.gd_target_cost < minimum - GAIN_EPS;
+        let period = self.options.gd_period.max(1);
+        self.gd_every = if helped {
+            period
+        } else {
+            (self.gd_every * 2).min(period * GD_BACKOFF)
+        };
+        self.next_gd = self.iterations + self.gd_every;
     }
 
     /// One DIRECTGD round: descend from the root first, then from a perturbation of the best
