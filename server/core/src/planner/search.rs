@@ -546,6 +546,29 @@ mod tests {
     }
 
     #[test]
+    fn directgd_rounds_that_find_nothing_back_off_to_the_cap() {
+        let p = side_by_side();
+        let options = Options::default();
+        let termination = Termination::MaxNodes(1_000_000);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+        let mut search = Search::new(&p, &options, &termination, &mut rng, &Silent);
+        let (period, cap) = (options.gd_period, options.gd_period * GD_BACKOFF);
+        search.paced_gd_round();
+        assert_eq!(search.gd_every, period, "the first round lowers the best node");
+        let mut capped = false;
+        for _ in 0..40 {
+            let before = search.gd_every;
+            search.iterations = search.next_gd;
+            search.paced_gd_round();
+            let now = search.gd_every;
+            assert!(now == period || now == (2 * before).min(cap), "{before} then {now}");
+            assert_eq!(search.next_gd, search.iterations + now);
+            capped |= now == cap;
+        }
+        assert!(capped, "two disks spread apart leave nothing for later rounds to find");
+    }
+
+    #[test]
     fn a_target_cost_ends_it_as_soon_as_a_plan_meets_it() {
         let p = side_by_side();
         let (_, capped, capped_nodes) = run(&p, &Termination::MaxNodes(2000), &Silent);
