@@ -456,12 +456,7 @@ mod tests {
 
     fn scene() -> Scene {
         Scene {
-            table: Table {
-                x_min: 0.0,
-                x_max: 1.0,
-                y_min: 0.0,
-                y_max: 1.0,
-            },
+            table: crate::scene::unit_table(),
             objects: vec![
                 Object {
                     id: "box".into(),

@@ -92,36 +92,20 @@ impl Metric {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::Object;
     use crate::shape::Shape;
-    use crate::table::Table;
 
     #[test]
     fn weighs_orientation_except_for_disks() {
-        let scene = Scene {
-            table: Table {
-                x_min: 0.0,
-                x_max: 1.0,
-                y_min: 0.0,
-                y_max: 1.0,
-            },
-            objects: vec![
-                Object {
-                    id: "b".into(),
-                    class: "b".into(),
-                    shape: Shape::Box {
-                        length: 0.2,
-                        width: 0.1,
-                    },
+        let scene = Scene::on_unit_table(&[
+            (
+                "b",
+                Shape::Box {
+                    length: 0.2,
+                    width: 0.1,
                 },
-                Object {
-                    id: "d".into(),
-                    class: "d".into(),
-                    shape: Shape::Disk { radius: 0.1 },
-                },
-            ],
-            obstacles: vec![],
-        };
+            ),
+            ("d", Shape::Disk { radius: 0.1 }),
+        ]);
         let m = Metric::new(&scene, 1.0, 40.0);
         let a = [Pose::new(0.0, 0.0, 0.0), Pose::new(0.0, 0.0, 0.0)];
         let b = [Pose::new(0.3, 0.4, 0.1), Pose::new(0.0, 0.1, 3.0)];

@@ -37,12 +37,7 @@ impl Placed {
     #[inline]
     pub(crate) fn new(pose: &Pose) -> Self {
         let (sin, cos) = pose.theta.sin_cos();
-        Placed {
-            x: pose.x,
-            y: pose.y,
-            sin,
-            cos,
-        }
+        Self::turned(pose, sin, cos)
     }
 
     /// A point at (`x`, `y`) with no turn (a disk's centre, whose heading is immaterial).

@@ -475,36 +475,21 @@ fn heading_gap(v: f64, (lo, hi): (f64, f64)) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::{Object, Scene};
+    use crate::scene::Scene;
     use crate::shape::Shape;
-    use crate::table::Table;
     use rand::{Rng, SeedableRng};
 
     /// ρ for a disk and two boxes (the disk's heading carries no weight).
     fn metric() -> Metric {
-        let object = |id: &str, shape| Object {
-            id: id.into(),
-            class: id.into(),
-            shape,
-        };
         let boxed = Shape::Box {
             length: 0.2,
             width: 0.1,
         };
-        let scene = Scene {
-            table: Table {
-                x_min: 0.0,
-                x_max: 1.0,
-                y_min: 0.0,
-                y_max: 1.0,
-            },
-            objects: vec![
-                object("d", Shape::Disk { radius: 0.05 }),
-                object("a", boxed.clone()),
-                object("b", boxed),
-            ],
-            obstacles: vec![],
-        };
+        let scene = Scene::on_unit_table(&[
+            ("d", Shape::Disk { radius: 0.05 }),
+            ("a", boxed.clone()),
+            ("b", boxed),
+        ]);
         Metric::new(&scene, 1.0, 4.0)
     }
 

@@ -70,3 +70,33 @@ impl Configuration {
         self.poses.is_empty()
     }
 }
+
+/// A 1 m × 1 m table with a corner at the origin, for tests.
+#[cfg(test)]
+pub(crate) fn unit_table() -> Table {
+    Table {
+        x_min: 0.0,
+        x_max: 1.0,
+        y_min: 0.0,
+        y_max: 1.0,
+    }
+}
+
+#[cfg(test)]
+impl Scene {
+    /// A scene on [`unit_table`] with these objects (id and class alike), no obstacles.
+    pub(crate) fn on_unit_table(objects: &[(&str, Shape)]) -> Scene {
+        Scene {
+            table: unit_table(),
+            objects: objects
+                .iter()
+                .map(|(id, shape)| Object {
+                    id: (*id).into(),
+                    class: (*id).into(),
+                    shape: shape.clone(),
+                })
+                .collect(),
+            obstacles: vec![],
+        }
+    }
+}

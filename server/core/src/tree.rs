@@ -198,26 +198,12 @@ impl Tree {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scene::{Object, Scene};
+    use crate::scene::Scene;
     use crate::shape::Shape;
-    use crate::table::Table;
 
     #[test]
     fn the_focus_is_the_exact_nearest_node_as_the_tree_grows() {
-        let scene = Scene {
-            table: Table {
-                x_min: 0.0,
-                x_max: 1.0,
-                y_min: 0.0,
-                y_max: 1.0,
-            },
-            objects: vec![Object {
-                id: "d".into(),
-                class: "d".into(),
-                shape: Shape::Disk { radius: 0.05 },
-            }],
-            obstacles: vec![],
-        };
+        let scene = Scene::on_unit_table(&[("d", Shape::Disk { radius: 0.05 })]);
         let metric = Metric::new(&scene, 1.0, 40.0);
         let mut tree = Tree::new(&[Pose::new(0.1, 0.1, 0.0)], 0.0, metric);
         let push = Action::whole(0, Primitive::PushPosX);

@@ -8,7 +8,7 @@
 
 use super::Constraints;
 use crate::metric::within;
-use crate::narrow::Placed;
+use crate::narrow::{Footprint, Placed};
 use crate::pose::Pose;
 use crate::primitive::Primitive;
 
@@ -77,27 +77,9 @@ impl Sweep {
         if self.objects.is_empty() && self.obstacles.is_empty() {
             return true;
         }
-        self.object_clear(c, i, pose, me, poses) && self.pusher_clear(c, me, poses)
-    }
-
-    fn object_clear(
-        &self,
-        c: &Constraints,
-        i: usize,
-        pose: &Pose,
-        me: &Placed,
-        poses: &[Pose],
-    ) -> bool {
         let body = &c.bodies[i];
-        self.objects.iter().all(|(j, placed)| {
-            let other = &c.bodies[*j];
-            !(within(pose, &poses[*j], body.radius + other.radius)
-                && body.footprint.overlaps_placed(me, &other.footprint, placed))
-        }) && self.obstacles.iter().all(|&k| {
-            let o = &c.obstacles[k];
-            !(within(pose, &o.pose, body.radius + o.radius)
-                && body.footprint.overlaps_placed(me, &o.footprint, &o.placed))
-        })
+        !self.touches(c, &body.footprint, pose, me, body.radius, poses)
+            && self.pusher_clear(c, me, poses)
     }
 
     /// [`Constraints::pusher_clear`] for the object placed at `me`, a point of the motion.
@@ -106,19 +88,33 @@ impl Sweep {
             return true;
         }
         let [x, y] = me.to_world(self.contact);
-        let (at, tip) = (Pose::new(x, y, 0.0), Placed::upright(x, y));
-        let r = c.pusher_radius;
-        let hits_object = self.objects.iter().any(|(j, placed)| {
-            within(&at, &poses[*j], r + c.bodies[*j].radius)
-                && c.pusher
-                    .overlaps_placed(&tip, &c.bodies[*j].footprint, placed)
+        let at = Pose::new(x, y, 0.0);
+        let tip = Placed::upright(x, y);
+        !self.touches(c, &c.pusher, &at, &tip, c.pusher_radius, poses)
+    }
+
+    /// True when `footprint` at `pose` (placed as `me`, bounding radius `radius`) overlaps an
+    /// object or obstacle within reach.
+    fn touches(
+        &self,
+        c: &Constraints,
+        footprint: &Footprint,
+        pose: &Pose,
+        me: &Placed,
+        radius: f64,
+        poses: &[Pose],
+    ) -> bool {
+        let objects = self.objects.iter().map(|(j, placed)| {
+            let body = &c.bodies[*j];
+            (&poses[*j], body.radius, &body.footprint, placed)
         });
-        let hits_obstacle = self.obstacles.iter().any(|&k| {
+        let obstacles = self.obstacles.iter().map(|&k| {
             let o = &c.obstacles[k];
-            within(&at, &o.pose, r + o.radius)
-                && c.pusher.overlaps_placed(&tip, &o.footprint, &o.placed)
+            (&o.pose, o.radius, &o.footprint, &o.placed)
         });
-        !hits_object && !hits_obstacle
+        objects.chain(obstacles).any(|(q, r, other, placed)| {
+            within(pose, q, radius + r) && footprint.overlaps_placed(me, other, placed)
+        })
     }
 }
 

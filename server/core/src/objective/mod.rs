@@ -185,7 +185,6 @@ mod tests {
     use super::*;
     use crate::scene::Object;
     use crate::shape::Shape;
-    use crate::table::Table;
 
     fn scene() -> Scene {
         let disk = |id: &str, class: &str| Object {
@@ -194,12 +193,7 @@ mod tests {
             shape: Shape::Disk { radius: 0.05 },
         };
         Scene {
-            table: Table {
-                x_min: 0.0,
-                x_max: 1.0,
-                y_min: 0.0,
-                y_max: 1.0,
-            },
+            table: crate::scene::unit_table(),
             objects: vec![disk("a", "plate"), disk("b", "plate"), disk("c", "cup")],
             obstacles: vec![],
         }

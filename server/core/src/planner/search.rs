@@ -554,18 +554,27 @@ mod tests {
         let mut search = Search::new(&p, &options, &termination, &mut rng, &Silent);
         let (period, cap) = (options.gd_period, options.gd_period * GD_BACKOFF);
         search.paced_gd_round();
-        assert_eq!(search.gd_every, period, "the first round lowers the best node");
+        assert_eq!(
+            search.gd_every, period,
+            "the first round lowers the best node"
+        );
         let mut capped = false;
         for _ in 0..40 {
             let before = search.gd_every;
             search.iterations = search.next_gd;
             search.paced_gd_round();
             let now = search.gd_every;
-            assert!(now == period || now == (2 * before).min(cap), "{before} then {now}");
+            assert!(
+                now == period || now == (2 * before).min(cap),
+                "{before} then {now}"
+            );
             assert_eq!(search.next_gd, search.iterations + now);
             capped |= now == cap;
         }
-        assert!(capped, "two disks spread apart leave nothing for later rounds to find");
+        assert!(
+            capped,
+            "two disks spread apart leave nothing for later rounds to find"
+        );
     }
 
     #[test]
