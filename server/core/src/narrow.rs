@@ -64,7 +64,7 @@ impl Placed {
 
     /// A point given in this pose's own frame, in the table frame.
     #[inline]
-    pub(crate) fn to_world(&self, local: [f64; 2]) -> [f64; 2] {
+    pub(crate) fn to_world(self, local: [f64; 2]) -> [f64; 2] {
         [
             self.x + self.cos * local[0] - self.sin * local[1],
             self.y + self.sin * local[0] + self.cos * local[1],
