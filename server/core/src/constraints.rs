@@ -54,6 +54,9 @@ pub enum Violation {
 
 struct Body {
     shape: Shape,
+    /// Per primitive (in [`Primitive::ALL`] order), where the pusher's centre touches the
+    /// object, in its frame, and how far from the object's centre the pusher reaches.
+    contacts: [([f64; 2], f64); 6],
     footprint: Footprint,
     collider: SharedShape,
     radius: f64,
@@ -85,6 +88,10 @@ impl Constraints {
             .objects
             .iter()
             .map(|o| Body {
+                contacts: Primitive::ALL.map(|p| {
+                    let c = p.pusher_centre(&o.shape, pusher_radius);
+                    (c, (c[0] * c[0] + c[1] * c[1]).sqrt() + pusher_radius)
+                }),
                 footprint: Footprint::new(&o.shape),
                 collider: o.shape.collider(0.0),
                 radius: o.shape.bounding_radius(),

@@ -35,10 +35,12 @@ impl Sweep {
         to: &Pose,
     ) -> Sweep {
         let body = &c.bodies[i];
-        let contact = primitive.pusher_centre(&body.shape, c.pusher_radius);
-        let pusher_reach = contact[0].hypot(contact[1]) + c.pusher_radius;
+        let (contact, pusher_reach) = body.contacts[primitive.index()];
         let reach = body.radius.max(pusher_reach);
-        let near = |q: &Pose, radius: f64| segment_distance(from, to, q) < reach + radius;
+        let near = |q: &Pose, radius: f64| {
+            let r = reach + radius;
+            segment_distance_squared(from, to, q) < r * r
+        };
         let objects = (0..poses.len())
             .filter(|&j| j != i && near(&poses[j], c.bodies[j].radius))
             .map(|j| (j, Placed::new(&poses[j])))
@@ -118,8 +120,9 @@ impl Sweep {
     }
 }
 
-/// The distance from `p`'s position to the segment between the positions of `a` and `b`.
-fn segment_distance(a: &Pose, b: &Pose, p: &Pose) -> f64 {
+/// The squared distance from `p`'s position to the segment between the positions of `a` and
+/// `b`.
+fn segment_distance_squared(a: &Pose, b: &Pose, p: &Pose) -> f64 {
     let (ux, uy) = (b.x - a.x, b.y - a.y);
     let (wx, wy) = (p.x - a.x, p.y - a.y);
     let len2 = ux * ux + uy * uy;
@@ -128,7 +131,8 @@ fn segment_distance(a: &Pose, b: &Pose, p: &Pose) -> f64 {
     } else {
         0.0
     };
-    (wx - t * ux).hypot(wy - t * uy)
+    let (dx, dy) = (wx - t * ux, wy - t * uy);
+    dx * dx + dy * dy
 }
 
 #[cfg(test)]
@@ -138,9 +142,12 @@ mod tests {
     #[test]
     fn the_distance_to_a_segment_is_to_its_nearest_point() {
         let (a, b) = (Pose::new(0.0, 0.0, 0.0), Pose::new(1.0, 0.0, 0.0));
-        assert!((segment_distance(&a, &b, &Pose::new(0.5, 0.3, 0.0)) - 0.3).abs() < 1e-12);
-        assert!((segment_distance(&a, &b, &Pose::new(-0.3, 0.4, 0.0)) - 0.5).abs() < 1e-12);
-        assert!((segment_distance(&a, &b, &Pose::new(1.3, -0.4, 0.0)) - 0.5).abs() < 1e-12);
-        assert!((segment_distance(&a, &a, &Pose::new(0.3, 0.4, 0.0)) - 0.5).abs() < 1e-12);
+        let d = |a: &Pose, b: &Pose, x: f64, y: f64| {
+            segment_distance_squared(a, b, &Pose::new(x, y, 0.0)).sqrt()
+        };
+        assert!((d(&a, &b, 0.5, 0.3) - 0.3).abs() < 1e-12);
+        assert!((d(&a, &b, -0.3, 0.4) - 0.5).abs() < 1e-12);
+        assert!((d(&a, &b, 1.3, -0.4) - 0.5).abs() < 1e-12);
+        assert!((d(&a, &a, 0.3, 0.4) - 0.5).abs() < 1e-12);
     }
 }
