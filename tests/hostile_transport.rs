@@ -353,15 +353,7 @@ fn big_evaluate(n: usize) -> v1::EvaluateRequest {
         .collect();
     v1::EvaluateRequest {
         scene: Some(scene),
-        objective: Some(v1::Objective {
-            terms: vec![v1::Term {
-                kind: v1::TermKind::Spread as i32,
-                select: vec!["*".into()],
-                weight: 1.0,
-                target: None,
-                period: None,
-            }],
-        }),
+        objective: Some(taskspace_proto::fixtures::spread_all()),
     }
 }
 

@@ -13,46 +13,7 @@ use taskspace_tests::{Server, start_sim_with};
 use tonic::Code;
 use tonic::transport::{Channel, Endpoint};
 
-fn disk(id: String, x: f64, y: f64) -> v1::Object {
-    v1::Object {
-        id,
-        class_name: "disk".into(),
-        shape: Some(v1::Shape {
-            kind: Some(v1::shape::Kind::Disk(v1::Disk { radius: 0.01 })),
-        }),
-        pose: Some(v1::Pose2 { x, y, theta: 0.0 }),
-        movable: true,
-        physics: None,
-    }
-}
-
-/// `n` disks of 1 cm radius on a 4 cm grid over a table large enough for them.
-fn disks(n: usize) -> v1::CreateWorldRequest {
-    let side = (n as f64).sqrt().ceil() as usize;
-    let objects = (0..n)
-        .map(|i| {
-            let (col, row) = (i % side, i / side);
-            disk(
-                format!("d{i}"),
-                0.04 * col as f64 + 0.05,
-                0.04 * row as f64 + 0.05,
-            )
-        })
-        .collect();
-    let extent = 0.04 * side as f64 + 0.1;
-    v1::CreateWorldRequest {
-        scene: Some(v1::Scene {
-            table: Some(v1::Table {
-                x_min: 0.0,
-                x_max: extent,
-                y_min: 0.0,
-                y_max: extent,
-            }),
-            objects,
-        }),
-        settings: None,
-    }
-}
+use taskspace_proto::fixtures::disk_grid as disks;
 
 /// A server under `limits` with its defaults for the rest.
 async fn bridge(limits: SimLimits) -> Server {

@@ -20,6 +20,8 @@ pub mod sim;
 
 pub mod deadline;
 pub mod error;
+#[cfg(any(test, feature = "fixtures"))]
+pub mod fixtures;
 pub mod kept_target;
 pub mod models;
 pub mod objective;

@@ -297,62 +297,7 @@ fn reliability_from(
 mod tests {
     use super::*;
 
-    /// Two disks on a table, SPREAD over both, a model for every primitive.
-    fn request() -> v1::PlanRequest {
-        let disk = |id: &str, x: f64| v1::Object {
-            id: id.into(),
-            class_name: "disk".into(),
-            shape: Some(v1::Shape {
-                kind: Some(v1::shape::Kind::Disk(v1::Disk { radius: 0.05 })),
-            }),
-            pose: Some(v1::Pose2 {
-                x,
-                y: 0.4,
-                theta: 0.0,
-            }),
-            movable: true,
-            physics: None,
-        };
-        v1::PlanRequest {
-            scene: Some(v1::Scene {
-                table: Some(v1::Table {
-                    x_min: 0.0,
-                    x_max: 1.0,
-                    y_min: 0.0,
-                    y_max: 0.8,
-                }),
-                objects: vec![disk("a", 0.4), disk("b", 0.6)],
-            }),
-            objective: Some(v1::Objective {
-                terms: vec![v1::Term {
-                    kind: v1::TermKind::Spread as i32,
-                    select: vec!["*".into()],
-                    weight: 1.0,
-                    target: None,
-                    period: None,
-                }],
-            }),
-            models: vec![v1::ActionModel {
-                key: Some(v1::action_model::Key::ClassName("disk".into())),
-                primitives: (1..=6)
-                    .map(|p| v1::PrimitiveModel {
-                        primitive: p,
-                        mean: Some(v1::Displacement {
-                            dx: 0.01,
-                            dy: 0.0,
-                            dtheta: 0.0,
-                        }),
-                        covariance: vec![],
-                        std: None,
-                        samples: 1,
-                    })
-                    .collect(),
-            }],
-            options: None,
-            target_poses: vec![],
-            warm_start: vec![],
-        }
-    }
+    use crate::fixtures::two_disks_plan as request;
 
     fn error_of(f: impl FnOnce(&mut v1::PlanRequest)) -> FieldError {
         let mut r = request();

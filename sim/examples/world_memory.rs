@@ -3,6 +3,7 @@
 //! in-process Bridge service (no network), reading `/proc/self/statm` (Linux) around them.
 //! Run with `cargo run --release -p taskspace-sim --example world_memory`.
 
+use taskspace_proto::fixtures::disk_grid as disks;
 use taskspace_proto::v1::{self, bridge_server::Bridge};
 use taskspace_sim::{BridgeService, SimLimits};
 
@@ -10,40 +11,6 @@ use taskspace_sim::{BridgeService, SimLimits};
 const WORLDS: usize = 10;
 /// Disks in each.
 const DISKS: usize = 500;
-
-/// `n` disks of 1 cm radius on a 4 cm grid over a table large enough for them.
-fn disks(n: usize) -> v1::CreateWorldRequest {
-    let side = (n as f64).sqrt().ceil() as usize;
-    let objects = (0..n)
-        .map(|i| v1::Object {
-            id: format!("d{i}"),
-            class_name: "disk".into(),
-            shape: Some(v1::Shape {
-                kind: Some(v1::shape::Kind::Disk(v1::Disk { radius: 0.01 })),
-            }),
-            pose: Some(v1::Pose2 {
-                x: 0.04 * (i % side) as f64 + 0.05,
-                y: 0.04 * (i / side) as f64 + 0.05,
-                theta: 0.0,
-            }),
-            movable: true,
-            physics: None,
-        })
-        .collect();
-    let extent = 0.04 * side as f64 + 0.1;
-    v1::CreateWorldRequest {
-        scene: Some(v1::Scene {
-            table: Some(v1::Table {
-                x_min: 0.0,
-                x_max: extent,
-                y_min: 0.0,
-                y_max: extent,
-            }),
-            objects,
-        }),
-        settings: None,
-    }
-}
 
 /// Resident bytes of this process.
 fn resident_bytes() -> u64 {

@@ -531,29 +531,9 @@ mod tests {
     use taskspace_proto::v1::bridge_server::Bridge;
 
     fn one_disk() -> v1::CreateWorldRequest {
+        let d = taskspace_proto::fixtures::disk("d", 0.02, 0.5, 0.5);
         v1::CreateWorldRequest {
-            scene: Some(v1::Scene {
-                table: Some(v1::Table {
-                    x_min: 0.0,
-                    x_max: 1.0,
-                    y_min: 0.0,
-                    y_max: 1.0,
-                }),
-                objects: vec![v1::Object {
-                    id: "d".into(),
-                    class_name: "disk".into(),
-                    shape: Some(v1::Shape {
-                        kind: Some(v1::shape::Kind::Disk(v1::Disk { radius: 0.02 })),
-                    }),
-                    pose: Some(v1::Pose2 {
-                        x: 0.5,
-                        y: 0.5,
-                        theta: 0.0,
-                    }),
-                    movable: true,
-                    physics: None,
-                }],
-            }),
+            scene: Some(taskspace_proto::fixtures::scene(1.0, 1.0, vec![d])),
             settings: None,
         }
     }
