@@ -39,6 +39,11 @@ pub struct PhysicsSpec {
     pub mass: f64,
     /// Coulomb friction against the table.
     pub friction: f64,
+    /// Grey of the top face under even light as the sim's overhead camera renders it (0–255;
+    /// default 200 for movable objects, 160 for fixed obstacles). Near the table's grey (80 by
+    /// default), an object is hard to tell from the table, as under a real camera.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub brightness: Option<f64>,
 }
 
 /// The table and objects of a scenario file; its other keys (objective, models, the paper's
