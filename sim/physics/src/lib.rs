@@ -1,6 +1,6 @@
 //! Tabletop pushing on rapier3d: a [`World`] of objects on a table, the six push primitives of
 //! Scholz & Stilman 2010 (Fig. 5), general tip-path pushes for replaying recorded pushes, an
-//! overhead camera with seeded Gaussian noise, and a replay of the MIT push data set.
+//! overhead camera (seeded Gaussian noise on poses, or a rendered picture: [`render`]), and a replay of the MIT push data set.
 //!
 //! Pure and synchronous: no async runtime, no RPC. Deterministic for a given seed.
 
@@ -10,6 +10,7 @@ pub mod geometry;
 pub mod mit;
 pub mod observe;
 pub mod primitive;
+pub mod render;
 pub mod scene;
 pub mod tip_path;
 pub mod world;

@@ -333,6 +333,7 @@ pub fn replay_push(
             mass: s.mass,
             friction: params.surface_friction,
             height: Some(height),
+            brightness: None,
         }],
     };
     let settings = WorldSettings {

@@ -39,6 +39,13 @@ impl Observation {
     }
 }
 
+/// One standard normal sample (Box–Muller), for the camera's noise on poses and on pixels.
+pub(crate) fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
+    let u1: f64 = 1.0 - rng.random::<f64>(); // (0, 1]
+    let u2: f64 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
 /// An overhead camera adding independent zero-mean Gaussian noise to positions and angles,
 /// reproducibly from a seed.
 #[derive(Debug, Clone)]
@@ -58,11 +65,8 @@ impl Camera {
         }
     }
 
-    /// One standard normal sample (Box–Muller).
     fn standard_normal(&mut self) -> f64 {
-        let u1: f64 = 1.0 - self.rng.random::<f64>(); // (0, 1]
-        let u2: f64 = self.rng.random::<f64>();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+        standard_normal(&mut self.rng)
     }
 
     /// The observed version of a true pose. Draws three samples even without noise, so that

@@ -40,6 +40,11 @@ pub struct ObjectSpec {
     /// Height of the prism, meters; `None` picks a sensible one from the footprint
     /// ([`ObjectSpec::height_or_default`]).
     pub height: Option<f64>,
+    /// Grey of the top face as the overhead camera renders it (0–255); `None` picks
+    /// [`crate::render::DEFAULT_BRIGHTNESS`] (movable) or
+    /// [`crate::render::DEFAULT_OBSTACLE_BRIGHTNESS`] (fixed).
+    #[serde(default)]
+    pub brightness: Option<f64>,
 }
 
 impl ObjectSpec {
@@ -49,6 +54,15 @@ impl ObjectSpec {
         self.height.unwrap_or_else(|| {
             let [hx, hy] = self.shape.half_extents();
             (0.8 * hx.min(hy)).clamp(0.01, 0.04)
+        })
+    }
+
+    /// The top face's grey: the given one or the default for movable objects or obstacles.
+    pub fn brightness_or_default(&self) -> f64 {
+        self.brightness.unwrap_or(if self.movable {
+            crate::render::DEFAULT_BRIGHTNESS
+        } else {
+            crate::render::DEFAULT_OBSTACLE_BRIGHTNESS
         })
     }
 }
@@ -80,6 +94,18 @@ fn check_positive(field: &str, v: f64) -> Result<()> {
         Err(PhysicsError::invalid(
             field,
             format!("must be positive, got {v}"),
+        ))
+    }
+}
+
+/// A grey level: finite, within 0–255.
+fn check_grey(field: &str, v: f64) -> Result<()> {
+    if v.is_finite() && (0.0..=255.0).contains(&v) {
+        Ok(())
+    } else {
+        Err(PhysicsError::invalid(
+            field,
+            format!("must be a grey level within 0-255, got {v}"),
         ))
     }
 }
@@ -187,6 +213,9 @@ impl SceneSpec {
             if let Some(h) = o.height {
                 check_positive(&format!("{p}.height"), h)?;
             }
+            if let Some(g) = o.brightness {
+                check_grey(&format!("{p}.physics.brightness"), g)?;
+            }
         }
         Ok(())
     }
@@ -205,9 +234,11 @@ impl SceneSpec {
                 .objects
                 .into_iter()
                 .map(|o| {
-                    let (mass, friction) = o
+                    let (mass, friction, brightness) = o
                         .physics
-                        .map_or((DEFAULT_MASS, DEFAULT_FRICTION), |p| (p.mass, p.friction));
+                        .map_or((DEFAULT_MASS, DEFAULT_FRICTION, None), |p| {
+                            (p.mass, p.friction, p.brightness)
+                        });
                     ObjectSpec {
                         id: o.id,
                         class: o.class,
@@ -217,6 +248,7 @@ impl SceneSpec {
                         mass,
                         friction,
                         height: None,
+                        brightness,
                     }
                 })
                 .collect(),
@@ -247,6 +279,8 @@ pub struct WorldSettings {
     pub object_friction: f64,
     /// Integration time step, seconds.
     pub dt: f64,
+    /// The overhead camera's light and sensor, for its pictures ([`crate::World::capture`]).
+    pub camera: crate::render::Lighting,
 }
 
 impl Default for WorldSettings {
@@ -261,6 +295,7 @@ impl Default for WorldSettings {
             tip_friction: crate::calibration::CALIBRATED_TIP_FRICTION,
             object_friction: 0.3,
             dt: 1.0 / 60.0,
+            camera: crate::render::Lighting::default(),
         }
     }
 }
@@ -285,6 +320,7 @@ impl WorldSettings {
                 ));
             }
         }
+        self.camera.validate()?;
         if self.dt > 0.05 {
             return Err(PhysicsError::invalid(
                 "settings.dt",
@@ -337,6 +373,7 @@ mod tests {
                 mass: 1.0,
                 friction: 0.5,
                 height: None,
+                brightness: None,
             }],
         };
         let e = scene.validate().unwrap_err();

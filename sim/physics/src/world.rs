@@ -144,6 +144,8 @@ pub struct World {
     tip_collider: ColliderHandle,
     hooks: TipFriction,
     camera: Camera,
+    /// Pictures taken since the world was built or reset: each draws its own sensor noise.
+    frames: u64,
     sim_time: f64,
 }
 
@@ -274,6 +276,7 @@ impl World {
             bodies,
             tip,
             tip_collider,
+            frames: 0,
             sim_time: 0.0,
         };
         // Let the objects find their contacts with the table and come to rest.
@@ -379,6 +382,61 @@ impl World {
             objects,
             sim_time_s: self.sim_time,
         }
+    }
+
+    /// What the world really is now: every object's true pose, no noise — the sim's ground
+    /// truth, which a real robot's bridge does not have.
+    pub fn truth(&self) -> Observation {
+        let objects = (0..self.bodies.len())
+            .map(|i| ObservedObject {
+                id: self.scene.objects[i].id.clone(),
+                pose: self.pose_of(i).0,
+                on_table: self.on_table(i),
+            })
+            .collect();
+        Observation {
+            objects,
+            sim_time_s: self.sim_time,
+        }
+    }
+
+    /// A picture from the overhead camera at `pixel_size` (m): the table and every object's
+    /// top face at its true pose, under the world's lighting ([`WorldSettings::camera`]), with
+    /// fresh sensor noise each call. Objects off the table are not in the picture.
+    pub fn capture(&mut self, pixel_size: f64) -> Result<taskspace_domain::Frame> {
+        use crate::render::{MAX_PIXEL_SIZE, MAX_PIXELS, MIN_PIXEL_SIZE, Painted};
+        if !(pixel_size.is_finite() && (MIN_PIXEL_SIZE..=MAX_PIXEL_SIZE).contains(&pixel_size)) {
+            return Err(PhysicsError::invalid(
+                "pixel_size",
+                format!("must be within {MIN_PIXEL_SIZE}-{MAX_PIXEL_SIZE} m, got {pixel_size}"),
+            ));
+        }
+        let (w, h) = crate::render::frame_size(&self.scene.table, pixel_size);
+        if w as u64 * h as u64 > MAX_PIXELS {
+            return Err(PhysicsError::invalid(
+                "pixel_size",
+                format!(
+                    "{pixel_size} m makes a {w} x {h} picture of this table, over the {MAX_PIXELS} pixels a frame may have"
+                ),
+            ));
+        }
+        self.frames += 1;
+        let seed = self.settings.seed ^ self.frames.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let painted: Vec<Painted<'_>> = (0..self.bodies.len())
+            .filter(|&i| self.on_table(i))
+            .map(|i| Painted {
+                shape: &self.scene.objects[i].shape,
+                pose: self.pose_of(i).0,
+                brightness: self.scene.objects[i].brightness_or_default(),
+            })
+            .collect();
+        Ok(crate::render::render(
+            &self.scene.table,
+            &painted,
+            pixel_size,
+            &self.settings.camera,
+            seed,
+        ))
     }
 
     fn pushable(&self, id: &str) -> Result<usize> {
@@ -875,6 +933,7 @@ mod tests {
             mass: 0.4,
             friction: 0.4,
             height: None,
+            brightness: None,
         }
     }
 
