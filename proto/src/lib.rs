@@ -22,6 +22,7 @@ pub mod deadline;
 pub mod error;
 #[cfg(any(test, feature = "fixtures"))]
 pub mod fixtures;
+pub mod frame;
 pub mod kept_target;
 pub mod models;
 pub mod objective;

@@ -177,7 +177,7 @@ fn object_from(path: &str, o: &v1::Object) -> Result<phys::ObjectSpec> {
         &format!("{path}.pose"),
         required(format!("{path}.pose"), pose.as_ref())?,
     )?;
-    let (mass, friction) = physics_from(path, physics.as_ref(), *movable)?;
+    let (mass, friction, brightness) = physics_from(path, physics.as_ref(), *movable)?;
     Ok(phys::ObjectSpec {
         id: id.clone(),
         class: class_name.clone(),
@@ -187,13 +187,28 @@ fn object_from(path: &str, o: &v1::Object) -> Result<phys::ObjectSpec> {
         mass,
         friction,
         height: None,
+        brightness,
     })
 }
 
-/// An object's mass (positive and bounded when it moves) and friction, or the defaults.
-fn physics_from(path: &str, physics: Option<&v1::Physics>, movable: bool) -> Result<(f64, f64)> {
-    let Some(v1::Physics { mass, friction }) = physics else {
-        return Ok((phys::scene::DEFAULT_MASS, phys::scene::DEFAULT_FRICTION));
+/// An object's mass (positive and bounded when it moves), friction and top face's grey, or
+/// the defaults.
+fn physics_from(
+    path: &str,
+    physics: Option<&v1::Physics>,
+    movable: bool,
+) -> Result<(f64, f64, Option<f64>)> {
+    let Some(v1::Physics {
+        mass,
+        friction,
+        brightness,
+    }) = physics
+    else {
+        return Ok((
+            phys::scene::DEFAULT_MASS,
+            phys::scene::DEFAULT_FRICTION,
+            None,
+        ));
     };
     let mass = if movable {
         within(
@@ -209,7 +224,39 @@ fn physics_from(path: &str, physics: Option<&v1::Physics>, movable: bool) -> Res
         non_negative(format!("{path}.physics.friction"), *friction)?,
         MAX_FRICTION,
     )?;
-    Ok((mass, friction))
+    let brightness = brightness
+        .map(|g| {
+            within(
+                format!("{path}.physics.brightness"),
+                non_negative(format!("{path}.physics.brightness"), g)?,
+                255.0,
+            )
+        })
+        .transpose()?;
+    Ok((mass, friction, brightness))
+}
+
+/// The camera's light and sensor from the wire (absent: the defaults); the ranges are checked
+/// with the rest of the settings (`settings.camera.…`).
+fn camera_from(msg: Option<&v1::CameraSettings>) -> phys::render::Lighting {
+    let d = phys::render::Lighting::default();
+    let Some(v1::CameraSettings {
+        table_brightness,
+        unevenness,
+        light_direction,
+        noise,
+        blur,
+    }) = msg
+    else {
+        return d;
+    };
+    phys::render::Lighting {
+        table_brightness: table_brightness.unwrap_or(d.table_brightness),
+        unevenness: unevenness.unwrap_or(d.unevenness),
+        direction: light_direction.unwrap_or(d.direction),
+        noise: noise.unwrap_or(d.noise),
+        blur: blur.unwrap_or(d.blur),
+    }
 }
 
 /// World settings from the wire (absent: all defaults), validated (paths `settings.…`).
@@ -224,6 +271,7 @@ pub fn settings_from(msg: Option<&v1::SimSettings>) -> Result<phys::WorldSetting
         seed,
         tip_friction,
         object_friction,
+        camera,
     }) = msg
     else {
         return Ok(d);
@@ -259,6 +307,7 @@ pub fn settings_from(msg: Option<&v1::SimSettings>) -> Result<phys::WorldSetting
             d.object_friction,
         )?,
         dt: d.dt,
+        camera: camera_from(camera.as_ref()),
     };
     s.validate().map_err(|e| rooted(e, ""))?;
     if s.pusher_radius > 0.1 {
@@ -453,6 +502,66 @@ impl TryFrom<&v1::ApplyTipPathRequest> for ApplyTipPath {
             } else {
                 Some(object_id_from(object_id)?)
             },
+        })
+    }
+}
+
+/// A validated `Observe` request.
+#[derive(Debug, Clone)]
+pub struct Observe {
+    /// The world.
+    pub world_id: String,
+    /// True for the sim's true poses instead of the camera's noisy ones.
+    pub ground_truth: bool,
+}
+
+impl TryFrom<&v1::ObserveRequest> for Observe {
+    type Error = SimRequestError;
+
+    fn try_from(msg: &v1::ObserveRequest) -> Result<Self> {
+        let v1::ObserveRequest {
+            world_id: id,
+            ground_truth,
+        } = msg;
+        Ok(Observe {
+            world_id: world_id(id)?,
+            ground_truth: *ground_truth,
+        })
+    }
+}
+
+/// The pixel of a picture when a `Capture` request names none: 2 mm.
+pub const DEFAULT_PIXEL_SIZE: f64 = 0.002;
+
+/// A validated `Capture` request (the pixel's range is the physics' own check, named
+/// `pixel_size`).
+#[derive(Debug, Clone)]
+pub struct Capture {
+    /// The world.
+    pub world_id: String,
+    /// Meters per pixel side.
+    pub pixel_size: f64,
+}
+
+impl TryFrom<&v1::CaptureRequest> for Capture {
+    type Error = SimRequestError;
+
+    fn try_from(msg: &v1::CaptureRequest) -> Result<Self> {
+        let v1::CaptureRequest {
+            world_id: id,
+            pixel_size,
+        } = msg;
+        let pixel_size = pixel_size.unwrap_or(DEFAULT_PIXEL_SIZE);
+        let (lo, hi) = (phys::render::MIN_PIXEL_SIZE, phys::render::MAX_PIXEL_SIZE);
+        if !(pixel_size.is_finite() && (lo..=hi).contains(&pixel_size)) {
+            return Err(invalid(
+                "pixel_size",
+                format!("must be within {lo}-{hi} m, got {pixel_size}"),
+            ));
+        }
+        Ok(Capture {
+            world_id: world_id(id)?,
+            pixel_size,
         })
     }
 }
