@@ -98,6 +98,31 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Read overhead camera pictures of each scenario under each lighting and print how far
+    /// perception's poses are from the sim's true ones (median, p90), how often objects are
+    /// classified right, and how touching pairs are read.
+    BenchPerception {
+        /// Scenario files (default: every scenario in scenarios/ but reference.json).
+        scenarios: Vec<String>,
+        /// Pictures per scenario and lighting, a random push before each.
+        #[arg(long, default_value_t = 20)]
+        frames: usize,
+        /// Touching pairs posed per scenario and lighting.
+        #[arg(long, default_value_t = 20)]
+        pairs: usize,
+        /// The camera's pixel, m.
+        #[arg(long, default_value_t = 0.002)]
+        pixel_size: f64,
+        /// Lightings (default: all).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        conditions: Vec<crate::perception_bench::Condition>,
+        /// Seed of the pushes, noise and pairs.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Print JSON lines instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Check a server's grpc.health.v1 status for the Bridge: print `ADDR:
     /// taskspace.v1.Bridge SERVING` and exit 0, or say why not and exit 1 (health checks).
     Probe {

@@ -17,6 +17,7 @@
 
 pub mod bench;
 pub mod cli;
+pub mod perception_bench;
 pub mod service;
 pub mod worlds;
 

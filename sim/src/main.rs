@@ -9,6 +9,7 @@ use taskspace_physics::SceneSpec;
 use taskspace_physics::mit::{self, Comparison, ErrorStats, MitDataset, ReplayParams};
 use taskspace_proto::serving;
 use taskspace_sim::cli::{Cli, Command};
+use taskspace_sim::perception_bench;
 use tracing_subscriber::EnvFilter;
 
 fn main() -> ExitCode {
@@ -74,6 +75,18 @@ fn run() -> anyhow::Result<ExitCode> {
                     r.fell_off
                 );
             }
+            Ok(ExitCode::SUCCESS)
+        }
+        Some(Command::BenchPerception {
+            scenarios,
+            frames,
+            pairs,
+            pixel_size,
+            conditions,
+            seed,
+            json,
+        }) => {
+            bench_perception(scenarios, frames, pairs, pixel_size, conditions, seed, json)?;
             Ok(ExitCode::SUCCESS)
         }
         Some(Command::Probe { addr }) => {
@@ -206,4 +219,60 @@ fn print_replay(file: &str, p: &ReplayParams, r: &mit::ReplayReport) {
         row(shape, c);
     }
     row("overall", &r.overall);
+}
+
+/// `bench-perception`: one row per scenario and lighting.
+fn bench_perception(
+    scenarios: Vec<String>,
+    frames: usize,
+    pairs: usize,
+    pixel_size: f64,
+    conditions: Vec<perception_bench::Condition>,
+    seed: u64,
+    json: bool,
+) -> anyhow::Result<()> {
+    let scenarios = if scenarios.is_empty() {
+        shipped_scenarios()?
+    } else {
+        scenarios
+    };
+    let conditions = if conditions.is_empty() {
+        perception_bench::Condition::ALL.to_vec()
+    } else {
+        conditions
+    };
+    if !json {
+        println!("{}", perception_bench::HEADER);
+    }
+    for file in &scenarios {
+        let text = std::fs::read_to_string(file).with_context(|| format!("reading {file}"))?;
+        let scene = SceneSpec::from_scenario_json(&text)?;
+        let name = std::path::Path::new(file)
+            .file_stem()
+            .map_or(file.clone(), |s| s.to_string_lossy().into_owned());
+        for &c in &conditions {
+            let row = perception_bench::run(&name, &scene, c, frames, pairs, pixel_size, seed)?;
+            if json {
+                println!("{}", serde_json::to_string(&row)?);
+            } else {
+                println!("{}", perception_bench::format(&row));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Every `scenarios/*.json` but the reference file, sorted.
+fn shipped_scenarios() -> anyhow::Result<Vec<String>> {
+    let mut out: Vec<String> = std::fs::read_dir("scenarios")
+        .context("reading scenarios/ (run from the repository, or name the files)")?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.extension().is_some_and(|x| x == "json")
+                && p.file_name().is_some_and(|n| n != "reference.json")
+        })
+        .map(|p| p.display().to_string())
+        .collect();
+    out.sort();
+    Ok(out)
 }

@@ -16,7 +16,8 @@ use taskspace_physics::{StepBound, World};
 use taskspace_proto::deadline::request_timeout;
 use taskspace_proto::error::clip as conv_clip;
 use taskspace_proto::sim::{
-    self as conv, ApplyPrimitive, ApplyTipPath, CreateWorld, ResetWorld, SimRequestError,
+    self as conv, ApplyPrimitive, ApplyTipPath, Capture, CreateWorld, Observe, ResetWorld,
+    SimRequestError,
 };
 use taskspace_proto::transport::Arrival;
 use taskspace_proto::v1;
@@ -422,12 +423,46 @@ impl v1::bridge_server::Bridge for BridgeService {
         request: Request<v1::ObserveRequest>,
     ) -> Result<Response<v1::Observation>, Status> {
         let by = deadline(&request);
-        let v1::ObserveRequest { world_id } = request.into_inner();
-        let span = info_span!("observe", world_id = %conv_clip(&world_id));
+        let msg = request.into_inner();
+        let span = info_span!("observe", world_id = %conv_clip(&msg.world_id), ground_truth = msg.ground_truth);
         let work = async move {
+            let Observe {
+                world_id,
+                ground_truth,
+            } = Observe::try_from(&msg)?;
             let world = self.world(&world_id)?;
-            let o = with_world(world, |w| Ok(w.observe())).await?;
+            let o = with_world(world, move |w| {
+                Ok(if ground_truth { w.truth() } else { w.observe() })
+            })
+            .await?;
             Ok(Response::new(conv::observation_to(&o)))
+        };
+        by_deadline(by, "nothing changed", work)
+            .instrument(span)
+            .await
+            .map_err(Status::from)
+    }
+
+    async fn capture(
+        &self,
+        request: Request<v1::CaptureRequest>,
+    ) -> Result<Response<v1::CameraFrame>, Status> {
+        let by = deadline(&request);
+        let msg = request.into_inner();
+        let span = info_span!("capture", world_id = %conv_clip(&msg.world_id));
+        let work = async move {
+            let Capture {
+                world_id,
+                pixel_size,
+            } = Capture::try_from(&msg)?;
+            let world = self.world(&world_id)?;
+            let (frame, t) = with_world(world, move |w| {
+                let frame = w.capture(pixel_size)?;
+                Ok((frame, w.sim_time()))
+            })
+            .await?;
+            debug!(width = frame.width, height = frame.height, "captured");
+            Ok(Response::new(taskspace_proto::frame::frame_to(frame, t)))
         };
         by_deadline(by, "nothing changed", work)
             .instrument(span)
@@ -552,6 +587,7 @@ mod tests {
         });
         let w = create(&s).await;
         s.observe(Request::new(v1::ObserveRequest {
+            ground_truth: false,
             world_id: w.clone(),
         }))
         .await
