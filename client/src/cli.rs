@@ -201,6 +201,9 @@ pub struct BenchCommand {
     /// With --loop: when the loop stops, as `taskspace run`.
     #[command(flatten)]
     pub stopping: StopArgs,
+    /// With --loop: what the loop and its learning observe by, as `taskspace run --observe`.
+    #[arg(long, value_enum, default_value_t = crate::sight::Sight::Poses)]
+    pub observe: crate::sight::Sight,
     /// With --loop: bench N freshly generated layouts (drawn round-robin across --kinds)
     /// instead of scenario files, each also planned open-loop for --open-loop-ms.
     #[arg(long, value_name = "N", requires = "closed_loop")]
@@ -289,6 +292,13 @@ pub struct LearnArgs {
     /// Camera noise: angle std (rad).
     #[arg(long, default_value_t = 0.005)]
     pub angle_noise: f64,
+    /// What pushes are observed by: the bridge's poses, or its overhead camera's pictures
+    /// read by threshold segmentation and long-axis boxes, as the paper's robot did.
+    #[arg(long, value_enum, default_value_t = crate::sight::Sight::Poses)]
+    pub observe: crate::sight::Sight,
+    /// With --observe camera: the camera's pixel (m; default the bridge's, 2 mm).
+    #[arg(long, value_parser = pixel)]
+    pub pixel_size: Option<f64>,
 }
 
 impl LearnArgs {
@@ -313,6 +323,8 @@ impl LearnArgs {
             },
             share_class: self.share_class,
             sim: self.sim_settings(seed),
+            sight: self.observe,
+            pixel_size: self.pixel_size,
             ..Default::default()
         }
     }
@@ -323,6 +335,15 @@ fn share(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v > 0.0 && v <= 1.0 => Ok(v),
         Ok(v) => Err(format!("must be a share in (0, 1], got {v}")),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// A camera pixel in metres: 0.5 mm to 2 cm, what the bridge renders.
+fn pixel(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(m) if (0.0005..=0.02).contains(&m) => Ok(m),
+        Ok(m) => Err(format!("must be a pixel of 0.0005-0.02 m, got {m}")),
         Err(e) => Err(e.to_string()),
     }
 }

@@ -1,6 +1,8 @@
 //! `taskspace bench --loop`: the whole closed loop — learn, plan, execute, repair — on seeded
-//! jittered starts of each scenario, judged on the final *observed* state. A benchmark that
-//! prints figures, not a timed test.
+//! jittered starts of each scenario, judged on the final *observed* state (success, `med.gap`)
+//! and, where the bridge has ground truth, on the sim's true final poses too (`true.gap`; a
+//! run is `worse` when either is worse than its start). A benchmark that prints figures, not a
+//! timed test.
 
 use crate::learn::{self, LearnSettings};
 use crate::run::{RunSettings, Services, run_loop};
@@ -30,6 +32,9 @@ pub struct LoopRun {
     pub final_cost: f64,
     /// Share of the gap from this start to the best known optimum closed.
     pub gap: f64,
+    /// The same share for the sim's true final poses (`final_true_poses`): what really
+    /// happened, where `gap` is what the loop observed.
+    pub true_gap: Option<f64>,
     /// Whether the final observed state is valid.
     pub valid: bool,
     /// Pushes executed.
@@ -70,16 +75,23 @@ impl LoopRow {
 
     /// The row as printed.
     pub fn format(&self) -> String {
-        let worse = self.runs.iter().filter(|r| r.gap < 0.0).count();
+        let worse = self
+            .runs
+            .iter()
+            .filter(|r| r.gap < 0.0 || r.true_gap.is_some_and(|g| g < 0.0))
+            .count();
+        let true_gap = crate::bench::median(self.runs.iter().filter_map(|r| r.true_gap).collect())
+            .map_or("-".to_string(), |g| format!("{g:.2}"));
         let invalid = self.runs.iter().filter(|r| !r.valid).count();
         let plan = self.median(|r| r.plan_seconds);
         let total = self.median(|r| r.total_seconds);
         format!(
-            "{:<8} {:>5} {:>7.0} % {:>8.2} {:>7.0} {:>7.0} {:>9.2} {:>8.2} {:>6.0} % {:>6} {:>7}",
+            "{:<8} {:>5} {:>7.0} % {:>8.2} {:>8} {:>7.0} {:>7.0} {:>9.2} {:>8.2} {:>6.0} % {:>6} {:>7}",
             self.scenario,
             self.runs.len(),
             100.0 * self.success_rate(),
             self.median(|r| r.gap),
+            true_gap,
             self.median(|r| r.pushes as f64),
             self.median(|r| r.replans as f64),
             plan,
@@ -92,8 +104,7 @@ impl LoopRow {
 }
 
 /// The table's header.
-pub const HEADER: &str =
-    "scenario  runs success  med.gap  pushes replans   plan(s) total(s)  plan%  worse invalid";
+pub const HEADER: &str = "scenario  runs success  med.gap true.gap  pushes replans   plan(s) total(s)  plan%  worse invalid";
 
 /// `scenario` with every movable object's start jittered, drawn from `rng` until the start is
 /// valid (at most 200 draws; then the scenario's own start).
@@ -170,6 +181,8 @@ pub async fn loop_once(
                 seed: seed.wrapping_mul(7919).wrapping_add(1),
                 ..noise
             },
+            sight: run.sight,
+            pixel_size: run.pixel_size,
             ..Default::default()
         },
         &log,
@@ -194,6 +207,9 @@ pub async fn loop_once(
         start_cost: m.initial_cost,
         final_cost: m.final_cost,
         gap: (m.initial_cost - m.final_cost) / (m.initial_cost - reference.c_opt),
+        true_gap: m
+            .true_final_cost
+            .map(|c| (m.initial_cost - c) / (m.initial_cost - reference.c_opt)),
         valid: m.final_valid,
         pushes: m.pushes,
         replans: m.replans,

@@ -227,6 +227,8 @@ async fn exec_run(args: RunCommand, security: &plan::ClientSecurity) -> anyhow::
         feedback_clearance,
         observation_tolerance,
         sim: learning.sim_settings(seed.wrapping_add(2)),
+        sight: learning.observe,
+        pixel_size: learning.pixel_size,
         ..Default::default()
     });
     let bar = plan::spinner("running");
@@ -280,6 +282,7 @@ async fn exec_bench(args: BenchCommand) -> anyhow::Result<()> {
         clearance,
         feedback_clearance,
         stopping,
+        observe,
         generated,
         kinds,
         first_seed,
@@ -296,6 +299,7 @@ async fn exec_bench(args: BenchCommand) -> anyhow::Result<()> {
                 ..defaults.plan.clone()
             },
             feedback_clearance,
+            sight: observe,
             ..defaults
         });
         if let Some(count) = generated {

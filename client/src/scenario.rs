@@ -178,6 +178,7 @@ impl Scenario {
                         physics: o.physics.map(|ph| v1::Physics {
                             mass: ph.mass,
                             friction: ph.friction,
+                            brightness: ph.brightness,
                         }),
                     }
                 })

@@ -265,6 +265,7 @@ fn fixed(id: String, class: &str, length: f64, width: f64, pose: Pose) -> Object
         physics: Some(PhysicsSpec {
             mass: 5.0,
             friction: 0.8,
+            brightness: None,
         }),
     }
 }

@@ -83,7 +83,7 @@ pub async fn check_fractions(
 ) -> anyhow::Result<FractionCheck> {
     let mut check = FractionCheck::default();
     for o in scenario.objects.iter().filter(|o| o.movable) {
-        let mut world = LearningWorld::new(scenario, o, &settings.sim);
+        let mut world = LearningWorld::new(scenario, o, settings);
         for p in Primitive::ALL {
             let Some(mean) = mean_of(models, o, settings.share_class, p) else {
                 continue;

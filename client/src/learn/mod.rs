@@ -18,6 +18,7 @@ pub mod welford;
 
 use crate::plan::{Backoff, Conn as Channel, retryable};
 use crate::scenario::{GaussianSpec, ModelsFile, ObjectSpec, Pose, Scenario};
+use crate::sight::{Eyes, Sight};
 use indicatif::ProgressBar;
 use samples::{LogScene, Sample, SampleLog};
 use std::collections::BTreeMap;
@@ -40,6 +41,11 @@ pub struct LearnSettings {
     pub recentre_after: f64,
     /// The bridge's settings for the learning worlds (noise, seed).
     pub sim: v1::SimSettings,
+    /// What each push's displacement is read from: the bridge's poses (its `displacement`), or
+    /// the camera's pictures before and after, as the paper's robot observed it.
+    pub sight: Sight,
+    /// The camera's pixel, m (`None`: the bridge's default).
+    pub pixel_size: Option<f64>,
 }
 
 impl Default for LearnSettings {
@@ -49,6 +55,8 @@ impl Default for LearnSettings {
             share_class: false,
             recentre_after: 0.1,
             sim: v1::SimSettings::default(),
+            sight: Sight::Poses,
+            pixel_size: None,
         }
     }
 }
@@ -100,7 +108,7 @@ pub async fn learn(
     let mut reconnects = 0;
     for o in &movable {
         let key = key_of(o, settings.share_class);
-        let mut world = LearningWorld::new(scenario, o, &settings.sim);
+        let mut world = LearningWorld::new(scenario, o, settings);
         for p in Primitive::ALL {
             let g = gaussians
                 .entry((key.clone(), p.name().to_string()))
@@ -207,26 +215,30 @@ struct LearningWorld {
     request: v1::CreateWorldRequest,
     object: String,
     centre: [f64; 2],
+    /// The object's pose at the world's start (where a reset puts it back).
+    start: Pose,
+    /// How pushes are observed; with the camera, its last pose of the object is the push's
+    /// start.
+    eyes: Eyes,
 }
 
 impl LearningWorld {
-    fn new(scenario: &Scenario, o: &ObjectSpec, sim: &v1::SimSettings) -> Self {
+    fn new(scenario: &Scenario, o: &ObjectSpec, settings: &LearnSettings) -> Self {
         let t = scenario.table;
         let centre = [(t.x_min + t.x_max) / 2.0, (t.y_min + t.y_max) / 2.0];
+        let start = Pose::new(centre[0], centre[1], o.pose.theta);
         let mut alone = scenario.clone();
         alone.objects = vec![ObjectSpec {
-            pose: Pose {
-                x: centre[0],
-                y: centre[1],
-                theta: o.pose.theta,
-            },
+            pose: start,
             ..(*o).clone()
         }];
         LearningWorld {
             id: None,
+            eyes: Eyes::new(settings.sight, &alone.objects, settings.pixel_size),
+            start,
             request: v1::CreateWorldRequest {
                 scene: Some(alone.scene(None)),
-                settings: Some(*sim),
+                settings: Some(settings.sim),
             },
             object: o.id.clone(),
             centre,
@@ -247,7 +259,54 @@ impl LearningWorld {
             .await?
             .into_inner();
         self.id = Some(reply.world_id.clone());
+        self.eyes
+            .reset_to(&BTreeMap::from([(self.object.clone(), self.start)]));
+        self.look(
+            bridge,
+            &reply.world_id,
+            &reply.observation.unwrap_or_default(),
+        )
+        .await?;
         Ok(reply.world_id)
+    }
+
+    /// The object's pose and whether it is on the table, as the eyes see it now.
+    async fn look(
+        &mut self,
+        bridge: &mut BridgeClient<Channel>,
+        id: &str,
+        observation: &v1::Observation,
+    ) -> Result<Option<(Pose, bool)>, tonic::Status> {
+        let look = self
+            .eyes
+            .look(bridge, id, observation)
+            .await
+            .map_err(|e| tonic::Status::internal(format!("{e:#}")))?;
+        let on_table = look.lost.as_deref() != Some(self.object.as_str());
+        Ok(look.poses.get(&self.object).map(|p| (*p, on_table)))
+    }
+
+    /// The displacement of a push in the object's frame at its start (Eq. 8): the bridge's,
+    /// or, with the camera, the change between the poses it saw before and after.
+    fn displacement(
+        &self,
+        outcome: &v1::PushOutcome,
+        before: Option<Pose>,
+        after: Option<(Pose, bool)>,
+    ) -> Result<[f64; 3], tonic::Status> {
+        if self.eyes.sight() == Sight::Camera {
+            let (Some(b), Some((a, true))) = (before, after) else {
+                return Err(tonic::Status::internal(
+                    "the camera lost the object during the push",
+                ));
+            };
+            let d = b.displacement_to(&a);
+            return Ok([d.dx, d.dy, d.dtheta]);
+        }
+        let d = outcome
+            .displacement
+            .ok_or_else(|| tonic::Status::internal("the bridge reported no displacement"))?;
+        Ok([d.dx, d.dy, d.dtheta])
     }
 
     /// Applies `p` (for `distance`, or the world's push distance) and returns the observed
@@ -262,6 +321,7 @@ impl LearningWorld {
         recentre_after: f64,
     ) -> Result<[f64; 3], tonic::Status> {
         let id = self.id(bridge).await?;
+        let before = self.eyes.prior(&self.object);
         let outcome = bridge
             .apply_primitive(v1::ApplyPrimitiveRequest {
                 world_id: id.clone(),
@@ -271,34 +331,36 @@ impl LearningWorld {
             })
             .await?
             .into_inner();
-        let d = outcome
-            .displacement
-            .ok_or_else(|| tonic::Status::internal("the bridge reported no displacement"))?;
-        let here = outcome
-            .observation
-            .as_ref()
-            .and_then(|o| o.objects.iter().find(|x| x.id == self.object));
-        let wandered = here.is_none_or(|x| {
-            !x.on_table
-                || x.pose.is_none_or(|p| {
-                    (p.x - self.centre[0]).hypot(p.y - self.centre[1]) > recentre_after
-                })
+        let here = self
+            .look(
+                bridge,
+                &id,
+                &outcome.observation.clone().unwrap_or_default(),
+            )
+            .await?;
+        let d = self.displacement(&outcome, before, here)?;
+        let wandered = here.is_none_or(|(p, on_table)| {
+            !on_table || (p.x - self.centre[0]).hypot(p.y - self.centre[1]) > recentre_after
         });
         if wandered {
             let reset = bridge
                 .reset_world(v1::ResetWorldRequest {
-                    world_id: id,
+                    world_id: id.clone(),
                     scene: None,
                     seed: None,
                 })
                 .await;
             match reset {
-                Ok(_) => {}
+                Ok(o) => {
+                    self.eyes
+                        .reset_to(&BTreeMap::from([(self.object.clone(), self.start)]));
+                    self.look(bridge, &id, &o.into_inner()).await?;
+                }
                 Err(status) if lost_bridge(&status) => self.forget(),
                 Err(status) => return Err(status),
             }
         }
-        Ok([d.dx, d.dy, d.dtheta])
+        Ok(d)
     }
 
     async fn close(self, bridge: &mut BridgeClient<Channel>) {

@@ -1,6 +1,9 @@
 //! The run report: one self-contained HTML page with SVG drawings — the table with every state
 //! each object visited (like the paper's Fig. 1, 6, 7), the learned models with 95 % intervals
-//! (like Fig. 3), and the cost over pushes with the replans marked — beside `run.json`.
+//! (like Fig. 3), the cost over pushes with the replans marked, and with `--observe camera` the
+//! camera's last picture with the boxes perception found — beside `run.json`.
+
+mod camera;
 
 use crate::run::RunRecord;
 use crate::scenario::{ObjectSpec, Pose, Scenario, Shape};
@@ -55,7 +58,7 @@ td,th{{padding:.15rem .5rem;border-bottom:1px solid #eee;text-align:right}} th:f
 <div class="card"><b>{pushes}</b><span>pushes executed ({corrections} corrections)</span></div>
 <div class="card"><b>{replans}</b><span>replans</span></div>
 <div class="card"><b>{c0:.3} → {c1:.3}</b><span>observed cost</span></div>
-<div class="card"><b>{valid}</b><span>final state</span></div>
+<div class="card"><b>{valid}</b><span>final state</span></div>{truth}
 <div class="card"><b>{tl:.1} / {tp:.1} / {te:.1} s</b><span>learn / plan / execute</span></div>
 </div>
 <p>Stopped: {stop}.</p>
@@ -68,6 +71,10 @@ td,th{{padding:.15rem .5rem;border-bottom:1px solid #eee;text-align:right}} th:f
         c0 = m.initial_cost,
         c1 = m.final_cost,
         valid = if m.final_valid { "valid" } else { "INVALID" },
+        truth = m.true_final_cost.map_or(String::new(), |c| format!(
+            "\n<div class=\"card\"><b>{c:.3}</b><span>true final cost (the sim's ground truth{})</span></div>",
+            if m.true_final_valid == Some(false) { ", INVALID" } else { "" }
+        )),
         tl = m.learn_seconds,
         tp = m.plan_seconds,
         te = m.execute_seconds,
@@ -81,6 +88,10 @@ td,th{{padding:.15rem .5rem;border-bottom:1px solid #eee;text-align:right}} th:f
     out += &cost_svg(r);
     out += "<h2>Learned models: mean displacement per push, bars ±1.96σ (95 % of pushes)</h2>\n";
     out += &models_svg(r);
+    if let Some(snapshot) = &r.snapshot {
+        out += "<h2>The camera's last picture: the long-axis box of each blob perception found (green: one object, red dashed: ambiguous)</h2>\n";
+        out += &camera::camera_svg(snapshot);
+    }
     out += &plans_table(r);
     out += "</body></html>\n";
     out
@@ -528,7 +539,12 @@ mod tests {
             samples: 7,
         };
         RunRecord {
+            camera: None,
+            final_true_poses: None,
+            snapshot: None,
             summary: Summary {
+                true_final_cost: None,
+                true_final_valid: None,
                 scenario: "two <plates>".into(),
                 pushes: 2,
                 replans: 1,

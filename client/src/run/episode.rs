@@ -9,6 +9,7 @@ use super::stop::{Stop, Why};
 use super::{RunSettings, Services};
 use crate::plan::stream_finished;
 use crate::scenario::{ModelsFile, Pose, Scenario};
+use crate::sight::Eyes;
 use std::collections::{BTreeMap, VecDeque};
 use std::time::Instant;
 use taskspace_core::pose::wrap_angle;
@@ -48,6 +49,8 @@ pub(super) struct Episode<'a> {
     bar: Option<&'a indicatif::ProgressBar>,
     wire_models: Vec<v1::ActionModel>,
     judge: Judge,
+    /// How the loop reads the world: the bridge's poses or the camera.
+    eyes: Eyes,
     world: String,
     /// What the camera saw last: recorded, and judged at the end.
     seen: BTreeMap<String, Pose>,
@@ -116,7 +119,15 @@ impl<'a> Episode<'a> {
             })
             .await?
             .into_inner();
-        let seen = poses_of(&created.observation.unwrap_or_default());
+        let mut eyes = Eyes::new(settings.sight, &scenario.objects, settings.pixel_size);
+        let seen = eyes
+            .look(
+                &mut services.bridge,
+                &created.world_id,
+                &created.observation.unwrap_or_default(),
+            )
+            .await?
+            .poses;
         let observed = judge.estimate(&seen, settings.observation_tolerance);
         let initial_cost = judge.cost(&observed);
         Ok(Episode {
@@ -127,6 +138,7 @@ impl<'a> Episode<'a> {
             bar,
             wire_models,
             judge,
+            eyes,
             world: created.world_id,
             initial: seen.clone(),
             origin: observed.clone(),
@@ -712,7 +724,11 @@ impl<'a> Episode<'a> {
             Err(status) => return Err(status.into()),
         };
         let observation = outcome.observation.unwrap_or_default();
-        self.seen = poses_of(&observation);
+        let look = self
+            .eyes
+            .look(&mut self.services.bridge, &self.world, &observation)
+            .await?;
+        self.seen = look.poses;
         self.observed = self
             .judge
             .estimate(&self.seen, self.settings.observation_tolerance);
@@ -744,9 +760,9 @@ impl<'a> Episode<'a> {
             correction: self.corrections > 0,
         });
         self.show(observed_cost, drift);
-        if let Some(lost) = observation.objects.iter().find(|o| !o.on_table) {
+        if let Some(lost) = look.lost {
             return Ok((
-                Some(Stop::ObjectLost(format!("{} left the table", lost.id))),
+                Some(Stop::ObjectLost(format!("{lost} left the table"))),
                 false,
             ));
         }
@@ -787,6 +803,20 @@ impl<'a> Episode<'a> {
             })
             .await?
             .into_inner();
+        let truth = crate::sight::true_poses(&mut self.services.bridge, &self.world).await?;
+        let true_end = match &truth {
+            Some(poses) => Some(
+                self.services
+                    .planner
+                    .evaluate(v1::EvaluateRequest {
+                        scene: Some(self.scenario.scene(Some(poses))),
+                        objective: Some(self.scenario.objective()),
+                    })
+                    .await?
+                    .into_inner(),
+            ),
+            None => None,
+        };
         let _ = self
             .services
             .bridge
@@ -810,7 +840,11 @@ impl<'a> Episode<'a> {
             stop: stop.to_string(),
             stop_rule: stop.rule().to_string(),
             retreat_pushes: self.retreat_pushes,
+            true_final_cost: true_end.as_ref().map(|e| e.cost),
+            true_final_valid: true_end.as_ref().map(|e| e.valid),
         };
+        let camera =
+            (self.eyes.sight() == crate::sight::Sight::Camera).then(|| self.eyes.tally().clone());
         Ok(RunRecord {
             summary,
             initial_observed_poses: self.initial,
@@ -819,6 +853,9 @@ impl<'a> Episode<'a> {
             steps: self.steps,
             plans: self.plans,
             models: self.models.clone(),
+            final_true_poses: truth,
+            camera,
+            snapshot: self.eyes.last().cloned(),
         })
     }
 }
@@ -841,23 +878,4 @@ fn midway(why: Why) -> bool {
         why,
         Why::Blocked | Why::Drift | Why::PlanEnded | Why::Escalated
     )
-}
-
-/// Every observed object's pose.
-fn poses_of(o: &v1::Observation) -> BTreeMap<String, Pose> {
-    o.objects
-        .iter()
-        .filter_map(|x| {
-            x.pose.map(|p| {
-                (
-                    x.id.clone(),
-                    Pose {
-                        x: p.x,
-                        y: p.y,
-                        theta: p.theta,
-                    },
-                )
-            })
-        })
-        .collect()
 }

@@ -162,6 +162,10 @@ pub struct RunSettings {
     pub plateau_reliability: f64,
     /// The bridge's settings for the run's world (noise, seed).
     pub sim: v1::SimSettings,
+    /// What the loop reads the world from: the bridge's poses, or its camera and perception.
+    pub sight: crate::sight::Sight,
+    /// The camera's pixel, m (`None`: the bridge's default, 2 mm).
+    pub pixel_size: Option<f64>,
 }
 
 impl Default for RunSettings {
@@ -203,6 +207,8 @@ impl Default for RunSettings {
             plateau_pushes: 24,
             plateau_reliability: 0.5,
             sim: v1::SimSettings::default(),
+            sight: crate::sight::Sight::Poses,
+            pixel_size: None,
         }
     }
 }

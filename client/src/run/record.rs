@@ -107,6 +107,14 @@ pub struct Summary {
     pub stop_rule: String,
     /// Pushes spent after the stop to bring the cost back under the start's.
     pub retreat_pushes: usize,
+    /// The cost of the sim's true final poses (`final_true_poses`), by the planner's
+    /// `Evaluate`: what really happened, where `final_cost` is what the loop observed. Absent
+    /// on a bridge without ground truth.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub true_final_cost: Option<f64>,
+    /// Whether the true final poses are valid (Eq. 4).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub true_final_valid: Option<bool>,
 }
 
 /// `run.json`.
@@ -127,6 +135,16 @@ pub struct RunRecord {
     pub plans: Vec<PlanRecord>,
     /// The models the run planned with.
     pub models: ModelsFile,
+    /// The sim's true poses at the end (`Observe` with `ground_truth`), to judge a run by what
+    /// really happened rather than by what was observed; absent on a real robot's bridge.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub final_true_poses: Option<BTreeMap<String, Pose>>,
+    /// What the camera saw, with `--observe camera`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub camera: Option<crate::sight::CameraTally>,
+    /// The camera's last picture and its reading, for the report (not in `run.json`).
+    #[serde(skip)]
+    pub snapshot: Option<crate::sight::Snapshot>,
 }
 
 /// The one-screen summary.
