@@ -114,7 +114,13 @@ async fn call(c: &mut BridgeClient<Conn>, call: Call) -> Result<(), tonic::Statu
         Call::Reset(r) => c.reset_world(r).await.map(drop),
         Call::Push(r) => c.apply_primitive(r).await.map(drop),
         Call::Tip(r) => c.apply_tip_path(r).await.map(drop),
-        Call::Observe(world_id) => c.observe(v1::ObserveRequest { world_id }).await.map(drop),
+        Call::Observe(world_id) => c
+            .observe(v1::ObserveRequest {
+                ground_truth: false,
+                world_id,
+            })
+            .await
+            .map(drop),
         Call::Close(world_id) => c
             .close_world(v1::CloseWorldRequest { world_id })
             .await

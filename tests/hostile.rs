@@ -389,9 +389,15 @@ async fn pushes_longer_than_the_simulated_time_bound_are_refused_up_front() {
 /// How long after `t` the world answers an Observe: a push still running holds its mutex.
 async fn world_free_after(c: &mut BridgeClient<Channel>, w: &str) -> Duration {
     let t = Instant::now();
-    within(5, c.observe(v1::ObserveRequest { world_id: w.into() }))
-        .await
-        .expect("observe");
+    within(
+        5,
+        c.observe(v1::ObserveRequest {
+            ground_truth: false,
+            world_id: w.into(),
+        }),
+    )
+    .await
+    .expect("observe");
     t.elapsed()
 }
 
@@ -529,6 +535,7 @@ async fn the_bridge_bounds_ids_and_clips_what_it_echoes() {
     let long = "w".repeat(16 * 1024);
     assert_invalid(
         c.observe(v1::ObserveRequest {
+            ground_truth: false,
             world_id: long.clone(),
         })
         .await,
@@ -546,6 +553,7 @@ async fn the_bridge_bounds_ids_and_clips_what_it_echoes() {
     assert_invalid(c.apply_primitive(push("o".repeat(256))).await, "object_id");
     let status = c
         .observe(v1::ObserveRequest {
+            ground_truth: false,
             world_id: "n".repeat(256),
         })
         .await
@@ -701,6 +709,7 @@ async fn undecodable_messages_are_refused_and_the_servers_go_on() {
     let mut bc = BridgeClient::connect(sim.url.clone()).await.unwrap();
     let e = bc
         .observe(v1::ObserveRequest {
+            ground_truth: false,
             world_id: "world-none".into(),
         })
         .await

@@ -41,7 +41,10 @@ async fn create(c: &mut BridgeClient<Channel>, n: usize) -> Result<String, tonic
 }
 
 async fn observe(c: &mut BridgeClient<Channel>, w: &str) -> Result<v1::Observation, tonic::Status> {
-    let r = v1::ObserveRequest { world_id: w.into() };
+    let r = v1::ObserveRequest {
+        ground_truth: false,
+        world_id: w.into(),
+    };
     Ok(c.observe(r).await?.into_inner())
 }
 

@@ -107,6 +107,7 @@ async fn the_bridge_needs_the_right_token() {
         assert_eq!(e.code(), Code::Unauthenticated, "{why}: {e:?}");
         let e = c
             .observe(v1::ObserveRequest {
+                ground_truth: false,
                 world_id: "world-1".into(),
             })
             .await
@@ -126,9 +127,12 @@ async fn the_bridge_needs_the_right_token() {
         .unwrap()
         .into_inner()
         .world_id;
-    c.observe(v1::ObserveRequest { world_id: world })
-        .await
-        .expect("observes with the token");
+    c.observe(v1::ObserveRequest {
+        ground_truth: false,
+        world_id: world,
+    })
+    .await
+    .expect("observes with the token");
 }
 
 /// A test CA and a leaf certificate it signed for 127.0.0.1 and localhost: (CA PEM, server).

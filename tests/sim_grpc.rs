@@ -1,5 +1,7 @@
 //! The sim bridge over gRPC: a real server on port 0, worlds created, pushed, observed, closed;
-//! bad input refused with the right status naming the field.
+//! bad input refused with the right status naming the field; the overhead camera (`camera`).
+
+mod camera;
 
 use taskspace_proto::v1::{self, bridge_client::BridgeClient};
 use taskspace_tests::start_sim;
@@ -21,6 +23,7 @@ fn boxed(id: &str, x: f64, y: f64, theta: f64, movable: bool) -> v1::Object {
         physics: Some(v1::Physics {
             mass: 0.4,
             friction: 0.4,
+            brightness: None,
         }),
     }
 }
@@ -150,6 +153,7 @@ async fn serves_health_and_pushes_objects_through_grpc() {
     // A tip path through the world, reporting `far`'s displacement.
     let seen = c
         .observe(v1::ObserveRequest {
+            ground_truth: false,
             world_id: world.clone(),
         })
         .await
@@ -201,7 +205,10 @@ async fn serves_health_and_pushes_objects_through_grpc() {
     .await
     .unwrap();
     let gone = c
-        .observe(v1::ObserveRequest { world_id: world })
+        .observe(v1::ObserveRequest {
+            ground_truth: false,
+            world_id: world,
+        })
         .await
         .unwrap_err();
     assert_eq!(gone.code(), Code::NotFound);
