@@ -8,6 +8,7 @@ pub mod calibration;
 pub mod error;
 pub mod geometry;
 pub mod mit;
+mod noise;
 pub mod observe;
 pub mod primitive;
 pub mod render;

@@ -1,7 +1,7 @@
 //! The overhead camera: observed poses with seeded Gaussian noise, and displacements in the
 //! object's own frame at the start of a push (the paper's Eq. 8).
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -39,13 +39,6 @@ impl Observation {
     }
 }
 
-/// One standard normal sample (Box–Muller), for the camera's noise on poses and on pixels.
-pub(crate) fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = 1.0 - rng.random::<f64>(); // (0, 1]
-    let u2: f64 = rng.random::<f64>();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
-
 /// An overhead camera adding independent zero-mean Gaussian noise to positions and angles,
 /// reproducibly from a seed.
 #[derive(Debug, Clone)]
@@ -66,7 +59,7 @@ impl Camera {
     }
 
     fn standard_normal(&mut self) -> f64 {
-        standard_normal(&mut self.rng)
+        crate::noise::standard_normal(&mut self.rng)
     }
 
     /// The observed version of a true pose. Draws three samples even without noise, so that

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use taskspace_domain::{Frame, Pose, Shape, Table};
 
 use crate::geometry::Outline;
-use crate::observe::standard_normal;
+use crate::noise::standard_normal;
 
 /// Grey of a movable object's top face under even light when its scene gives none.
 pub const DEFAULT_BRIGHTNESS: f64 = 200.0;
