@@ -100,6 +100,45 @@ impl Shape {
         };
         [pose.x - hx, pose.x + hx, pose.y - hy, pose.y + hy]
     }
+
+    /// Signed distance (m) from a point in the object's own frame to the footprint's outline:
+    /// negative inside (a polygon's inside by the even–odd rule on its outline).
+    pub fn signed_distance(&self, p: [f64; 2]) -> f64 {
+        match self {
+            Shape::Disk { radius } => p[0].hypot(p[1]) - radius,
+            Shape::Box { length, width } => {
+                let q = [p[0].abs() - length / 2.0, p[1].abs() - width / 2.0];
+                let outside = q[0].max(0.0).hypot(q[1].max(0.0));
+                outside + q[0].max(q[1]).min(0.0)
+            }
+            Shape::Polygon { points } => {
+                let mut inside = false;
+                let mut nearest = f64::INFINITY;
+                for (i, a) in points.iter().enumerate() {
+                    let b = points[(i + 1) % points.len()];
+                    if (a[1] > p[1]) != (b[1] > p[1])
+                        && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0]
+                    {
+                        inside = !inside;
+                    }
+                    nearest = nearest.min(segment_distance(*a, b, p));
+                }
+                if inside { -nearest } else { nearest }
+            }
+        }
+    }
+}
+
+/// Distance from `p` to the segment `a`–`b`.
+fn segment_distance(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
 }
 
 #[cfg(test)]
@@ -128,6 +167,41 @@ mod tests {
         assert_eq!(p.bounding_box(), ([-0.1, -0.05], [0.2, 0.1]));
         assert_eq!(p.half_extents(), [0.2, 0.1]);
         assert!((p.bounding_radius() - 0.2f64.hypot(0.05)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn signed_distance_is_negative_inside_and_exact_at_the_outline() {
+        let d = Shape::Disk { radius: 0.1 };
+        assert!((d.signed_distance([0.0, 0.0]) + 0.1).abs() < 1e-12);
+        assert!((d.signed_distance([0.3, 0.4]) - 0.4).abs() < 1e-12);
+        let b = Shape::Box {
+            length: 0.4,
+            width: 0.2,
+        };
+        assert!((b.signed_distance([0.0, 0.05]) + 0.05).abs() < 1e-12);
+        assert!((b.signed_distance([0.5, 0.0]) - 0.3).abs() < 1e-12);
+        assert!(
+            (b.signed_distance([0.23, 0.14]) - 0.05).abs() < 1e-12,
+            "to the corner"
+        );
+        let l = Shape::Polygon {
+            points: vec![
+                [0.0, 0.0],
+                [0.2, 0.0],
+                [0.2, 0.05],
+                [0.05, 0.05],
+                [0.05, 0.2],
+                [0.0, 0.2],
+            ],
+        };
+        assert!(
+            (l.signed_distance([0.02, 0.1]) + 0.02).abs() < 1e-12,
+            "in the upright arm"
+        );
+        assert!(
+            (l.signed_distance([0.1, 0.1]) - 0.05).abs() < 1e-12,
+            "in the notch"
+        );
     }
 
     #[test]

@@ -7,7 +7,6 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use taskspace_domain::{Frame, Pose, Shape, Table};
 
-use crate::geometry::Outline;
 use crate::noise::standard_normal;
 
 /// Grey of a movable object's top face under even light when its scene gives none.
@@ -145,44 +144,17 @@ pub fn render(
     frame
 }
 
-/// Signed distance (m) from a point in the object's frame to its footprint's outline: negative
-/// inside. Polygons (`outline`) answer only the sign, so every pixel near them is subsampled.
-fn signed_distance(shape: &Shape, outline: Option<&Outline>, p: [f64; 2]) -> f64 {
-    match shape {
-        Shape::Disk { radius } => p[0].hypot(p[1]) - radius,
-        Shape::Box { length, width } => {
-            let q = [p[0].abs() - length / 2.0, p[1].abs() - width / 2.0];
-            let outside = q[0].max(0.0).hypot(q[1].max(0.0));
-            outside + q[0].max(q[1]).min(0.0)
-        }
-        Shape::Polygon { .. } => {
-            if outline.is_some_and(|o| o.contains(p)) {
-                -0.0
-            } else {
-                0.0
-            }
-        }
-    }
-}
-
 /// The share of pixel `(col, row)` the footprint covers: 0 or 1 away from its outline,
 /// subsampled on it.
-fn coverage(
-    frame: &Frame,
-    o: &Painted<'_>,
-    outline: Option<&Outline>,
-    col: usize,
-    row: usize,
-) -> f64 {
+fn coverage(frame: &Frame, o: &Painted<'_>, col: usize, row: usize) -> f64 {
     let (s, c) = o.pose.theta.sin_cos();
     let local = |p: [f64; 2]| {
         let d = [p[0] - o.pose.x, p[1] - o.pose.y];
         [c * d[0] + s * d[1], -s * d[0] + c * d[1]]
     };
     let centre = frame.to_table(col as f64, row as f64);
-    let polygon = matches!(o.shape, Shape::Polygon { .. });
-    let d = signed_distance(o.shape, outline, local(centre));
-    if !polygon && d.abs() > frame.pixel_size * std::f64::consts::FRAC_1_SQRT_2 {
+    let d = o.shape.signed_distance(local(centre));
+    if d.abs() > frame.pixel_size * std::f64::consts::FRAC_1_SQRT_2 {
         return if d < 0.0 { 1.0 } else { 0.0 };
     }
     let step = 1.0 / SUBSAMPLES as f64;
@@ -193,8 +165,7 @@ fn coverage(
                 col as f64 - 0.5 + (i as f64 + 0.5) * step,
                 row as f64 - 0.5 + (j as f64 + 0.5) * step,
             );
-            let sd = signed_distance(o.shape, outline, local(p));
-            if sd < 0.0 || (polygon && sd.is_sign_negative()) {
+            if o.shape.signed_distance(local(p)) < 0.0 {
                 hits += 1;
             }
         }
@@ -219,13 +190,9 @@ fn paint(frame: &Frame, grey: &mut [f64], o: &Painted<'_>) {
     if aabb[1] < frame.origin[0] || aabb[2] > frame.origin[1] {
         return;
     }
-    let outline = match o.shape {
-        Shape::Polygon { .. } => Outline::of_shape(o.shape).ok(),
-        _ => None,
-    };
     for row in r0..=r1 {
         for col in c0..=c1 {
-            let k = coverage(frame, o, outline.as_ref(), col, row);
+            let k = coverage(frame, o, col, row);
             if k > 0.0 {
                 let g = &mut grey[row * frame.width as usize + col];
                 *g = *g * (1.0 - k) + o.brightness * k;
