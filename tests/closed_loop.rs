@@ -1,5 +1,5 @@
 //! The closed loop end to end against in-process servers: learn → plan → execute → replan on
-//! tset3, then the report.
+//! tset3, then the report; and the same on the overhead camera (`--observe camera`).
 
 use std::collections::BTreeMap;
 use taskspace_client::learn::{self, LearnSettings, stopping::StoppingRule};
@@ -236,6 +236,98 @@ async fn learn_plan_execute_replan_on_tset3() {
             .unwrap()
             .into_inner()
     }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn on_a_camera_the_loop_learns_and_runs_from_pictures_and_is_judged_on_the_truth() {
+    use taskspace_client::sight::Sight;
+    let planner = start_planner(Default::default()).await;
+    let sim = start_sim().await;
+    let s = scenario("tset3");
+    let mut services = Services {
+        planner: connect(&planner.url).await.unwrap(),
+        bridge: connect_bridge(&sim.url, &Default::default()).await.unwrap(),
+    };
+    let sim_settings = v1::SimSettings {
+        seed: 9,
+        ..Default::default()
+    };
+    let dir = std::env::temp_dir().join(format!("taskspace-camera-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let learned = learn::learn(
+        &mut services.bridge,
+        &s,
+        &LearnSettings {
+            rule: StoppingRule {
+                min_samples: 3,
+                max_samples: 3,
+                ..Default::default()
+            },
+            share_class: true,
+            sim: sim_settings,
+            sight: Sight::Camera,
+            ..Default::default()
+        },
+        &dir.join("samples.jsonl"),
+        None,
+    )
+    .await
+    .unwrap();
+    let push_x = &learned.models.classes["plate"]["push+x"];
+    assert!(
+        (0.04..0.06).contains(&push_x.mean[0]) && push_x.mean[1].abs() < 0.01,
+        "read off the pictures, push+x moves a plate about 5 cm along +x: {:?}",
+        push_x.mean
+    );
+    let rot = &learned.models.classes["platter"]["rot+"];
+    assert!(
+        rot.mean[2] > 0.02,
+        "rot+ turns the platter counter-clockwise: {:?}",
+        rot.mean
+    );
+
+    let run = RunSettings {
+        sight: Sight::Camera,
+        ..taskspace_tests::node_capped_run(sim_settings)
+    };
+    let record = run_loop(&mut services, &s, &learned.models, &run, (0, 0.0), None)
+        .await
+        .unwrap();
+    let m = &record.summary;
+    let camera = record.camera.as_ref().expect("the camera's tally");
+    assert_eq!(
+        camera.frames,
+        m.pushes + 1,
+        "a picture at the start and after each push"
+    );
+    let truth = record
+        .final_true_poses
+        .as_ref()
+        .expect("the sim's ground truth");
+    for (id, seen) in &record.final_observed_poses {
+        let t = &truth[id];
+        assert!(
+            (seen.x - t.x).hypot(seen.y - t.y) < 0.003,
+            "{id} read at {seen:?}, truly at {t:?}"
+        );
+    }
+    let true_cost = m.true_final_cost.expect("the truth's cost");
+    assert!(
+        true_cost < m.initial_cost - 0.3 && m.true_final_valid == Some(true),
+        "what really happened: {} -> {true_cost}",
+        m.initial_cost
+    );
+    taskspace_client::report::write(&dir, &s, &record).unwrap();
+    let html = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    assert!(
+        html.contains("data:image/png;base64,"),
+        "the last picture is in the report"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run.json")).unwrap()).unwrap();
+    assert!(json["final_true_poses"]["platter-1"]["theta"].is_number());
+    assert_eq!(json["camera"]["frames"], camera.frames);
+    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[tokio::test]
