@@ -107,6 +107,15 @@ impl Eyes {
         self.known.iter().find(|k| k.id == id).map(|k| k.prior)
     }
 
+    /// Takes `pose` for where object `id` is, as the camera's prior for the next picture: what
+    /// the loop believes of an object the camera could not read (the pushed one's predicted
+    /// pose).
+    pub fn assume(&mut self, id: &str, pose: Pose) {
+        if let Some(k) = self.known.iter_mut().find(|k| k.id == id) {
+            k.prior = pose;
+        }
+    }
+
     /// Resets every prior to these poses (a world reset puts the objects back).
     pub fn reset_to(&mut self, poses: &BTreeMap<String, Pose>) {
         for k in &mut self.known {

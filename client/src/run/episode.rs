@@ -729,6 +729,12 @@ impl<'a> Episode<'a> {
             .look(&mut self.services.bridge, &self.world, &observation)
             .await?;
         self.seen = look.poses;
+        if look.ambiguous.contains(&step.object) {
+            // The camera could not read the pushed object: where the push was predicted to
+            // leave it stands in for where it was last seen.
+            self.seen.insert(step.object.clone(), predicted);
+            self.eyes.assume(&step.object, predicted);
+        }
         self.observed = self
             .judge
             .estimate(&self.seen, self.settings.observation_tolerance);
