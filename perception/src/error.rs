@@ -19,7 +19,7 @@ pub enum PerceptionError {
     TooLarge {
         /// `width × height`.
         pixels: u64,
-        /// The bound, [`crate::frame_check::MAX_PIXELS`].
+        /// The bound (16 000 000, the frame check's `MAX_PIXELS`).
         max: u64,
     },
     /// The grey levels do not fill the picture.

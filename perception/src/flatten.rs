@@ -20,7 +20,17 @@ const TERMS: usize = 6;
 /// than the light's unevenness (±30 %), less than a bright object's contrast.
 const FIRST_BOUND: f64 = 0.45;
 /// Rounds of fitting and dropping the blocks that do not look like bare table.
-const ROUNDS: usize = 6;
+const ROUNDS: usize = 8;
+/// Blocks farther from a round's fit than this many robust spreads of the kept blocks'
+/// residuals are dropped in the next round.
+const SPREADS: f64 = 3.0;
+/// A block whose median lies within this many grey levels of a fitted surface lies on it:
+/// far more than a bare block's median varies (noise over some 250 pixels), far less than the
+/// dimmest object's contrast.
+const ON_SURFACE: f64 = 3.0;
+/// How many blocks one block on the picture's rim counts for in choosing the table's surface:
+/// objects stand on the table, so its edge is mostly bare.
+const RIM_WEIGHT: usize = 4;
 
 /// One block of the picture: its centre (normalised) and its median grey.
 struct Sample {
@@ -112,17 +122,65 @@ fn eval(field: &[f64; TERMS], u: f64, v: f64) -> f64 {
     terms(u, v).iter().zip(field).map(|(t, c)| t * c).sum()
 }
 
-/// Fits the light field to the blocks, dropping in each round the blocks that lie far from the
-/// fit (objects, and blocks an object's edge crosses) until what is left is bare table. The
-/// first round keeps the blocks near the median block's grey, within the light's unevenness,
-/// so that bright objects never pull the first surface.
+/// Fits the light field to the blocks: from each of a few starting guesses of which blocks are
+/// bare table, rounds of fitting and dropping the blocks that lie far from the fit (objects,
+/// and blocks an object's edge crosses); of the surfaces found, the one that the most blocks
+/// lie on is the table's (the rim's blocks, mostly bare, counting extra). One start keeps the blocks near the median block's grey (bright
+/// objects never pull it), one the darker half, one the brighter half and one the picture's
+/// rim: when low-contrast objects cover much of the table, the median block's neighbourhood
+/// holds objects as well as table, and only a start on one side of it finds the table alone.
 fn fit_field(samples: &[Sample]) -> [f64; TERMS] {
-    let mut field = constant_field(samples);
-    let first = FIRST_BOUND * field[0].abs();
-    let mut keep: Vec<bool> = samples
+    let constant = constant_field(samples);
+    let grey = constant[0];
+    let first = FIRST_BOUND * grey.abs();
+    let rim = rim_of(samples);
+    let starts: [Vec<bool>; 4] = [
+        samples
+            .iter()
+            .map(|s| (s.grey - grey).abs() <= first)
+            .collect(),
+        samples.iter().map(|s| s.grey <= grey).collect(),
+        samples.iter().map(|s| s.grey >= grey).collect(),
+        rim.clone(),
+    ];
+    let mut best = (0usize, constant);
+    for (k, keep) in starts.into_iter().enumerate() {
+        let field = refine(samples, keep, constant);
+        let on: usize = samples
+            .iter()
+            .zip(&rim)
+            .filter(|(s, _)| (s.grey - eval(&field, s.u, s.v)).abs() <= ON_SURFACE)
+            .map(|(_, r)| if *r { RIM_WEIGHT } else { 1 })
+            .sum();
+        if k == 0 || on > best.0 {
+            best = (on, field);
+        }
+    }
+    best.1
+}
+
+/// The blocks on the picture's rim (its outermost ring of blocks), where a table's edge is
+/// mostly bare.
+fn rim_of(samples: &[Sample]) -> Vec<bool> {
+    let (lo_u, hi_u, lo_v, hi_v) = samples.iter().fold(
+        (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ),
+        |(a, b, c, d), s| (a.min(s.u), b.max(s.u), c.min(s.v), d.max(s.v)),
+    );
+    samples
         .iter()
-        .map(|s| (s.grey - field[0]).abs() <= first)
-        .collect();
+        .map(|s| s.u == lo_u || s.u == hi_u || s.v == lo_v || s.v == hi_v)
+        .collect()
+}
+
+/// Rounds of fitting the surface to the kept blocks and keeping only the blocks near it,
+/// from `keep`; `fallback` when too few blocks are left for a surface.
+fn refine(samples: &[Sample], mut keep: Vec<bool>, fallback: [f64; TERMS]) -> [f64; TERMS] {
+    let mut field = fallback;
     for _ in 0..ROUNDS {
         match least_squares(samples, &keep) {
             Some(f) => field = f,
@@ -139,7 +197,7 @@ fn fit_field(samples: &[Sample]) -> [f64; TERMS] {
             .map(|(r, _)| *r)
             .collect();
         let spread = 1.4826 * median(kept).unwrap_or(0.0);
-        let bound = (4.0 * spread).max(1.5);
+        let bound = (SPREADS * spread).max(1.5);
         keep = residuals.iter().map(|r| *r <= bound).collect();
     }
     field
@@ -253,6 +311,73 @@ mod tests {
         assert!(frame.pixels[50 * w + 197] as i32 - frame.pixels[50 * w + 2] as i32 > 30);
         let inside = flat.deviation[50 * w + 60] as f64;
         assert!((inside - 120.0).abs() < 6.0, "object deviates {inside}");
+    }
+
+    #[test]
+    fn many_dim_objects_covering_much_of_the_table_are_not_taken_for_it() {
+        // A 240 × 160 table lit 25 % unevenly with noise, two fifths of it under objects only
+        // 25 grey levels brighter than the table: the median block's neighbourhood holds both.
+        let (w, h) = (240usize, 160usize);
+        let object = |col: usize, row: usize| {
+            let disk = |cx: f64, cy: f64| (col as f64 - cx).hypot(row as f64 - cy) < 38.0;
+            disk(50.0, 50.0)
+                || disk(190.0, 50.0)
+                || disk(120.0, 112.0)
+                || disk(50.0, 115.0)
+                || ((85..155).contains(&col) && (15..70).contains(&row))
+        };
+        let mut state = 7u32;
+        let mut pixels = Vec::with_capacity(w * h);
+        for row in 0..h {
+            for col in 0..w {
+                let [u, v] = normalised(col as f64 + 0.5, row as f64 + 0.5, w, h);
+                let gradient = (u + v) / 2f64.sqrt();
+                let light = 1.0 + 0.25 * (0.7 * gradient - 0.3 * (u * u + v * v) / 2.0);
+                let grey = if object(col, row) { 105.0 } else { 80.0 };
+                // Noise of about 3 grey levels: a sum of three uniform draws.
+                let noise: f64 = (0..3)
+                    .map(|_| {
+                        state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                        f64::from(state >> 8) / f64::from(1u32 << 24) * 6.0 - 3.0
+                    })
+                    .sum();
+                pixels.push((grey * light + noise).round() as u8);
+            }
+        }
+        let covered = (0..w * h).filter(|i| object(i % w, i / w)).count();
+        assert!(covered * 100 > 38 * w * h, "{covered}");
+        let frame = Frame {
+            width: w as u32,
+            height: h as u32,
+            pixel_size: 0.002,
+            origin: [0.0, 0.32],
+            pixels,
+        };
+        let flat = flatten(&frame);
+        // The mean deviation of the table's and the objects' pixels in each 20 × 20 tile.
+        for tile in 0..(w / 20) * (h / 20) {
+            let (c0, r0) = ((tile % (w / 20)) * 20, (tile / (w / 20)) * 20);
+            let mut sums = [(0.0, 0.0); 2];
+            for row in r0..r0 + 20 {
+                for col in c0..c0 + 20 {
+                    let s = &mut sums[usize::from(object(col, row))];
+                    s.0 += f64::from(flat.deviation[row * w + col]);
+                    s.1 += 1.0;
+                }
+            }
+            let [(table, nt), (objects, no)] = sums;
+            if nt > 100.0 {
+                let d = table / nt;
+                assert!(d.abs() < 1.5, "table in tile at ({c0}, {r0}) deviates {d}");
+            }
+            if no > 100.0 {
+                let d = objects / no;
+                assert!(
+                    (d - 25.0).abs() < 3.0,
+                    "objects at ({c0}, {r0}) deviate {d}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -122,45 +122,6 @@ fn polygon(points: &[[f64; 2]]) -> Result<Footprint, &'static str> {
     })
 }
 
-/// Signed distance (m) from a point in the object's own frame to the footprint's outline:
-/// negative inside.
-pub(crate) fn signed_distance(shape: &Shape, p: [f64; 2]) -> f64 {
-    match shape {
-        Shape::Disk { radius } => p[0].hypot(p[1]) - radius,
-        Shape::Box { length, width } => {
-            let q = [p[0].abs() - length / 2.0, p[1].abs() - width / 2.0];
-            let outside = q[0].max(0.0).hypot(q[1].max(0.0));
-            outside + q[0].max(q[1]).min(0.0)
-        }
-        Shape::Polygon { points } => {
-            let mut inside = false;
-            let mut nearest = f64::INFINITY;
-            for (i, a) in points.iter().enumerate() {
-                let b = points[(i + 1) % points.len()];
-                if (a[1] > p[1]) != (b[1] > p[1])
-                    && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0]
-                {
-                    inside = !inside;
-                }
-                nearest = nearest.min(segment_distance(*a, b, p));
-            }
-            if inside { -nearest } else { nearest }
-        }
-    }
-}
-
-/// Distance from `p` to the segment `a`–`b`.
-fn segment_distance(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> f64 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let len2 = dx * dx + dy * dy;
-    let t = if len2 > 0.0 {
-        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -215,8 +176,8 @@ mod tests {
             f.axis
         );
         assert!((f.length - 0.3).abs() < 1e-9 && (f.width - 0.1).abs() < 1e-9);
-        assert!(signed_distance(&p, [0.15, 0.05]) < -0.049);
-        assert!((signed_distance(&p, [0.4, 0.05]) - 0.1).abs() < 1e-12);
+        assert!(p.signed_distance([0.15, 0.05]) < -0.049);
+        assert!((p.signed_distance([0.4, 0.05]) - 0.1).abs() < 1e-12);
         assert!(
             footprint(&Shape::Polygon {
                 points: vec![[0.0, 0.0], [1.0, 1.0]]

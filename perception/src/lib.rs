@@ -12,7 +12,9 @@
 //! blobs that fit no class but the sum of several (touching objects) are split by fitting the
 //! members' footprints, or reported [`Seen::Ambiguous`] — never as a silent wrong pose; and each
 //! matched object's pose is read off its box, the heading's half-turn (a square's quarter-turn)
-//! resolved by continuity with the last-seen heading.
+//! resolved by continuity with the last-seen heading. A blob cut by the picture's edge has a
+//! box and centroid of its visible part only: its object's footprint is fitted to what is seen
+//! instead, and the object is ambiguous when too little is seen to pin it.
 //!
 //! Pure: no async runtime, no RPC.
 
@@ -189,7 +191,7 @@ pub fn perceive_with(
         .collect();
 
     let mut reading = Reading::new(known, &boxes, &regions, &class_of, &classes);
-    reading.match_classified(&looks, options);
+    reading.match_classified(frame, &looks, options);
     merged::resolve(&mut reading, frame, &looks, options);
     Ok(reading.finish(seg.threshold))
 }
@@ -285,8 +287,10 @@ impl<'a> Reading<'a> {
     }
 
     /// Identity: each object matched to a classified blob of its class, least total distance
-    /// from the last-seen poses, within how far it can have moved; its pose read off the box.
-    fn match_classified(&mut self, looks: &[Footprint], options: &Options) {
+    /// from the last-seen poses, within how far it can have moved; its pose read off the box,
+    /// or, when the blob reaches the picture's edge (the part beyond is missing from the box),
+    /// from its footprint fitted to what is seen, ambiguous when that fit is not verified.
+    fn match_classified(&mut self, frame: &Frame, looks: &[Footprint], options: &Options) {
         let cost: Vec<Vec<Option<f64>>> = self
             .known
             .iter()
@@ -308,6 +312,21 @@ impl<'a> Reading<'a> {
         let matched = identity::assign(&cost, self.blobs.len());
         for (i, m) in matched.into_iter().enumerate() {
             let Some(j) = m else { continue };
+            if self.blobs[j].clipped {
+                // Cut by the picture's edge: the box and its centroid are of the part inside,
+                // so the footprint is fitted to what is seen, or the object is ambiguous.
+                let member = split::Member {
+                    shape: &self.known[i].shape,
+                    look: &looks[i],
+                    prior: self.known[i].prior,
+                };
+                let seen = match split::fit(frame, &self.regions[j], &[member]) {
+                    Some(poses) => Seen::At(poses[0]),
+                    None => Seen::Ambiguous,
+                };
+                self.see(i, j, seen);
+                continue;
+            }
             let b = &self.boxes[j];
             let pose = heading::pose_from(b.centroid, b.axis, &looks[i], &self.known[i].prior);
             self.see(i, j, Seen::At(pose));
@@ -460,6 +479,48 @@ mod tests {
         assert_eq!(
             pose.theta, 2.5,
             "a disk has no heading: the prior's is kept"
+        );
+    }
+
+    /// A 100 × 100 frame of 2 mm pixels with a bright plate of 5 cm radius at `centre`, cut
+    /// by the picture's edge where it reaches past it.
+    fn plate_frame(centre: [f64; 2]) -> Frame {
+        let f = frame(100, 100, vec![]);
+        let mut pixels = vec![80u8; 100 * 100];
+        for row in 0..100 {
+            for col in 0..100 {
+                let p = f.to_table(f64::from(col), f64::from(row));
+                if (p[0] - centre[0]).hypot(p[1] - centre[1]) < 0.05 {
+                    pixels[(row * 100 + col) as usize] = 200;
+                }
+            }
+        }
+        frame(100, 100, pixels)
+    }
+
+    #[test]
+    fn a_plate_cut_by_the_picture_s_edge_is_read_by_its_footprint_not_its_centroid() {
+        // Cut by 1 cm (still classified a plate) and by 3 cm (too small for one).
+        for y in [0.04, 0.02] {
+            let f = plate_frame([0.1, y]);
+            let p = perceive(&f, &[plate(Pose::new(0.104, y + 0.003, 0.0))]).unwrap();
+            assert!(p.blobs[0].clipped);
+            assert_eq!(p.blobs[0].class.as_deref(), Some("plate"), "cut at {y}");
+            let Seen::At(pose) = p.objects[0].seen else {
+                panic!("cut at {y}: {:?}", p.objects[0].seen);
+            };
+            assert!(
+                pose.distance(&Pose::new(0.1, y, 0.0)) < 0.001,
+                "cut at {y}: {pose:?}"
+            );
+        }
+        // Mostly beyond the edge: too little is seen to pin it.
+        let f = plate_frame([0.1, -0.015]);
+        let p = perceive(&f, &[plate(Pose::new(0.1, -0.012, 0.0))]).unwrap();
+        assert!(
+            !matches!(p.objects[0].seen, Seen::At(_)),
+            "{:?}",
+            p.objects[0].seen
         );
     }
 

@@ -20,6 +20,8 @@ const MOST_FITS: usize = 16;
 const AREA_SLACK: f64 = 0.12;
 /// Slack in pixels around the members' outlines on that sum.
 const PIXEL_SLACK: f64 = 2.5;
+/// Least share of its members' areas a blob cut by the picture's edge holds.
+const LEAST_CLIPPED: f64 = 0.6;
 
 /// What fitting members to a blob needs, and how many more fits the frame allows.
 struct Fitting<'a> {
@@ -96,7 +98,7 @@ fn try_sets(
     least: usize,
 ) -> bool {
     let (frame, looks) = (fitting.frame, fitting.looks);
-    let area = reading.blobs[j].area;
+    let (area, clipped) = (reading.blobs[j].area, reading.blobs[j].clipped);
     let mut sets: Vec<(f64, Vec<usize>)> = Vec::new();
     for bits in 1u32..(1 << candidates.len()) {
         let set: Vec<usize> = (0..candidates.len())
@@ -113,7 +115,12 @@ fn try_sets(
             .sum::<f64>()
             * PIXEL_SLACK
             * frame.pixel_size;
-        let error = (sum - area).abs();
+        // A blob cut by the picture's edge may hold less than its members' areas.
+        let error = if clipped {
+            (area - sum).max(0.0) + (LEAST_CLIPPED * sum - area).max(0.0)
+        } else {
+            (sum - area).abs()
+        };
         if error <= AREA_SLACK * sum + rim {
             sets.push((error / sum, set));
         }
@@ -136,6 +143,11 @@ fn try_sets(
         let Some(poses) = fit(frame, region, &members) else {
             continue;
         };
+        if let [i] = set[..] {
+            // One object's footprint fits the blob (cut by the picture's edge, which is why
+            // its box fit no class): the blob is of its class.
+            reading.blobs[j].class = Some(reading.known[i].class.clone());
+        }
         for (i, pose) in set.iter().zip(poses) {
             reading.see(*i, j, Seen::At(pose));
         }

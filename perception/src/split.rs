@@ -5,12 +5,18 @@
 //! its outline, and each footprint lies almost wholly inside it.
 
 use crate::blobs::Region;
-use crate::footprint::{Footprint, signed_distance};
+use crate::footprint::Footprint;
 use crate::heading::nearest_turn;
 use taskspace_domain::{Frame, Pose, Shape};
 
 /// Pixels of table kept around the blob in the fitting window.
 const MARGIN: i64 = 6;
+/// Pixels kept around a blob cut by the picture's edge: room for its members' parts beyond
+/// the edge, which count neither for nor against a fit.
+const MARGIN_CLIPPED: i64 = 48;
+/// Least share of each footprint inside the picture for a verified fit of a blob cut by the
+/// picture's edge: enough of its outline must be seen to pin it.
+const LEAST_IN_PICTURE: f64 = 0.6;
 /// First translation step of the search (pixels).
 const FIRST_STEP: f64 = 4.0;
 /// Last translation step of the search (pixels).
@@ -60,9 +66,10 @@ struct Window<'a> {
 struct Cover {
     sum: Vec<f64>,
     touched: Vec<usize>,
-    /// Per footprint: covered pixels in the window, of them inside the mask, and its area in
-    /// pixels outside the window.
-    own: Vec<[f64; 3]>,
+    /// Per footprint: covered pixels in the window and the picture, of them inside the mask,
+    /// its area in pixels outside the window and the picture, and its area in pixels beyond
+    /// the picture's edge (unseen: neither for nor against the fit).
+    own: Vec<[f64; 4]>,
 }
 
 /// The members' poses that split `region` of `frame`, if the fit is verified; `None` when it is
@@ -101,10 +108,15 @@ impl<'a> Window<'a> {
         let rows = region.pixels.iter().map(|p| i64::from(p[1]));
         let (c0, c1) = (cols.clone().min()?, cols.max()?);
         let (r0, r1) = (rows.clone().min()?, rows.max()?);
-        let (col0, row0) = (c0 - MARGIN, r0 - MARGIN);
+        let margin = if region.touches_border {
+            MARGIN_CLIPPED
+        } else {
+            MARGIN
+        };
+        let (col0, row0) = (c0 - margin, r0 - margin);
         let (ncols, nrows) = (
-            (c1 - c0 + 1 + 2 * MARGIN) as usize,
-            (r1 - r0 + 1 + 2 * MARGIN) as usize,
+            (c1 - c0 + 1 + 2 * margin) as usize,
+            (r1 - r0 + 1 + 2 * margin) as usize,
         );
         let mut mask = vec![false; ncols * nrows];
         for p in &region.pixels {
@@ -119,7 +131,18 @@ impl<'a> Window<'a> {
             rows: nrows,
             mask,
             mask_count: region.pixels.len() as f64,
-            outline: region.contour.len().max(1) as f64,
+            // The outline the objects make: not the picture's edge where the region is cut.
+            outline: region
+                .contour
+                .iter()
+                .filter(|p| {
+                    p[0] > 0.0
+                        && p[1] > 0.0
+                        && p[0] < f64::from(frame.width) - 1.0
+                        && p[1] < f64::from(frame.height) - 1.0
+                })
+                .count()
+                .max(1) as f64,
         })
     }
 
@@ -147,16 +170,19 @@ impl<'a> Window<'a> {
                 clamp(hi[1].ceil() + 2.0, self.row0, self.rows),
             );
             let (sin, cos) = pose.theta.sin_cos();
-            let (mut covered, mut inside) = (0.0, 0.0);
+            let (mut covered, mut inside, mut beyond) = (0.0, 0.0, 0.0);
             for r in r0..r1 {
                 for c in c0..c1 {
-                    let p = self
-                        .frame
-                        .to_table((c as i64 + self.col0) as f64, (r as i64 + self.row0) as f64);
+                    let (col, row) = (c as i64 + self.col0, r as i64 + self.row0);
+                    let p = self.frame.to_table(col as f64, row as f64);
                     let (dx, dy) = (p[0] - pose.x, p[1] - pose.y);
                     let local = [cos * dx + sin * dy, -sin * dx + cos * dy];
-                    let k = (0.5 - signed_distance(m.shape, local) / s).clamp(0.0, 1.0);
+                    let k = (0.5 - m.shape.signed_distance(local) / s).clamp(0.0, 1.0);
                     if k <= 0.0 {
+                        continue;
+                    }
+                    if !self.in_picture(col, row) {
+                        beyond += k;
                         continue;
                     }
                     let at = r * self.cols + c;
@@ -170,10 +196,16 @@ impl<'a> Window<'a> {
                     }
                 }
             }
-            let outside = (m.look.area / (s * s) - covered).max(0.0);
-            cover.own.push([covered, inside, outside]);
+            let outside = (m.look.area / (s * s) - covered - beyond).max(0.0);
+            cover.own.push([covered, inside, outside, beyond]);
         }
         cover
+    }
+
+    /// Whether pixel (`col`, `row`) lies in the picture.
+    fn in_picture(&self, col: i64, row: i64) -> bool {
+        (0..i64::from(self.frame.width)).contains(&col)
+            && (0..i64::from(self.frame.height)).contains(&row)
     }
 
     /// How badly the footprints at `poses` cover the mask: mask pixels left bare, table
@@ -267,8 +299,9 @@ fn search(window: &Window<'_>, members: &[Member<'_>], init: Vec<Pose>) -> (f64,
 }
 
 /// True when the footprints at `poses` account for the blob: their union matches the mask to
-/// within [`MOST_MISMATCH`] pixels along its outline, each lies almost wholly inside it, they
-/// barely overlap, and none has turned implausibly far from its last-seen heading.
+/// within [`MOST_MISMATCH`] pixels along its outline, each lies almost wholly inside it (and
+/// mostly inside the picture), they barely overlap, and none has turned implausibly far from
+/// its last-seen heading. Parts beyond the picture's edge are unseen and not counted.
 fn verified(window: &Window<'_>, members: &[Member<'_>], poses: &[Pose]) -> bool {
     let cover = window.cover(members, poses);
     let (mut inter, mut union) = (0.0, window.mask_count);
@@ -295,6 +328,10 @@ fn verified(window: &Window<'_>, members: &[Member<'_>], poses: &[Pose]) -> bool
         .own
         .iter()
         .all(|o| o[1] >= LEAST_INSIDE * (o[0] + o[2]));
+    let seen = cover
+        .own
+        .iter()
+        .all(|o| o[0] + o[2] >= LEAST_IN_PICTURE * (o[0] + o[2] + o[3]));
     let turned = members.iter().zip(poses).all(|(m, p)| match m.look.period {
         None => true,
         Some(period) => {
@@ -304,6 +341,7 @@ fn verified(window: &Window<'_>, members: &[Member<'_>], poses: &[Pose]) -> bool
     inter / union >= LEAST_IOU
         && mismatch / window.outline <= MOST_MISMATCH
         && inside
+        && seen
         && overlap <= MOST_OVERLAP * smallest
         && turned
 }
@@ -331,7 +369,7 @@ mod tests {
             parts.iter().any(|(s, pose)| {
                 let (sin, cos) = pose.theta.sin_cos();
                 let (dx, dy) = (p[0] - pose.x, p[1] - pose.y);
-                signed_distance(s, [cos * dx + sin * dy, -sin * dx + cos * dy]) < 0.0
+                s.signed_distance([cos * dx + sin * dy, -sin * dx + cos * dy]) < 0.0
             })
         };
         let (mut pixels, mut contour) = (Vec::new(), Vec::new());
