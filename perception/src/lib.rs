@@ -450,9 +450,9 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_bright_disk_on_a_grey_table_is_seen_with_its_prior_heading() {
-        // 100 × 100 pixels of 2 mm, a disk of 5 cm radius centred at (0.1, 0.1).
+    /// 100 × 100 pixels of 2 mm, a grey-200 disk of 5 cm radius centred at (0.1, 0.1) on a
+    /// grey-80 table.
+    fn disk_frame() -> Frame {
         let mut pixels = vec![80u8; 100 * 100];
         let f = frame(100, 100, vec![]);
         for row in 0..100 {
@@ -463,7 +463,12 @@ mod tests {
                 }
             }
         }
-        let f = frame(100, 100, pixels);
+        frame(100, 100, pixels)
+    }
+
+    #[test]
+    fn a_bright_disk_on_a_grey_table_is_seen_with_its_prior_heading() {
+        let f = disk_frame();
         let p = perceive(&f, &[plate(Pose::new(0.11, 0.09, 2.5))]).unwrap();
         assert_eq!(p.blobs.len(), 1);
         assert_eq!(p.blobs[0].class.as_deref(), Some("plate"));
@@ -527,17 +532,7 @@ mod tests {
     #[test]
     fn an_object_of_another_class_never_takes_an_id() {
         // The only blob is a plate; the scene's one object is a box last seen there.
-        let mut pixels = vec![80u8; 100 * 100];
-        let f = frame(100, 100, vec![]);
-        for row in 0..100 {
-            for col in 0..100 {
-                let p = f.to_table(f64::from(col), f64::from(row));
-                if (p[0] - 0.1).hypot(p[1] - 0.1) < 0.05 {
-                    pixels[(row * 100 + col) as usize] = 200;
-                }
-            }
-        }
-        let f = frame(100, 100, pixels);
+        let f = disk_frame();
         let tray = Known {
             id: "tray".into(),
             class: "tray".into(),
