@@ -349,16 +349,11 @@ fn boundary(shape: &Shape, pose: Pose2) -> Vec<[f64; 2]> {
     out
 }
 
-/// Whether a table point lies inside a footprint at `pose` (exact for disks and boxes).
+/// Whether a table point lies inside a footprint at `pose`.
 fn inside(shape: &Shape, pose: Pose2, p: [f64; 2]) -> bool {
     let (s, c) = pose.theta.sin_cos();
     let d = [p[0] - pose.x, p[1] - pose.y];
-    let l = [c * d[0] + s * d[1], -s * d[0] + c * d[1]];
-    match shape {
-        Shape::Disk { radius } => l[0].hypot(l[1]) < *radius,
-        Shape::Box { length, width } => l[0].abs() < length / 2.0 && l[1].abs() < width / 2.0,
-        Shape::Polygon { .. } => Outline::of_shape(shape).is_ok_and(|o| o.contains(l)),
-    }
+    shape.signed_distance([c * d[0] + s * d[1], -s * d[0] + c * d[1]]) < 0.0
 }
 
 /// Whether two footprints overlap, by their outlines' points.

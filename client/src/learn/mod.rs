@@ -331,13 +331,9 @@ impl LearningWorld {
             })
             .await?
             .into_inner();
-        let here = self
-            .look(
-                bridge,
-                &id,
-                &outcome.observation.clone().unwrap_or_default(),
-            )
-            .await?;
+        let empty = v1::Observation::default();
+        let observation = outcome.observation.as_ref().unwrap_or(&empty);
+        let here = self.look(bridge, &id, observation).await?;
         let d = self.displacement(&outcome, before, here)?;
         let wandered = here.is_none_or(|(p, on_table)| {
             !on_table || (p.x - self.centre[0]).hypot(p.y - self.centre[1]) > recentre_after

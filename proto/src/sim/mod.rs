@@ -533,8 +533,8 @@ impl TryFrom<&v1::ObserveRequest> for Observe {
 /// The pixel of a picture when a `Capture` request names none: 2 mm.
 pub const DEFAULT_PIXEL_SIZE: f64 = 0.002;
 
-/// A validated `Capture` request (the pixel's range is the physics' own check, named
-/// `pixel_size`).
+/// A validated `Capture` request. The pixel's range (and the picture's size it makes with the
+/// world's table) is [`phys::World::capture`]'s own check, named `pixel_size`.
 #[derive(Debug, Clone)]
 pub struct Capture {
     /// The world.
@@ -551,17 +551,9 @@ impl TryFrom<&v1::CaptureRequest> for Capture {
             world_id: id,
             pixel_size,
         } = msg;
-        let pixel_size = pixel_size.unwrap_or(DEFAULT_PIXEL_SIZE);
-        let (lo, hi) = (phys::render::MIN_PIXEL_SIZE, phys::render::MAX_PIXEL_SIZE);
-        if !(pixel_size.is_finite() && (lo..=hi).contains(&pixel_size)) {
-            return Err(invalid(
-                "pixel_size",
-                format!("must be within {lo}-{hi} m, got {pixel_size}"),
-            ));
-        }
         Ok(Capture {
             world_id: world_id(id)?,
-            pixel_size,
+            pixel_size: pixel_size.unwrap_or(DEFAULT_PIXEL_SIZE),
         })
     }
 }
