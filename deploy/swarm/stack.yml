@@ -17,6 +17,10 @@
 # ports through the routing mesh: clients run on the `net` network (attachable, so a
 # `docker run --network taskspace_net ...` can join it; scripts/swarm-check.sh does).
 #
+# The sim and Prometheus are dnsrr too: one replica each, reached directly at its task's address.
+# For gRPC's long-lived connections that avoids IPVS's idle timeout on a VIP, and on this
+# project's engine (a sandboxed 20.10) a VIP does not route at all, only task addresses do.
+#
 # Checked offline by tests/deploy.rs (every command against the binaries' CLIs, ports against
 # deploy/prometheus/swarm.yml) and on an engine by scripts/swarm-check.sh.
 # Kept to plain block YAML (no anchors, no multi-line strings) so that test can read it.
@@ -79,6 +83,7 @@ services:
     deploy:
       # One replica: the bridge keeps its worlds in memory, so a client must reach the same one.
       replicas: 1
+      endpoint_mode: dnsrr
       resources:
         limits:
           cpus: "1.0"
@@ -103,6 +108,7 @@ services:
       - net
     deploy:
       replicas: 1
+      endpoint_mode: dnsrr
       resources:
         limits:
           cpus: "0.5"
@@ -134,10 +140,14 @@ services:
         reservations:
           cpus: "0.05"
           memory: 64M
-      # Runs once; read its outcome with `docker service ps taskspace_demo` and
-      # `docker service logs taskspace_demo`.
+      # Runs once to success: swarm has no depends_on, so the demo may start before any planner
+      # task is up (its name then does not resolve yet) and is started again after a failure,
+      # a few times at most; never after it succeeded. Read its outcome with
+      # `docker service ps taskspace_demo` and `docker service logs taskspace_demo`.
       restart_policy:
-        condition: none
+        condition: on-failure
+        delay: 10s
+        max_attempts: 6
 
 networks:
   net:
