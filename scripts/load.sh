@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-target}"
-cargo build --release -q -p taskspace-server --bin taskspace-planner -p taskspace-client --example load
+cargo build --release -q -p taskspace-server --bin taskspace-planner -p taskspace-client --bin taskspace
 bin="$CARGO_TARGET_DIR/release"
 port="${PORT:-50561}"
 run() {
@@ -19,7 +19,7 @@ run() {
     sleep 0.1
   done
   echo "== $label"
-  "$bin/examples/load" --url "http://127.0.0.1:$port" --concurrency "${CONCURRENCY:-64}" \
+  "$bin/taskspace" load --no-retry --url "http://127.0.0.1:$port" --concurrency "${CONCURRENCY:-64}" \
     --requests "${REQUESTS:-128}" --budget-ms "${BUDGET_MS:-500}" --timeout-s 120 \
     --scenario "${SCENARIO:-scenarios/tset3.json}" --server-pid "$pid" || true
   kill -TERM "$pid"; wait "$pid" 2>/dev/null || true

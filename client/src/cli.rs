@@ -60,6 +60,40 @@ pub enum Command {
     /// dense boxes, clustered starts, small tables; valid starts only) and adds its reference
     /// (start cost, best minimum found) to a reference file for bench.
     Generate(GenerateCommand),
+    /// Load on a planner deployment: N streaming plans, C at a time, balanced over its replicas
+    /// (a `dns:///` target follows them); prints what completed, was refused or failed, time to
+    /// first plan, and each replica's share. Exits 1 if any plan failed.
+    Load(LoadCommand),
+}
+
+/// The arguments of `taskspace load`.
+#[derive(clap::Args)]
+pub struct LoadCommand {
+    /// The planner: a URL, a comma-separated list, or dns:///HOST:PORT.
+    #[arg(long)]
+    pub url: String,
+    /// Streams open at once.
+    #[arg(long, default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub concurrency: u32,
+    /// Requests in all.
+    #[arg(long, default_value_t = 128, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub requests: u32,
+    /// Budget of each plan, ms.
+    #[arg(long, default_value_t = 500)]
+    pub budget_ms: u64,
+    /// Give up on the whole run after this many seconds.
+    #[arg(long, default_value_t = 120)]
+    pub timeout_s: u64,
+    /// The scenario.
+    #[arg(long, default_value = "scenarios/tset3.json")]
+    pub scenario: PathBuf,
+    /// Count a refused or broken plan at once instead of retrying it on another replica (to
+    /// measure admission: RESOURCE_EXHAUSTED is then "refused").
+    #[arg(long)]
+    pub no_retry: bool,
+    /// The server's process id, to print its peak memory (a local server).
+    #[arg(long)]
+    pub server_pid: Option<u32>,
 }
 
 /// The arguments of `taskspace plan`.
@@ -85,6 +119,11 @@ pub struct PlanCommand {
     /// Parallel trees.
     #[arg(long, default_value_t = 1)]
     pub workers: u32,
+    /// Send the query to K replicas at once with seeds SEED..SEED+K-1 and merge their streams
+    /// into one anytime stream of the best plan (the rest are cancelled when one reaches the
+    /// target); a replica that fails is dropped, and the query fails only if all do.
+    #[arg(long, default_value_t = 1, value_name = "K", value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub portfolio: u32,
     /// Clearance pushes keep from edges and other objects, m (default: the server's, 0.005; the
     /// closed loop asks for 0.0075).
     #[arg(long)]
@@ -156,6 +195,10 @@ pub struct RunCommand {
     /// Seed of the planner (and, offset, of the bridge's noise).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Send every (re)plan to K replicas at once with seeds SEED..SEED+K-1 and take the best of
+    /// their merged streams (see `taskspace plan --portfolio`).
+    #[arg(long, default_value_t = 1, value_name = "K", value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub portfolio: u32,
     /// How to learn the models.
     #[command(flatten)]
     pub learning: LearnArgs,
@@ -217,6 +260,14 @@ pub struct BenchCommand {
     /// With --generated: the open-loop planner's budget per layout, ms.
     #[arg(long, default_value_t = 5000)]
     pub open_loop_ms: u64,
+    /// Bench a portfolio of K members against one replica at the same budget, over gRPC
+    /// (median gap per scenario; default scenarios tset6 and tset12).
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(2..=64))]
+    pub portfolio: Option<u32>,
+    /// With --portfolio: the planner to bench (a URL, a list or dns:///HOST:PORT); without it,
+    /// K planners are started in-process.
+    #[arg(long, requires = "portfolio")]
+    pub planner: Option<String>,
 }
 
 /// The arguments of `taskspace generate`.

@@ -62,6 +62,7 @@ async fn dispatch(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Run(args) => exec_run(args, &security).await.map(|()| done),
         Command::Bench(args) => exec_bench(args).await.map(|()| done),
         Command::Generate(args) => exec_generate(args).await.map(|()| done),
+        Command::Load(args) => taskspace_client::load::exec(args, &security).await,
     }
 }
 
@@ -96,6 +97,7 @@ async fn exec_plan(args: PlanCommand, security: &plan::ClientSecurity) -> anyhow
         seed,
         no_gd,
         workers,
+        portfolio,
         clearance,
         models,
         out,
@@ -110,6 +112,7 @@ async fn exec_plan(args: PlanCommand, security: &plan::ClientSecurity) -> anyhow
         no_gd,
         workers,
         clearance,
+        portfolio,
         ..Default::default()
     };
     let mut started = Vec::new();
@@ -118,13 +121,23 @@ async fn exec_plan(args: PlanCommand, security: &plan::ClientSecurity) -> anyhow
         .await
         .with_context(|| format!("connecting to the planner at {url}"))?;
     let bar = plan::spinner(&format!("planning {}", s.name));
-    let file = plan::stream_plan(
-        &mut client,
-        &s.name,
-        plan::request(&s, models, None, &settings),
-        Some(&bar),
-    )
-    .await?;
+    let request = plan::request(&s, models, None, &settings);
+    let file = if portfolio > 1 {
+        let p = taskspace_client::portfolio::stream_portfolio(
+            &client,
+            request,
+            portfolio as usize,
+            Some(&bar),
+        )
+        .await?;
+        for m in &p.members {
+            bar.println(m.to_string());
+        }
+        plan::plan_file(&s.name, p.streamed.finished, p.streamed.improvements)
+            .with_portfolio(p.members)
+    } else {
+        plan::stream_plan(&mut client, &s.name, request, Some(&bar)).await?
+    };
     bar.finish_and_clear();
     std::fs::write(&out, serde_json::to_string_pretty(&file)?)
         .with_context(|| format!("writing {}", out.display()))?;
@@ -189,6 +202,7 @@ async fn exec_run(args: RunCommand, security: &plan::ClientSecurity) -> anyhow::
         models_out,
         report,
         seed,
+        portfolio,
         learning,
         stopping,
     } = args;
@@ -220,6 +234,7 @@ async fn exec_run(args: RunCommand, security: &plan::ClientSecurity) -> anyhow::
             budget_ms,
             seed,
             clearance: Some(clearance),
+            portfolio,
             ..run::RunSettings::default().plan
         },
         push_budget,
@@ -287,7 +302,31 @@ async fn exec_bench(args: BenchCommand) -> anyhow::Result<()> {
         kinds,
         first_seed,
         open_loop_ms,
+        portfolio,
+        planner,
     } = args;
+    if let Some(members) = portfolio {
+        let refs = scenario::load_references(&reference)?;
+        let scenarios = if scenarios.is_empty() {
+            vec![
+                "scenarios/tset6.json".into(),
+                "scenarios/tset12.json".into(),
+            ]
+        } else {
+            scenarios
+        };
+        let mut started = Vec::new();
+        let client =
+            taskspace_client::portfolio_bench::planners(planner, members, &mut started).await?;
+        let bench = taskspace_client::portfolio_bench::PortfolioBench {
+            members,
+            seeds,
+            budget_ms,
+        };
+        taskspace_client::portfolio_bench::bench_portfolio(&client, &scenarios, &refs, &bench)
+            .await?;
+        return Ok(());
+    }
     if let Some(dir) = &report {
         output::check_dir(dir, &[])?;
     }

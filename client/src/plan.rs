@@ -5,176 +5,15 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 use taskspace_core::Primitive;
 use taskspace_proto::v1;
-use taskspace_proto::v1::bridge_client::BridgeClient;
 use taskspace_proto::v1::planner_client::PlannerClient;
-use tonic::Code;
-use tonic::metadata::{Ascii, MetadataValue};
-use tonic::service::interceptor::InterceptedService;
-use tonic::transport::{Certificate, Channel, ClientTlsConfig, Endpoint};
 
-/// A connection to a planner or bridge: a channel (plaintext or TLS) that adds the bearer token,
-/// if any, to every request.
-pub type Conn = InterceptedService<Channel, BearerToken>;
-
-/// How the client reaches a server: a token (`--token`, `TASKSPACE_TOKEN`) and the CA that
-/// signed an `https://` server's certificate (`--tls-ca`).
-#[derive(Clone, Default)]
-pub struct ClientSecurity {
-    /// Sent as `authorization: Bearer TOKEN`.
-    pub token: Option<String>,
-    /// PEM of the CA (or the self-signed certificate) to trust for `https://` URLs.
-    pub tls_ca: Option<Vec<u8>>,
-}
-
-impl std::fmt::Debug for ClientSecurity {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ClientSecurity")
-            .field("token", &self.token.as_ref().map(|_| "<redacted>"))
-            .field("tls_ca", &self.tls_ca.is_some())
-            .finish()
-    }
-}
-
-/// Adds `authorization: Bearer TOKEN` to each request (nothing without a token).
-#[derive(Clone, Default)]
-pub struct BearerToken(Option<MetadataValue<Ascii>>);
-
-impl BearerToken {
-    /// The interceptor for `token`.
-    pub fn new(token: Option<&str>) -> anyhow::Result<Self> {
-        Ok(BearerToken(match token {
-            Some(t) => Some(
-                format!("Bearer {t}")
-                    .parse()
-                    .map_err(|_| anyhow::anyhow!("the token must be printable ASCII"))?,
-            ),
-            None => None,
-        }))
-    }
-}
-
-impl tonic::service::Interceptor for BearerToken {
-    fn call(
-        &mut self,
-        mut request: tonic::Request<()>,
-    ) -> Result<tonic::Request<()>, tonic::Status> {
-        if let Some(v) = &self.0 {
-            request.metadata_mut().insert("authorization", v.clone());
-        }
-        Ok(request)
-    }
-}
-
-/// A channel to `url` (`http://` or `https://`, the latter verified against `--tls-ca`),
-/// connected now so a wrong address or certificate fails here. It reconnects by itself after
-/// the server restarts; calls in between fail with `UNAVAILABLE` (see [`retryable`]).
-///
-/// `url` may list several servers separated by commas (`http://a:50051,http://b:50051`, e.g.
-/// planner replicas): calls are then spread over them by a power-of-two-choices balancer, and
-/// the channel connects lazily, each endpoint when it is first needed.
-pub async fn channel(url: &str, security: &ClientSecurity) -> anyhow::Result<Conn> {
-    let token = BearerToken::new(security.token.as_deref())?;
-    let urls: Vec<&str> = url
-        .split(',')
-        .map(str::trim)
-        .filter(|u| !u.is_empty())
-        .collect();
-    if urls.len() > 1 {
-        let endpoints = urls
-            .iter()
-            .map(|u| endpoint(u, security))
-            .collect::<anyhow::Result<Vec<_>>>()?;
-        return Ok(InterceptedService::new(
-            Channel::balance_list(endpoints.into_iter()),
-            token,
-        ));
-    }
-    Ok(InterceptedService::new(
-        endpoint(url, security)?.connect().await?,
-        token,
-    ))
-}
-
-/// The endpoint of one server URL, with TLS for `https://`.
-fn endpoint(url: &str, security: &ClientSecurity) -> anyhow::Result<Endpoint> {
-    let mut endpoint = Endpoint::from_shared(url.to_string())?
-        .connect_timeout(Duration::from_secs(5))
-        .tcp_nodelay(true);
-    if url.starts_with("https://") {
-        let ca = security.tls_ca.as_ref().ok_or_else(|| {
-            anyhow::anyhow!("{url}: an https:// server needs --tls-ca PEM (the CA or self-signed certificate to trust)")
-        })?;
-        endpoint = endpoint
-            .tls_config(ClientTlsConfig::new().ca_certificate(Certificate::from_pem(ca)))?;
-    }
-    Ok(endpoint)
-}
-
-/// Whether a failed call may succeed if retried after a pause: the server is down or
-/// restarting (`UNAVAILABLE`, a broken connection as `UNKNOWN`/`CANCELLED`) or busy
-/// (`RESOURCE_EXHAUSTED`), or the connection itself failed under the call — a server shutting
-/// down gracefully sends HTTP/2 `GOAWAY`, which tonic reports as `INTERNAL "h2 protocol
-/// error"` with the transport error as its source. Everything else is the request's fault and
-/// is not retried.
-pub fn retryable(status: &tonic::Status) -> bool {
-    matches!(
-        status.code(),
-        Code::Unavailable | Code::Unknown | Code::Cancelled | Code::ResourceExhausted
-    ) || broke_in_transport(status)
-}
-
-/// Whether the status's cause chain holds a transport (connection) error rather than an
-/// answer from the server.
-fn broke_in_transport(status: &tonic::Status) -> bool {
-    let mut cause = std::error::Error::source(status);
-    while let Some(e) = cause {
-        if e.is::<tonic::transport::Error>() {
-            return true;
-        }
-        cause = e.source();
-    }
-    false
-}
-
-/// Exponential backoff with a bounded number of attempts.
-#[derive(Clone, Debug)]
-pub struct Backoff {
-    next: Duration,
-    max: Duration,
-    left: u32,
-}
-
-impl Backoff {
-    /// `attempts` retries, the first after `first`, doubling up to `max`.
-    pub fn new(first: Duration, max: Duration, attempts: u32) -> Self {
-        Backoff {
-            next: first,
-            max,
-            left: attempts,
-        }
-    }
-
-    /// Sleeps before the next retry; `false` when no retry is left.
-    pub async fn wait(&mut self) -> bool {
-        if self.left == 0 {
-            return false;
-        }
-        self.left -= 1;
-        tokio::time::sleep(self.next).await;
-        self.next = (self.next * 2).min(self.max);
-        true
-    }
-}
-
-impl Default for Backoff {
-    /// 8 retries from 100 ms, doubling to 3 s: about 12 s in all.
-    fn default() -> Self {
-        Backoff::new(Duration::from_millis(100), Duration::from_secs(3), 8)
-    }
-}
+pub use crate::transport::{
+    Backoff, BearerToken, ClientSecurity, Conn, channel, connect, connect_bridge, connect_with,
+    retryable,
+};
 
 /// What to ask the planner.
 #[derive(Clone, Debug, Default)]
@@ -198,6 +37,8 @@ pub struct PlanSettings {
     /// The least fraction of a push a step may carry (`None`: the planner's default; 1: whole
     /// pushes only).
     pub min_fraction: Option<f64>,
+    /// Members of a portfolio query (0 or 1: one stream; see [`crate::portfolio`]).
+    pub portfolio: u32,
 }
 
 /// PLAN.json.
@@ -223,6 +64,9 @@ pub struct PlanFile {
     pub seconds: f64,
     /// When each improved plan arrived (s) and its cost: the anytime curve.
     pub improvements: Vec<(f64, f64)>,
+    /// With `--portfolio`: how each member ended.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub portfolio: Vec<crate::portfolio::Member>,
 }
 
 /// `taskspace plan`'s exit status when the planner answered `INVALID_START`.
@@ -232,6 +76,12 @@ pub const EXIT_INVALID_START: u8 = 3;
 pub const EXIT_NO_PLAN: u8 = 4;
 
 impl PlanFile {
+    /// This plan, recording how a portfolio's members ended.
+    pub fn with_portfolio(mut self, members: Vec<crate::portfolio::Member>) -> Self {
+        self.portfolio = members;
+        self
+    }
+
     /// The exit status of `taskspace plan` for this plan: 0 for a plan (`EXACT_SOLUTION`,
     /// `APPROXIMATE_SOLUTION`) or `NO_IMPROVEMENT` (the start is already a minimum: an answer,
     /// not a failure); [`EXIT_INVALID_START`]; else [`EXIT_NO_PLAN`]. (1 is an error, 2 a usage
@@ -322,49 +172,117 @@ pub struct Streamed {
 }
 
 /// Streams one plan as [`stream_plan`] does, returning all the stream brought.
+///
+/// Failover: when the stream breaks or its replica shuts down (`SERVER_SHUTDOWN`) the request
+/// goes again (to another replica, where there are several) with what is left of its budget
+/// (at least a quarter of it); plans that arrived before are kept, and the final message
+/// carries the best of them if the retry found nothing better.
 pub async fn stream_finished(
     client: &mut PlannerClient<Conn>,
     request: v1::PlanRequest,
     bar: Option<&ProgressBar>,
 ) -> anyhow::Result<Streamed> {
+    let started = Instant::now();
     let mut backoff = Backoff::default();
+    let mut got = Streamed::default();
+    let mut shut_down: Option<v1::PlanFinished> = None;
     loop {
-        match stream_plan_once(client, request.clone(), bar).await {
+        let attempt = with_budget_left(&request, started);
+        let offset = started.elapsed().as_secs_f64();
+        match stream_plan_once(client, attempt, bar, offset, &mut got).await {
             Err(status) if retryable(&status) && backoff.wait().await => {
                 tracing::warn!(%status, "planner call failed; retrying");
                 if let Some(b) = bar {
                     b.set_message(format!("retrying after {}", status.code()));
                 }
             }
-            Err(status) => return Err(status.into()),
+            // No replica took the retry: the one that shut down gave the last word.
+            Err(status) => match shut_down {
+                Some(f) => {
+                    got.finished = keep_best(f, &got.plans);
+                    return Ok(got);
+                }
+                None => return Err(status.into()),
+            },
             Ok(None) => anyhow::bail!("the planner's stream ended without a final message"),
-            Ok(Some(done)) => return Ok(done),
+            Ok(Some(f)) if went_away(&f) && backoff.wait().await => {
+                tracing::warn!("the planner shut down mid-plan; going on on another");
+                got.plans.extend(f.plan.clone());
+                shut_down = Some(f);
+            }
+            Ok(Some(f)) => {
+                got.finished = keep_best(f, &got.plans);
+                return Ok(got);
+            }
         }
     }
 }
 
+/// Whether the replica stopped planning because it is shutting down (it ends the stream with
+/// its best plan and `SERVER_SHUTDOWN`).
+fn went_away(f: &v1::PlanFinished) -> bool {
+    f.reason == v1::StopReason::ServerShutdown as i32
+}
+
+/// `request` with its budget lowered to what is left of it since `started` (at least a
+/// quarter); unchanged when it has none (the server's default).
+fn with_budget_left(request: &v1::PlanRequest, started: Instant) -> v1::PlanRequest {
+    let mut r = request.clone();
+    if let Some(o) = r.options.as_mut().filter(|o| o.budget_ms > 0) {
+        let spent = started.elapsed().as_millis() as u64;
+        o.budget_ms = o
+            .budget_ms
+            .saturating_sub(spent)
+            .max(o.budget_ms / 4)
+            .max(1);
+    }
+    r
+}
+
+/// The final message, carrying the cheapest of its own plan and `earlier` ones (from attempts
+/// cut short): a retry that found nothing better does not lose what was found before.
+pub(crate) fn keep_best(mut f: v1::PlanFinished, earlier: &[v1::Plan]) -> v1::PlanFinished {
+    let own = f.plan.as_ref().map_or(f64::INFINITY, |p| p.cost);
+    let best = earlier
+        .iter()
+        .filter(|p| p.cost < own && p.cost < f.initial_cost)
+        .min_by(|a, b| a.cost.total_cmp(&b.cost));
+    if let Some(p) = best {
+        f.plan = Some(p.clone());
+        let planned = [
+            v1::PlannerStatus::ExactSolution as i32,
+            v1::PlannerStatus::ApproximateSolution as i32,
+        ];
+        if !planned.contains(&f.status) {
+            f.status = v1::PlannerStatus::ApproximateSolution as i32;
+        }
+    }
+    f
+}
+
+/// One stream, its improvements (times shifted by `offset`, s) added to `got`.
 async fn stream_plan_once(
     client: &mut PlannerClient<Conn>,
     request: v1::PlanRequest,
     bar: Option<&ProgressBar>,
-) -> Result<Option<Streamed>, tonic::Status> {
+    offset: f64,
+    got: &mut Streamed,
+) -> Result<Option<v1::PlanFinished>, tonic::Status> {
     let mut stream = client.plan(request).await?.into_inner();
-    let mut improvements = Vec::new();
-    let mut plans = Vec::new();
     while let Some(update) = stream.message().await? {
         match update.update {
             Some(v1::plan_update::Update::Improved(i)) => {
                 let cost = i.plan.as_ref().map_or(f64::NAN, |p| p.cost);
-                improvements.push((i.elapsed_s, cost));
+                got.improvements.push((offset + i.elapsed_s, cost));
                 if let Some(b) = bar {
                     b.set_message(format!(
                         "best {cost:.4}  pushes {}  nodes {}  {:.0} ms",
                         i.plan.as_ref().map_or(0, |p| p.steps.len()),
                         i.nodes,
-                        i.elapsed_s * 1e3
+                        (offset + i.elapsed_s) * 1e3
                     ));
                 }
-                plans.extend(i.plan);
+                got.plans.extend(i.plan);
             }
             Some(v1::plan_update::Update::Progress(p)) => {
                 if let Some(b) = bar {
@@ -372,24 +290,19 @@ async fn stream_plan_once(
                         "best {:.4}  nodes {}  {:.0} ms",
                         p.best_cost,
                         p.nodes,
-                        p.elapsed_s * 1e3
+                        (offset + p.elapsed_s) * 1e3
                     ));
                 }
             }
-            Some(v1::plan_update::Update::Finished(f)) => {
-                return Ok(Some(Streamed {
-                    finished: f,
-                    improvements,
-                    plans,
-                }));
-            }
+            Some(v1::plan_update::Update::Finished(f)) => return Ok(Some(f)),
             None => {}
         }
     }
     Ok(None)
 }
 
-fn plan_file(name: &str, f: v1::PlanFinished, improvements: Vec<(f64, f64)>) -> PlanFile {
+/// PLAN.json of a finished stream.
+pub fn plan_file(name: &str, f: v1::PlanFinished, improvements: Vec<(f64, f64)>) -> PlanFile {
     let plan = f.plan.unwrap_or_default();
     let pose = pose_of;
     PlanFile {
@@ -418,6 +331,7 @@ fn plan_file(name: &str, f: v1::PlanFinished, improvements: Vec<(f64, f64)>) -> 
         nodes: f.nodes,
         seconds: f.elapsed_s,
         improvements,
+        portfolio: Vec::new(),
     }
 }
 
@@ -457,79 +371,64 @@ pub fn spinner(prefix: &str) -> ProgressBar {
     bar
 }
 
-/// Connects to a planner at `url`, without a token or CA (see [`connect_with`]).
-pub async fn connect(url: &str) -> anyhow::Result<PlannerClient<Conn>> {
-    connect_with(url, &ClientSecurity::default()).await
-}
-
-/// Connects to a planner at `url` with a token and/or TLS.
-pub async fn connect_with(
-    url: &str,
-    security: &ClientSecurity,
-) -> anyhow::Result<PlannerClient<Conn>> {
-    let conn = channel(url, security).await?;
-    Ok(PlannerClient::new(conn).max_decoding_message_size(64 * 1024 * 1024))
-}
-
-/// Connects to a bridge at `url` with a token and/or TLS.
-pub async fn connect_bridge(
-    url: &str,
-    security: &ClientSecurity,
-) -> anyhow::Result<BridgeClient<Conn>> {
-    let conn = channel(url, security).await?;
-    Ok(BridgeClient::new(conn).max_decoding_message_size(64 * 1024 * 1024))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    #[tokio::test]
-    async fn backoff_doubles_to_its_cap_and_runs_out() {
-        let mut b = Backoff::new(Duration::from_millis(1), Duration::from_millis(4), 4);
-        let mut waits = Vec::new();
-        while {
-            waits.push(b.next);
-            b.wait().await
-        } {}
-        // Slept 1, 2, 4, 4 ms; the fifth call finds no retry left.
-        let ms: Vec<u128> = waits.iter().map(Duration::as_millis).collect();
-        assert_eq!(ms, vec![1, 2, 4, 4, 4]);
-        assert!(!b.wait().await, "still none left");
+    fn plan_costing(cost: f64) -> v1::Plan {
+        v1::Plan {
+            cost,
+            ..Default::default()
+        }
     }
 
     #[test]
-    fn only_transient_failures_are_retried() {
-        for code in [
-            tonic::Code::Unavailable,
-            tonic::Code::Unknown,
-            tonic::Code::Cancelled,
-            tonic::Code::ResourceExhausted,
-        ] {
-            assert!(retryable(&tonic::Status::new(code, "")), "{code:?}");
-        }
-        for code in [
-            tonic::Code::InvalidArgument,
-            tonic::Code::FailedPrecondition,
-            tonic::Code::Unauthenticated,
-            tonic::Code::Internal,
-            tonic::Code::DeadlineExceeded,
-        ] {
-            assert!(!retryable(&tonic::Status::new(code, "")), "{code:?}");
-        }
+    fn a_retry_that_found_nothing_better_keeps_the_earlier_plan() {
+        let f = v1::PlanFinished {
+            status: v1::PlannerStatus::Timeout as i32,
+            initial_cost: 5.0,
+            ..Default::default()
+        };
+        let kept = keep_best(f, &[plan_costing(3.0), plan_costing(2.0)]);
+        assert_eq!(kept.plan.unwrap().cost, 2.0);
+        assert_eq!(kept.status, v1::PlannerStatus::ApproximateSolution as i32);
+        // Its own plan, when better, stays, and so does its status.
+        let f = v1::PlanFinished {
+            status: v1::PlannerStatus::ExactSolution as i32,
+            initial_cost: 5.0,
+            plan: Some(plan_costing(1.0)),
+            ..Default::default()
+        };
+        let kept = keep_best(f, &[plan_costing(2.0)]);
+        assert_eq!(kept.plan.unwrap().cost, 1.0);
+        assert_eq!(kept.status, v1::PlannerStatus::ExactSolution as i32);
+        // A plan no better than the start is no plan.
+        let f = v1::PlanFinished {
+            status: v1::PlannerStatus::NoImprovement as i32,
+            initial_cost: 5.0,
+            ..Default::default()
+        };
+        assert!(keep_best(f, &[plan_costing(5.0)]).plan.is_none());
     }
 
-    #[tokio::test]
-    async fn a_connection_that_broke_under_the_call_is_retried_whatever_its_code() {
-        // What a server's graceful shutdown looks like to a call in flight: INTERNAL "h2
-        // protocol error" caused by a transport error.
-        let refused = Endpoint::from_static("http://127.0.0.1:1")
-            .connect()
-            .await
-            .expect_err("nothing listens on port 1");
-        let mut status = tonic::Status::internal("h2 protocol error: http2 error");
-        status.set_source(std::sync::Arc::new(refused));
-        assert!(retryable(&status));
-        assert!(!retryable(&tonic::Status::internal("h2 protocol error")));
+    #[test]
+    fn a_retry_gets_what_is_left_of_the_budget_and_at_least_a_quarter() {
+        let r = |budget_ms| v1::PlanRequest {
+            options: Some(v1::PlannerOptions {
+                budget_ms,
+                ..Default::default()
+            }),
+            ..Default::default()
+        };
+        let budget = |r: v1::PlanRequest| r.options.unwrap().budget_ms;
+        let now = Instant::now();
+        assert!(budget(with_budget_left(&r(10_000), now)) > 9_000);
+        let long_ago = now - Duration::from_secs(60);
+        assert_eq!(budget(with_budget_left(&r(1000), long_ago)), 250);
+        assert_eq!(
+            budget(with_budget_left(&r(0), long_ago)),
+            0,
+            "the server's default"
+        );
     }
 }

@@ -7,7 +7,7 @@ use super::plan::{Plan, PlannedStep, target_to};
 use super::record::{PlanRecord, RunRecord, StepRecord, Summary};
 use super::stop::{Stop, Why};
 use super::{RunSettings, Services};
-use crate::plan::stream_finished;
+use crate::portfolio::stream_best;
 use crate::scenario::{ModelsFile, Pose, Scenario};
 use crate::sight::Eyes;
 use std::collections::{BTreeMap, VecDeque};
@@ -385,7 +385,8 @@ impl<'a> Episode<'a> {
             b.set_message(format!("planning ({why}, plan {})", self.plans.len() + 1));
         }
         let t = Instant::now();
-        let streamed = stream_finished(&mut self.services.planner, request, None).await?;
+        let members = self.settings.plan.portfolio;
+        let streamed = stream_best(&mut self.services.planner, request, members, None).await?;
         let finished = Plan::try_from(streamed.finished)?;
         self.plan_seconds += t.elapsed().as_secs_f64();
         let (plan, choice) = self.choose_plan(why, finished, streamed.plans)?;
