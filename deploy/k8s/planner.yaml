@@ -52,7 +52,11 @@ spec:
           image: taskspace:local
           imagePullPolicy: IfNotPresent
           # The image's ENTRYPOINT (docker/entrypoint.sh) execs these as the image's user.
-          args: ["taskspace-planner", "--listen", "0.0.0.0:50051", "--metrics-listen", "0.0.0.0:9464"]
+          # --max-jobs: by default a pod admits twice its cores (its 1-CPU limit: 2) and refuses
+          # more with RESOURCE_EXHAUSTED; plans are anytime and end by their deadline, so more
+          # at once share the CPU (a smaller search each, not a later answer), and the HPA adds
+          # pods when they keep it busy.
+          args: ["taskspace-planner", "--listen", "0.0.0.0:50051", "--metrics-listen", "0.0.0.0:9464", "--max-jobs", "32"]
           ports:
             - name: grpc
               containerPort: 50051

@@ -29,7 +29,11 @@ version: "3.8"
 services:
   planner:
     image: taskspace:local
-    command: ["taskspace-planner", "--listen", "0.0.0.0:50051", "--metrics-listen", "0.0.0.0:9464"]
+    # --max-jobs: by default a replica admits twice its cores (here its 1-CPU limit: 2) and
+    # refuses more with RESOURCE_EXHAUSTED. Plans are anytime and end by their deadline, so
+    # more at once share the CPU and give each a smaller search, not a later answer: 32 lets
+    # three replicas take 64 plans at once (scripts/swarm-check.sh sends that many).
+    command: ["taskspace-planner", "--listen", "0.0.0.0:50051", "--metrics-listen", "0.0.0.0:9464", "--max-jobs", "32"]
     healthcheck:
       test: ["CMD", "taskspace-planner", "probe", "--addr", "http://127.0.0.1:50051"]
       interval: 5s
