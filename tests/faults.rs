@@ -13,6 +13,8 @@ use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::{oneshot, watch};
 use tokio::task::JoinHandle;
 
+mod replicas;
+
 /// A sim on a fixed address that can be stopped and started again on the same port.
 struct Sim {
     stop: oneshot::Sender<()>,

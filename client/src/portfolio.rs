@@ -118,8 +118,11 @@ pub async fn stream_portfolio(
             }
         }
     }
+    // Members still streaming without their final message are cancelled by the drop.
     for i in streams.keys() {
-        members[*i].reason = "CANCELLED_BY_PORTFOLIO".into();
+        if members[*i].reason == "NO_FINAL_MESSAGE" {
+            members[*i].reason = "CANCELLED_BY_PORTFOLIO".into();
+        }
     }
     drop(streams);
     merged.finish(members, started)
