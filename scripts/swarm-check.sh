@@ -89,10 +89,18 @@ die() {
 SHIM=""
 RENICE_PID=""
 stack_gone() { ! docker network inspect "$NET" >/dev/null 2>&1 && [ -z "$(docker service ls -q --filter "label=com.docker.stack.namespace=$STACK")" ]; }
+# The stack, then its named volumes (the demo's report and samples, Prometheus' data: a
+# stack rm keeps them, and a demo on the next deploy would resume the last one's samples).
 remove_stack() {
     timeout 60 docker stack rm "$STACK" >/dev/null 2>&1
-    for _ in $(seq 1 60); do stack_gone && return 0; sleep 1; done
-    log "warning: $STACK's services or network still there after 60 s"; return 1
+    local gone=""
+    for _ in $(seq 1 60); do
+        stack_gone && [ -z "$(docker ps -aq --filter "label=com.docker.stack.namespace=$STACK")" ] && { gone=1; break; }
+        sleep 1
+    done
+    [ -n "$gone" ] || { log "warning: $STACK's services, containers or network still there after 60 s"; return 1; }
+    vols=$(docker volume ls -q --filter "label=com.docker.stack.namespace=$STACK")
+    [ -z "$vols" ] || timeout 60 docker volume rm $vols >/dev/null || { log "warning: volumes $vols not removed"; return 1; }
 }
 cleanup() {
     [ -n "$RENICE_PID" ] && kill "$RENICE_PID" 2>/dev/null
@@ -177,7 +185,8 @@ if [ $? = 0 ]; then figure images ok "$BUILDS; promtool: deploy/prometheus/swarm
 else figure images fail "$BUILDS; promtool: $(echo "$promtool" | tail -n 1)"; fi
 
 # --- 1. deploy
-if docker network inspect "$NET" >/dev/null 2>&1 || [ -n "$(docker service ls -q --filter "label=com.docker.stack.namespace=$STACK")" ]; then
+if docker network inspect "$NET" >/dev/null 2>&1 || [ -n "$(docker service ls -q --filter "label=com.docker.stack.namespace=$STACK")" ] \
+    || [ -n "$(docker volume ls -q --filter "label=com.docker.stack.namespace=$STACK")" ]; then
     log "removing the stack $STACK left from before"
     remove_stack || die "could not remove the old stack $STACK"
 fi
@@ -219,7 +228,7 @@ while [ "$(date +%s)" -lt "$end" ]; do
     sleep 3
 done
 timeout 30 docker service logs --raw "${STACK}_demo" >"$WORK/demo.log" 2>&1
-demo_line=$(grep -E '[0-9]+ pushes, [0-9]+ replans' "$WORK/demo.log" | tail -n 1)
+demo_line=$(grep -E '^[A-Za-z0-9_.-]+: [0-9]+ pushes' "$WORK/demo.log" | tail -n 1)
 if [ "$demo_done" = Complete ]; then
     figure demo ok "Complete after $(secs "$t_deploy" "$(now)") s, $tries task(s): ${demo_line:-$(tail -n 1 "$WORK/demo.log")}"
 else
@@ -271,7 +280,8 @@ a_ok=ok
 [ "$a_rc" = 0 ] || a_ok=fail
 case $shares in *BAD) a_ok=fail ;; esac
 [ "$(count "$WORK/a-load.txt" completed)" = 64 ] || a_ok=fail
-figure a "$a_ok" "load --concurrency 64 --requests 64 exit $a_rc: $(load_figures "$WORK/a-load.txt"); served per task (its /metrics): ${shares% BAD} (each within 20-45 %)"
+client_view=$(grep -E '^replica ' "$WORK/a-load.txt" | sed 's/^replica //' | paste -sd ',' - | sed 's/,/, /g')
+figure a "$a_ok" "load --concurrency 64 --requests 64 exit $a_rc: $(load_figures "$WORK/a-load.txt"); served per task (its /metrics): ${shares% BAD} (each within 20-45 %); the client counted ${client_view:-nothing}"
 [ "$a_ok" = ok ] || { log "load said:"; tail -n 12 "$WORK/a-load.txt" >&2; }
 
 # --- b. one portfolio query: 3 seeds on 3 replicas, one merged anytime stream
