@@ -24,6 +24,7 @@ pub mod error;
 pub mod fixtures;
 pub mod frame;
 pub mod kept_target;
+pub mod metrics;
 pub mod models;
 pub mod objective;
 pub mod plan;

@@ -4,6 +4,7 @@
 //! to drain. [`Transport::server`] is a tonic server builder with all of it applied, and
 //! [`Guard`] the layer that enforces the two request-level bounds and the client's deadline.
 
+use crate::metrics::CallsLayer;
 use std::future::Future;
 use std::pin::Pin;
 use std::sync::Arc;
@@ -112,13 +113,18 @@ impl TransportArgs {
 }
 
 impl Transport {
-    /// A tonic server builder with these limits (serve it on [`Transport::incoming`]).
-    pub fn server(&self) -> tonic::transport::Server<Stack<GuardLayer, Identity>> {
+    /// A tonic server builder with these limits (serve it on [`Transport::incoming`]), its
+    /// calls counted by `calls` (outside the [`Guard`], so the guard's own answers count too).
+    pub fn server(
+        &self,
+        calls: CallsLayer,
+    ) -> tonic::transport::Server<Stack<GuardLayer, Stack<CallsLayer, Identity>>> {
         tonic::transport::Server::builder()
             .max_concurrent_streams(self.max_streams)
             .http2_keepalive_interval(Some(self.keepalive))
             .http2_keepalive_timeout(Some(self.keepalive_timeout))
             .http2_max_header_list_size(self.max_header_bytes)
+            .layer(calls)
             .layer(GuardLayer {
                 body_timeout: self.body_timeout,
                 budget: Arc::new(Budget {

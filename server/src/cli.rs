@@ -45,6 +45,9 @@ pub struct Cli {
     /// HTTP/2 limits: streams per connection, keepalive, body timeout, bytes in flight.
     #[command(flatten)]
     pub transport: taskspace_proto::transport::TransportArgs,
+    /// Prometheus metrics on a port of their own (`--metrics-listen`).
+    #[command(flatten)]
+    pub metrics: taskspace_proto::metrics::MetricsArgs,
 }
 
 /// The subcommands.
@@ -57,4 +60,24 @@ pub enum Command {
         #[arg(long, default_value = "http://127.0.0.1:50051")]
         addr: String,
     },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn metrics_listen_parses_and_a_bad_one_names_the_flag() {
+        let cli = Cli::try_parse_from(["taskspace-planner", "--metrics-listen", "0.0.0.0:9464"]);
+        let want: std::net::SocketAddr = "0.0.0.0:9464".parse().unwrap();
+        assert_eq!(cli.unwrap().metrics.metrics_listen, Some(want));
+        let none = Cli::try_parse_from(["taskspace-planner"]).unwrap();
+        assert_eq!(
+            none.metrics.metrics_listen, None,
+            "no metrics port by default"
+        );
+        let bad = Cli::try_parse_from(["taskspace-planner", "--metrics-listen", "localhost"]);
+        let e = bad.err().expect("refused").to_string();
+        assert!(e.contains("--metrics-listen"), "{e}");
+    }
 }

@@ -4,11 +4,16 @@
 //! reflection. Handlers only validate and convert (through `taskspace-proto`), schedule the
 //! pure core planner on a blocking thread, and stream its anytime plans; a drop guard on the
 //! response stream stops the planner when the client goes away.
+//!
+//! With a metrics listener ([`serve_with_metrics`], the binary's `--metrics-listen ADDR`) it
+//! also serves Prometheus metrics on that port: `taskspace_requests_total` for every call (see
+//! `taskspace_proto::metrics`) and the planner's own figures ([`metrics`]).
 
 pub mod cli;
 pub mod deadline;
 pub mod limits;
 pub mod message_size;
+pub mod metrics;
 pub mod observer;
 pub mod service;
 
@@ -16,6 +21,7 @@ pub use limits::Limits;
 pub use service::PlannerService;
 
 use std::future::Future;
+use taskspace_proto::metrics::Metrics;
 pub use taskspace_proto::security::Security;
 use taskspace_proto::transport::Transport;
 use taskspace_proto::v1::planner_server::PlannerServer;
@@ -55,7 +61,8 @@ pub async fn serve(
 /// optional TLS and bearer token on the Planner and reflection (health stays open for probes),
 /// under `transport`'s HTTP/2 limits. When `shutdown` completes every running job is stopped
 /// ([`PlannerService::shut_down`]: each stream ends with its best plan), and streams get
-/// [`Transport::drain`] to finish before this returns.
+/// [`Transport::drain`] to finish before this returns. No metrics port; see
+/// [`serve_with_metrics`].
 pub async fn serve_with(
     listener: TcpListener,
     service: PlannerService,
@@ -63,6 +70,22 @@ pub async fn serve_with(
     transport: Transport,
     shutdown: impl Future<Output = ()> + Send,
 ) -> Result<(), ServeError> {
+    serve_with_metrics(listener, None, service, security, transport, shutdown).await
+}
+
+/// [`serve_with`], and with `metrics` (bound by the caller, so a test may bind port 0 and
+/// read the address) Prometheus metrics served there until the same `shutdown`: every call
+/// counted, and `service`'s own figures ([`PlannerService::metrics`]).
+pub async fn serve_with_metrics(
+    listener: TcpListener,
+    metrics: Option<TcpListener>,
+    service: PlannerService,
+    security: Security,
+    transport: Transport,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<(), ServeError> {
+    let mut figures = Metrics::new();
+    service.metrics().register(figures.registry_mut());
     let max_bytes = service.limits().max_message_bytes;
     let (reporter, health) = tonic_health::server::health_reporter();
     reporter
@@ -77,7 +100,7 @@ pub async fn serve_with(
             .send_compressed(CompressionEncoding::Gzip),
         security.interceptor(),
     );
-    let mut builder = transport.server();
+    let mut builder = transport.server(figures.calls());
     if let Some(tls) = security.server_tls() {
         builder = builder.tls_config(tls)?;
     }
@@ -85,12 +108,14 @@ pub async fn serve_with(
         .add_service(health)
         .add_service(reflection)
         .add_service(planner);
-    transport
-        .serve_until(
-            shutdown,
-            move || stopper.shut_down(),
-            |signal| router.serve_with_incoming_shutdown(transport.incoming(listener), signal),
-        )
+    figures
+        .serve_beside(metrics, shutdown, |shutdown| {
+            transport.serve_until(
+                shutdown,
+                move || stopper.shut_down(),
+                |signal| router.serve_with_incoming_shutdown(transport.incoming(listener), signal),
+            )
+        })
         .await?;
     Ok(())
 }

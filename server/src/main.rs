@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 use taskspace_proto::serving;
 use taskspace_server::cli::{Cli, Command};
-use taskspace_server::{Limits, PlannerService, serve_with};
+use taskspace_server::{Limits, PlannerService, serve_with_metrics};
 use tracing_subscriber::EnvFilter;
 
 #[tokio::main]
@@ -41,9 +41,11 @@ async fn main() -> anyhow::Result<ExitCode> {
     let listener = tokio::net::TcpListener::bind(&cli.listen).await?;
     let addr = listener.local_addr()?;
     serving::warn_exposure(addr, &security, "plan");
+    let metrics = cli.metrics.bind().await?;
     tracing::info!(%addr, tls = security.tls.is_some(), token = security.token.is_some(), ?limits, "taskspace-planner listening");
-    serve_with(
+    serve_with_metrics(
         listener,
+        metrics,
         PlannerService::new(limits),
         security,
         transport,

@@ -1,6 +1,7 @@
 //! The bridge from the planner's threads to the response stream: anytime results become
 //! `PlanUpdate` messages.
 
+use crate::metrics::FirstPlan;
 use rand::SeedableRng;
 use std::sync::Mutex;
 use taskspace_core::reliability::{self, Reliability};
@@ -27,6 +28,8 @@ pub struct StreamObserver<'a> {
     pub termination: &'a Termination,
     /// The newest improvement the buffer had no room for.
     pub pending: Mutex<Option<v1::PlanUpdate>>,
+    /// Told when a plan is first handed to the stream (`taskspace_first_plan_seconds`).
+    pub first_plan: Option<&'a FirstPlan>,
 }
 
 /// Buffer slots progress messages leave free for improvements.
@@ -46,14 +49,20 @@ impl<'a> StreamObserver<'a> {
             stop,
             termination,
             pending: Mutex::new(None),
+            first_plan: None,
         }
     }
 
-    /// Sends `update` if there is room; keeps it as the pending one if not. False once the
-    /// client is gone.
+    /// Sends `update` (an improvement) if there is room; keeps it as the pending one if not.
+    /// False once the client is gone.
     fn offer(&self, update: v1::PlanUpdate) -> bool {
         match self.tx.try_send(Ok(update)) {
-            Ok(()) => true,
+            Ok(()) => {
+                if let Some(f) = self.first_plan {
+                    f.sent();
+                }
+                true
+            }
             Err(mpsc::error::TrySendError::Full(Ok(update))) => {
                 *self.pending.lock().unwrap_or_else(|p| p.into_inner()) = Some(update);
                 true

@@ -4,6 +4,7 @@
 use crate::deadline::request_timeout;
 use crate::limits::Limits;
 use crate::message_size::fit;
+use crate::metrics::{FirstPlan, OpenStream, PlannerMetrics};
 use crate::observer::{StopOnDrop, StreamObserver, reliability_of};
 use std::pin::Pin;
 use std::sync::Arc;
@@ -13,6 +14,7 @@ use taskspace_core::{
     Constraints, Outcome, StopFlag, Termination, constraints::DEFAULT_PUSHER_RADIUS,
 };
 use taskspace_proto::plan::{plan_to, reason_to, status_to, term_costs, violations_to};
+use taskspace_proto::transport::Arrival;
 use taskspace_proto::v1::planner_server::Planner;
 use taskspace_proto::{ApiError, EvaluateJob, FieldError, PlanJob, v1};
 use tokio::sync::{Semaphore, mpsc};
@@ -20,7 +22,7 @@ use tokio_stream::Stream;
 use tokio_stream::wrappers::ReceiverStream;
 use tracing::{Instrument, error, info, info_span, warn};
 
-/// The planner service. Stateless between requests.
+/// The planner service. Stateless between requests but for its figures (clones share them).
 #[derive(Clone)]
 pub struct PlannerService {
     limits: Arc<Limits>,
@@ -28,6 +30,7 @@ pub struct PlannerService {
     next_id: Arc<AtomicU64>,
     active: Arc<AtomicUsize>,
     shutdown: StopFlag,
+    metrics: PlannerMetrics,
 }
 
 /// Counts a planning thread as busy while alive.
@@ -56,7 +59,13 @@ impl PlannerService {
             next_id: Arc::new(AtomicU64::new(1)),
             active: Arc::new(AtomicUsize::new(0)),
             shutdown: StopFlag::new(),
+            metrics: PlannerMetrics::new(),
         }
+    }
+
+    /// The figures this service keeps (registered by `serve_with_metrics`).
+    pub fn metrics(&self) -> &PlannerMetrics {
+        &self.metrics
     }
 
     /// Stops every running job at once and refuses new ones (`UNAVAILABLE`): each stream ends
@@ -89,10 +98,12 @@ const STREAM_BUFFER: usize = 64;
 
 type PlanStream = Pin<Box<dyn Stream<Item = Result<v1::PlanUpdate, tonic::Status>> + Send>>;
 
-/// The response stream: the updates, holding the guard that stops the planner when dropped.
+/// The response stream: the updates, holding the guard that stops the planner when dropped
+/// and its count in `taskspace_active_streams`.
 struct Guarded {
     inner: ReceiverStream<Result<v1::PlanUpdate, tonic::Status>>,
     _guard: StopOnDrop,
+    _open: OpenStream,
 }
 
 impl Stream for Guarded {
@@ -116,6 +127,11 @@ impl Planner for PlannerService {
     ) -> Result<tonic::Response<PlanStream>, tonic::Status> {
         let id = self.next_id.fetch_add(1, Ordering::Relaxed);
         let received = Instant::now();
+        // The figures count from the call's arrival, as its client does.
+        let arrived = request
+            .extensions()
+            .get::<Arrival>()
+            .map_or(received, |a| a.0);
         let deadline = request_timeout(&request);
         let msg = request.into_inner();
         let objects = msg.scene.as_ref().map_or(0, |s| s.objects.len());
@@ -142,6 +158,7 @@ impl Planner for PlannerService {
             .termination(&job, deadline, &stop)
             .or(Termination::Flag(self.shutdown.clone()));
         let permit = self.jobs.clone().try_acquire_owned().map_err(|_| {
+            self.metrics.refused_for_slots();
             ApiError::Exhausted(format!(
                 "all {} planning slots are busy; retry later",
                 self.limits.max_jobs
@@ -168,12 +185,16 @@ impl Planner for PlannerService {
             span: span.clone(),
             busy: Busy::new(&self.active),
             permit,
+            first: self.metrics.first_plan(arrived),
+            arrived,
+            metrics: self.metrics.clone(),
         };
         drop(_entered);
         tokio::task::spawn_blocking(move || running.run());
         let stream = Guarded {
             inner: ReceiverStream::new(rx),
             _guard: StopOnDrop(stop),
+            _open: self.metrics.stream_opened(),
         };
         Ok(tonic::Response::new(Box::pin(stream)))
     }
@@ -224,7 +245,8 @@ fn evaluate(job: &EvaluateJob) -> Result<v1::EvaluateResponse, tonic::Status> {
 
 /// One admitted job on its blocking thread: what it plans, where its stream goes, and what it
 /// holds — the busy gauge until planning stops, the planning slot until the final message is
-/// in the stream (which never waits: its room was reserved when the stream opened).
+/// in the stream (which never waits: its room was reserved when the stream opened) — and the
+/// figures it adds to.
 struct Running {
     id: u64,
     job: PlanJob,
@@ -238,6 +260,9 @@ struct Running {
     span: tracing::Span,
     busy: Busy,
     permit: tokio::sync::OwnedSemaphorePermit,
+    first: FirstPlan,
+    arrived: Instant,
+    metrics: PlannerMetrics,
 }
 
 impl Running {
@@ -252,10 +277,12 @@ impl Running {
             &self.tx,
             self.stop.clone(),
             taskspace_core::plan_parallel,
+            Some(&self.first),
         );
         drop(self.busy);
         self.span.record("ms", started.elapsed().as_millis() as u64);
         if let Ok(outcome) = &last {
+            self.metrics.planned(outcome);
             self.span.record("outcome", format!("{:?}", outcome.status));
             info!(nodes = outcome.nodes, cost = outcome.plan.cost, pushes = outcome.plan.len(), reason = ?outcome.reason, "finished");
         }
@@ -264,7 +291,11 @@ impl Running {
         let halt = || stop.is_stopped() || shutdown.is_stopped() || Instant::now() >= until;
         let down = shutdown.is_stopped();
         let last = last.and_then(|outcome| fit(finished(&self.job, &outcome, down, &halt)));
+        if last.is_ok() {
+            self.first.sent();
+        }
         self.last_slot.send(last);
+        self.metrics.finished(self.arrived);
         drop(self.permit);
     }
 }
@@ -289,9 +320,10 @@ type PlanFn = fn(
     &dyn taskspace_core::Observer,
 ) -> Outcome;
 
-/// Runs one planning job on the current (blocking) thread, streaming improvements into `tx`.
-/// A panic anywhere in the planner becomes `INTERNAL` with its message, logged with the
-/// request id: a stream must never end OK without its `PlanFinished`.
+/// Runs one planning job on the current (blocking) thread, streaming improvements into `tx`
+/// (the first one handed over told to `first`). A panic anywhere in the planner becomes
+/// `INTERNAL` with its message, logged with the request id: a stream must never end OK without
+/// its `PlanFinished`.
 fn run_job(
     id: u64,
     job: &PlanJob,
@@ -299,8 +331,10 @@ fn run_job(
     tx: &mpsc::Sender<Result<v1::PlanUpdate, tonic::Status>>,
     stop: StopFlag,
     plan: PlanFn,
+    first: Option<&FirstPlan>,
 ) -> Result<Outcome, tonic::Status> {
-    let observer = StreamObserver::new(tx.clone(), job, stop, termination);
+    let mut observer = StreamObserver::new(tx.clone(), job, stop, termination);
+    observer.first_plan = first;
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         plan(&job.problem, &job.options, termination, job.seed, &observer)
     }))
@@ -375,7 +409,8 @@ mod tests {
         let (tx, _rx) = mpsc::channel(4);
         let stop = StopFlag::new();
         let termination = Termination::MaxNodes(10);
-        let status = run_job(7, &job, &termination, &tx, stop, panicking_planner).unwrap_err();
+        let status =
+            run_job(7, &job, &termination, &tx, stop, panicking_planner, None).unwrap_err();
         assert_eq!(status.code(), tonic::Code::Internal);
         assert!(
             status.message().contains("request 7")
@@ -390,6 +425,7 @@ mod tests {
             &tx,
             StopFlag::new(),
             taskspace_core::plan_parallel,
+            None,
         );
         assert!(outcome.is_ok());
     }

@@ -50,6 +50,9 @@ pub struct Cli {
     /// HTTP/2 limits: streams per connection, keepalive, body timeout, bytes in flight.
     #[command(flatten)]
     pub transport: taskspace_proto::transport::TransportArgs,
+    /// Prometheus metrics on a port of their own (`--metrics-listen`).
+    #[command(flatten)]
+    pub metrics: taskspace_proto::metrics::MetricsArgs,
     /// A subcommand (none: serve).
     #[command(subcommand)]
     pub command: Option<Command>,
@@ -63,6 +66,9 @@ pub enum Command {
         /// Address to listen on.
         #[arg(long)]
         listen: Option<String>,
+        /// Prometheus metrics, as the top-level `--metrics-listen` (this one wins).
+        #[command(flatten)]
+        metrics: taskspace_proto::metrics::MetricsArgs,
     },
     /// Replay recorded real pushes (MIT push data set format) and print the final-pose errors
     /// per shape and overall, beside the "stays put" and "rigid with the tip" baselines.
@@ -130,4 +136,37 @@ pub enum Command {
         #[arg(long, default_value = "http://127.0.0.1:50052")]
         addr: String,
     },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn metrics_listen_parses_before_and_after_serve_and_a_bad_one_names_the_flag() {
+        let at: std::net::SocketAddr = "0.0.0.0:9465".parse().unwrap();
+        let top = Cli::try_parse_from(["taskspace-sim", "--metrics-listen", "0.0.0.0:9465"]);
+        assert_eq!(top.unwrap().metrics.metrics_listen, Some(at));
+        let cli = Cli::try_parse_from([
+            "taskspace-sim",
+            "serve",
+            "--listen",
+            "0.0.0.0:50052",
+            "--metrics-listen",
+            "0.0.0.0:9465",
+        ])
+        .unwrap();
+        let Some(Command::Serve { metrics, .. }) = cli.command else {
+            panic!("serve");
+        };
+        assert_eq!(metrics.metrics_listen, Some(at));
+        let none = Cli::try_parse_from(["taskspace-sim", "serve"]).unwrap();
+        assert_eq!(
+            none.metrics.metrics_listen, None,
+            "no metrics port by default"
+        );
+        let bad = Cli::try_parse_from(["taskspace-sim", "--metrics-listen", "nine"]);
+        let e = bad.err().expect("refused").to_string();
+        assert!(e.contains("--metrics-listen"), "{e}");
+    }
 }

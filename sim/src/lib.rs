@@ -14,9 +14,14 @@
 //! // connect a taskspace_proto::v1::bridge_client::BridgeClient to format!("http://{addr}")
 //! # Ok(()) }
 //! ```
+//!
+//! With a metrics listener ([`serve_with_metrics`], the binary's `--metrics-listen ADDR`) it
+//! also serves Prometheus metrics on that port: `taskspace_requests_total` for every call (see
+//! `taskspace_proto::metrics`) and the bridge's own figures ([`metrics`]).
 
 pub mod bench;
 pub mod cli;
+pub mod metrics;
 pub mod perception_bench;
 pub mod service;
 pub mod worlds;
@@ -26,6 +31,7 @@ pub use taskspace_proto::security::Security;
 pub use taskspace_proto::transport::Transport;
 
 use std::future::Future;
+use taskspace_proto::metrics::Metrics;
 use taskspace_proto::v1::bridge_server::BridgeServer;
 use tokio::net::TcpListener;
 use tonic::codec::CompressionEncoding;
@@ -70,9 +76,23 @@ pub async fn serve(
 /// Serves the Bridge under `limits`, with optional TLS and bearer token on the Bridge and
 /// reflection (health stays open for probes), under `transport`'s HTTP/2 limits; on shutdown,
 /// running pushes stop at their next step and calls get the drain grace to finish
-/// ([`Transport::serve_until`]).
+/// ([`Transport::serve_until`]). No metrics port; see [`serve_with_metrics`].
 pub async fn serve_with(
     listener: TcpListener,
+    limits: SimLimits,
+    security: Security,
+    transport: Transport,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<(), ServeError> {
+    serve_with_metrics(listener, None, limits, security, transport, shutdown).await
+}
+
+/// [`serve_with`], and with `metrics` (bound by the caller, so a test may bind port 0 and
+/// read the address) Prometheus metrics served there until the same `shutdown`: every call
+/// counted, the pushes and the worlds ([`metrics`]).
+pub async fn serve_with_metrics(
+    listener: TcpListener,
+    metrics: Option<TcpListener>,
     limits: SimLimits,
     security: Security,
     transport: Transport,
@@ -84,6 +104,8 @@ pub async fn serve_with(
     let max_bytes = limits.max_message_bytes;
     let service = std::sync::Arc::new(BridgeService::with_limits(limits));
     let stop_pushes = service.shutdown_flag();
+    let mut figures = Metrics::new();
+    crate::metrics::register(&service, figures.registry_mut());
     // Idle worlds expire even when no call comes; the sweeper ends with the service.
     tokio::spawn(service::sweep_idle(std::sync::Arc::downgrade(&service)));
     // A call past its deadline is DEADLINE_EXCEEDED: the handlers answer it with the state
@@ -95,7 +117,7 @@ pub async fn serve_with(
             .send_compressed(CompressionEncoding::Gzip),
         security.interceptor(),
     );
-    let mut builder = transport.server();
+    let mut builder = transport.server(figures.calls());
     if let Some(tls) = security.server_tls() {
         builder = builder.tls_config(tls)?;
     }
@@ -105,12 +127,14 @@ pub async fn serve_with(
         .add_service(bridge);
     // On shutdown, stop running pushes first: draining then waits one physics step, not a
     // whole push.
-    transport
-        .serve_until(
-            shutdown,
-            move || stop_pushes.store(true, std::sync::atomic::Ordering::Relaxed),
-            |signal| router.serve_with_incoming_shutdown(transport.incoming(listener), signal),
-        )
+    figures
+        .serve_beside(metrics, shutdown, |shutdown| {
+            transport.serve_until(
+                shutdown,
+                move || stop_pushes.store(true, std::sync::atomic::Ordering::Relaxed),
+                |signal| router.serve_with_incoming_shutdown(transport.incoming(listener), signal),
+            )
+        })
         .await?;
     Ok(())
 }

@@ -25,8 +25,13 @@ fn main() -> ExitCode {
 fn run() -> anyhow::Result<ExitCode> {
     let mut cli = Cli::parse();
     match cli.command.take() {
-        None => serve(&cli.listen, &cli),
-        Some(Command::Serve { listen }) => serve(listen.as_deref().unwrap_or(&cli.listen), &cli),
+        None => serve(&cli.listen, &cli.metrics, &cli),
+        Some(Command::Serve { listen, metrics }) => {
+            let metrics = taskspace_proto::metrics::MetricsArgs {
+                metrics_listen: metrics.metrics_listen.or(cli.metrics.metrics_listen),
+            };
+            serve(listen.as_deref().unwrap_or(&cli.listen), &metrics, &cli)
+        }
         Some(Command::ReplayMit {
             file,
             json,
@@ -111,7 +116,11 @@ fn world_ttl(secs: f64) -> anyhow::Result<Option<std::time::Duration>> {
         .map_err(|_| anyhow::anyhow!("--world-ttl-s: must be a number of seconds ≥ 0, got {secs}"))
 }
 
-fn serve(listen: &str, cli: &Cli) -> anyhow::Result<ExitCode> {
+fn serve(
+    listen: &str,
+    metrics: &taskspace_proto::metrics::MetricsArgs,
+    cli: &Cli,
+) -> anyhow::Result<ExitCode> {
     tracing_subscriber::fmt()
         .with_env_filter(
             EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info")),
@@ -138,9 +147,11 @@ fn serve(listen: &str, cli: &Cli) -> anyhow::Result<ExitCode> {
             .with_context(|| format!("binding {listen}"))?;
         let addr = listener.local_addr()?;
         serving::warn_exposure(addr, &security, "push");
+        let metrics = metrics.bind().await?;
         tracing::info!(%addr, tls = security.tls.is_some(), token = security.token.is_some(), ?limits, "taskspace-sim listening");
         let stop = serving::shutdown_signal();
-        taskspace_sim::serve_with(listener, limits, security, transport, stop).await?;
+        taskspace_sim::serve_with_metrics(listener, metrics, limits, security, transport, stop)
+            .await?;
         Ok(ExitCode::SUCCESS)
     })
 }

@@ -11,7 +11,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
-use crate::worlds::{Lease, TableLimits, WorldTable};
+use crate::metrics::BridgeMetrics;
+use crate::worlds::{Lease, TableLimits, WorldTable, WorldTally};
 use taskspace_physics::{StepBound, World};
 use taskspace_proto::deadline::request_timeout;
 use taskspace_proto::error::clip as conv_clip;
@@ -113,12 +114,13 @@ impl SimLimits {
 /// What a push stopped by its deadline leaves (the proto's contract on ApplyPrimitive).
 const PART_PUSHED: &str = "the push may have started, so the world may be part-pushed: Observe before retrying (Observe waits for the stopped push and shows where it left the objects)";
 
-/// The Bridge service: a table of worlds by id.
+/// The Bridge service: a table of worlds by id, and its push figures.
 #[derive(Debug)]
 pub struct BridgeService {
     worlds: WorldTable,
     limits: SimLimits,
     shutdown: Arc<AtomicBool>,
+    metrics: BridgeMetrics,
 }
 
 /// When a call must have answered: the client's deadline less [`DEADLINE_MARGIN`], counted
@@ -197,7 +199,18 @@ impl BridgeService {
             worlds: WorldTable::new(limits.table()),
             limits,
             shutdown: Arc::new(AtomicBool::new(false)),
+            metrics: BridgeMetrics::default(),
         }
+    }
+
+    /// The push figures this service keeps (registered by `serve_with_metrics`).
+    pub fn metrics(&self) -> &BridgeMetrics {
+        &self.metrics
+    }
+
+    /// Worlds created, closed and expired so far.
+    pub fn world_tally(&self) -> WorldTally {
+        self.worlds.tally()
     }
 
     /// Worlds alive: in the table, or closed or expired but still held by a call finishing
@@ -500,10 +513,13 @@ impl v1::bridge_server::Bridge for BridgeService {
             debug!(cpu_ms = out.cpu_s * 1e3, "pushed");
             Ok(Response::new(conv::outcome_to(&out)))
         };
-        by_deadline(by, PART_PUSHED, work)
+        let push = self.metrics.push();
+        let r = by_deadline(by, PART_PUSHED, work)
             .instrument(span)
             .await
-            .map_err(Status::from)
+            .map_err(Status::from);
+        push.ended(&r);
+        r
     }
 
     async fn apply_tip_path(
@@ -535,10 +551,13 @@ impl v1::bridge_server::Bridge for BridgeService {
             debug!(cpu_ms = out.cpu_s * 1e3, "pushed");
             Ok(Response::new(conv::outcome_to(&out)))
         };
-        by_deadline(by, PART_PUSHED, work)
+        let push = self.metrics.push();
+        let r = by_deadline(by, PART_PUSHED, work)
             .instrument(span)
             .await
-            .map_err(Status::from)
+            .map_err(Status::from);
+        push.ended(&r);
+        r
     }
 
     async fn close_world(

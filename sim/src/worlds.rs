@@ -7,7 +7,7 @@
 //! expires a world a call is using.
 
 use std::collections::{HashMap, HashSet, VecDeque};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
@@ -37,6 +37,25 @@ impl TableLimits {
     fn ttl_s(&self) -> f64 {
         self.ttl.map_or(0.0, |t| t.as_secs_f64())
     }
+}
+
+/// Worlds created, closed and expired since the table was made (the operators' counters).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct WorldTally {
+    /// Worlds put in the table.
+    pub created: u64,
+    /// Worlds removed by a close.
+    pub closed: u64,
+    /// Worlds removed after the idle TTL.
+    pub expired: u64,
+}
+
+/// The counters of [`WorldTally`], added to under the table's lock and read without it.
+#[derive(Debug, Default)]
+struct Counts {
+    created: AtomicU64,
+    closed: AtomicU64,
+    expired: AtomicU64,
 }
 
 /// Counts the worlds alive (in the table, or out of it but still held by a call).
@@ -114,6 +133,7 @@ struct Inner {
     objects: usize,
     expired: VecDeque<String>,
     expired_set: HashSet<String>,
+    counts: Arc<Counts>,
 }
 
 impl Inner {
@@ -135,7 +155,9 @@ impl Inner {
         Some(e.slot)
     }
 
+    /// Remembers `id` as expired (and counts it).
     fn bury(&mut self, id: String) {
+        self.counts.expired.fetch_add(1, Ordering::Relaxed);
         if self.expired.len() >= TOMBSTONES
             && let Some(old) = self.expired.pop_front()
         {
@@ -168,6 +190,7 @@ pub struct WorldTable {
     inner: Mutex<Inner>,
     limits: TableLimits,
     live: Arc<AtomicUsize>,
+    counts: Arc<Counts>,
 }
 
 /// Room for one world being created: counted against every limit until inserted or dropped.
@@ -201,6 +224,7 @@ impl Reservation<'_> {
             objects: self.objects,
         };
         inner.worlds.insert(id.clone(), entry);
+        inner.counts.created.fetch_add(1, Ordering::Relaxed);
         self.inserted = true;
         Ok(id)
     }
@@ -225,10 +249,15 @@ impl WorldTable {
             max_world_objects: limits.max_world_objects.max(1),
             ttl: limits.ttl.filter(|t| !t.is_zero()),
         };
+        let counts = Arc::new(Counts::default());
         WorldTable {
-            inner: Mutex::new(Inner::default()),
+            inner: Mutex::new(Inner {
+                counts: counts.clone(),
+                ..Inner::default()
+            }),
             limits,
             live: Arc::new(AtomicUsize::new(0)),
+            counts,
         }
     }
 
@@ -240,6 +269,15 @@ impl WorldTable {
     /// Worlds alive: in the table, or closed or expired but still held by a call finishing.
     pub fn live(&self) -> usize {
         self.live.load(Ordering::Relaxed)
+    }
+
+    /// Worlds created, closed and expired so far (read without the table's lock).
+    pub fn tally(&self) -> WorldTally {
+        WorldTally {
+            created: self.counts.created.load(Ordering::Relaxed),
+            closed: self.counts.closed.load(Ordering::Relaxed),
+            expired: self.counts.expired.load(Ordering::Relaxed),
+        }
     }
 
     fn lock(&self) -> Result<MutexGuard<'_, Inner>, SimRequestError> {
@@ -316,6 +354,7 @@ impl WorldTable {
         let mut inner = self.lock()?;
         match inner.take(id) {
             Some(slot) => {
+                inner.counts.closed.fetch_add(1, Ordering::Relaxed);
                 drop(inner);
                 drop(slot);
                 Ok(())
