@@ -1,4 +1,7 @@
-//! The planner service over real gRPC: streaming, evaluation, validation, cancellation.
+//! The planner service over real gRPC: streaming, evaluation, validation, cancellation; the
+//! operators' metrics of both services (`metrics`).
+
+mod metrics;
 
 use std::time::{Duration, Instant};
 use taskspace_client::plan::connect;
