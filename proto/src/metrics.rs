@@ -37,8 +37,9 @@ pub struct MetricsArgs {
 /// A metrics listener that could not be opened.
 #[derive(Debug, thiserror::Error)]
 pub enum MetricsError {
-    /// Binding `--metrics-listen`'s address failed (in use, not this host's, no permission).
-    #[error("--metrics-listen {addr}: {source}")]
+    /// Binding `--metrics-listen`'s address failed (in use, not this host's, no permission);
+    /// the reason is its source.
+    #[error("--metrics-listen {addr}: cannot listen there")]
     Bind {
         /// The address asked for.
         addr: SocketAddr,
