@@ -18,4 +18,5 @@ pub mod report;
 pub mod run;
 pub mod scenario;
 pub mod sight;
+pub mod stream;
 pub mod transport;

@@ -283,6 +283,37 @@ fn run_outputs(
     Ok(models_out)
 }
 
+/// `taskspace bench --portfolio K`: one replica against a portfolio of K (default scenarios
+/// tset6 and tset12), on `planner` or K planners started in-process.
+async fn bench_portfolio(
+    scenarios: Vec<PathBuf>,
+    reference: &std::path::Path,
+    members: u32,
+    seeds: u64,
+    budget_ms: u64,
+    planner: Option<String>,
+) -> anyhow::Result<()> {
+    use taskspace_client::portfolio_bench::{self, PortfolioBench};
+    let refs = scenario::load_references(reference)?;
+    let scenarios = if scenarios.is_empty() {
+        vec![
+            "scenarios/tset6.json".into(),
+            "scenarios/tset12.json".into(),
+        ]
+    } else {
+        scenarios
+    };
+    let mut started = Vec::new();
+    let client = portfolio_bench::planners(planner, members, &mut started).await?;
+    let bench = PortfolioBench {
+        members,
+        seeds,
+        budget_ms,
+    };
+    portfolio_bench::bench_portfolio(&client, &scenarios, &refs, &bench).await?;
+    Ok(())
+}
+
 /// `taskspace bench`.
 async fn exec_bench(args: BenchCommand) -> anyhow::Result<()> {
     let BenchCommand {
@@ -306,26 +337,7 @@ async fn exec_bench(args: BenchCommand) -> anyhow::Result<()> {
         planner,
     } = args;
     if let Some(members) = portfolio {
-        let refs = scenario::load_references(&reference)?;
-        let scenarios = if scenarios.is_empty() {
-            vec![
-                "scenarios/tset6.json".into(),
-                "scenarios/tset12.json".into(),
-            ]
-        } else {
-            scenarios
-        };
-        let mut started = Vec::new();
-        let client =
-            taskspace_client::portfolio_bench::planners(planner, members, &mut started).await?;
-        let bench = taskspace_client::portfolio_bench::PortfolioBench {
-            members,
-            seeds,
-            budget_ms,
-        };
-        taskspace_client::portfolio_bench::bench_portfolio(&client, &scenarios, &refs, &bench)
-            .await?;
-        return Ok(());
+        return bench_portfolio(scenarios, &reference, members, seeds, budget_ms, planner).await;
     }
     if let Some(dir) = &report {
         output::check_dir(dir, &[])?;

@@ -6,7 +6,7 @@
 //! planner). A member whose replica fails is dropped and the rest go on; the query fails only
 //! when every member has.
 
-use crate::plan::{Streamed, keep_best};
+use crate::stream::{Streamed, keep_best};
 use crate::transport::{Conn, Spread};
 use indicatif::ProgressBar;
 use std::time::Instant;
@@ -59,7 +59,7 @@ pub struct Portfolio {
 }
 
 /// One query as the loop sends it: a portfolio of `members` when more than one, else one stream
-/// with failover ([`crate::plan::stream_finished`]).
+/// with failover ([`crate::stream::stream_finished`]).
 pub async fn stream_best(
     client: &mut PlannerClient<Conn>,
     request: v1::PlanRequest,
@@ -71,7 +71,7 @@ pub async fn stream_best(
             .await?
             .streamed)
     } else {
-        crate::plan::stream_finished(client, request, bar).await
+        crate::stream::stream_finished(client, request, bar).await
     }
 }
 
