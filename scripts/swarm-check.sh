@@ -350,12 +350,12 @@ targets=""
 end=$(( $(date +%s) + 90 ))
 while [ "$(date +%s)" -lt "$end" ]; do
     targets=$(on_net 30 --entrypoint sh "$PROM_IMAGE" -c "$TARGETS" 2>>"$WORK/scrape.err")
-    case " $targets" in *" planner 3/3 "*" sim 1/1 "*) break ;; esac
+    case " $targets" in *" planner 3/3 "*"sim 1/1 "*) break ;; esac
     sleep 3
 done
 d_ok=ok
 [ "$scraped" = "planner 3/3, sim 1/1" ] || d_ok=fail
-case " $targets" in *" planner 3/3 "*" sim 1/1 "*) ;; *) d_ok=fail ;; esac
+case " $targets" in *" planner 3/3 "*"sim 1/1 "*) ;; *) d_ok=fail ;; esac
 figure d "$d_ok" "/metrics with taskspace_ series from ${scraped:-none}; Prometheus targets up: ${targets% }"
 
 # --- the stack goes
