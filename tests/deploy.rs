@@ -69,29 +69,73 @@ fn text(v: &Value) -> &str {
 }
 
 // kubernetes-validate ------------------------------------------------------------------------
-/// The installed validator: $KUBERNETES_VALIDATE, the venv `.ci/run` makes, or PATH's.
+/// The installed validator: $KUBERNETES_VALIDATE, the venv under `target/` (made here on first
+/// use, as `.ci/run` does, so the README's test command needs no setup but python3 and PyPI),
+/// or PATH's.
 fn validator() -> PathBuf {
+    static FOUND: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    FOUND.get_or_init(find_or_install).clone()
+}
+
+fn find_or_install() -> PathBuf {
     let venv = Path::new(super::ROOT).join(KUBERNETES_VALIDATE_VENV);
+    let in_venv = venv.join("bin").join(KUBERNETES_VALIDATE);
     let candidates = [
         std::env::var_os("KUBERNETES_VALIDATE").map(PathBuf::from),
-        Some(venv.join("bin").join(KUBERNETES_VALIDATE)),
+        Some(in_venv.clone()),
         Some(PathBuf::from(KUBERNETES_VALIDATE)),
     ];
-    let version = |p: &PathBuf| {
-        let out = Command::new(p).arg("--version").output().ok()?;
-        Some(String::from_utf8_lossy(&out.stdout).trim().to_string())
-    };
     for p in candidates.into_iter().flatten() {
-        if let Some(v) = version(&p) {
+        if let Some(v) = version_of(&p) {
             assert_eq!(v, KUBERNETES_VALIDATE_VERSION, "{}: version", p.display());
             return p;
         }
     }
-    panic!(
-        "{KUBERNETES_VALIDATE} is not installed: python3 -m venv {KUBERNETES_VALIDATE_VENV} && \
-         {KUBERNETES_VALIDATE_VENV}/bin/pip install {KUBERNETES_VALIDATE}=={KUBERNETES_VALIDATE_VERSION} \
-         (as .ci/run does), or set KUBERNETES_VALIDATE to its path"
-    )
+    install(&venv);
+    assert_eq!(
+        version_of(&in_venv).as_deref(),
+        Some(KUBERNETES_VALIDATE_VERSION),
+        "{KUBERNETES_VALIDATE} installed into {}",
+        venv.display()
+    );
+    in_venv
+}
+
+fn version_of(p: &Path) -> Option<String> {
+    let out = Command::new(p).arg("--version").output().ok()?;
+    Some(String::from_utf8_lossy(&out.stdout).trim().to_string())
+}
+
+/// `python3 -m venv VENV && VENV/bin/pip install kubernetes-validate==VERSION`.
+fn install(venv: &Path) {
+    let run = |c: &mut Command, what: &str| {
+        let out = c.output().unwrap_or_else(|e| panic!("{what}: {e}"));
+        assert!(
+            out.status.success(),
+            "{what} failed (set KUBERNETES_VALIDATE to an installed {KUBERNETES_VALIDATE} \
+             {KUBERNETES_VALIDATE_VERSION} instead): {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    let _ = std::fs::remove_dir_all(venv);
+    run(
+        Command::new("python3").arg("-m").arg("venv").arg(venv),
+        "python3 -m venv",
+    );
+    run(
+        Command::new(venv.join("bin").join("python"))
+            .args([
+                "-m",
+                "pip",
+                "install",
+                "--quiet",
+                "--disable-pip-version-check",
+            ])
+            .arg(format!(
+                "{KUBERNETES_VALIDATE}=={KUBERNETES_VALIDATE_VERSION}"
+            )),
+        "pip install kubernetes-validate",
+    );
 }
 
 /// Validates the manifests at `files` strictly against the schemas of [`KUBERNETES_VERSION`]:
