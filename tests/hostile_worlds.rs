@@ -339,10 +339,23 @@ async fn a_push_stopped_by_its_deadline_says_observe_and_observe_shows_the_part_
         object_id: "d0".into(),
         height: None,
     };
-    let mut r = tonic::Request::new(slow);
-    r.set_timeout(Duration::from_millis(300));
+    // The server answers 2 ms before the client's deadline; on a loaded machine tonic's own
+    // client timer can still fire first (CANCELLED "Timeout expired"), so a longer deadline is
+    // tried then: the server's own answer must come on one of them.
+    let mut answered = None;
+    for ms in [300, 600, 1200] {
+        let mut r = tonic::Request::new(slow.clone());
+        r.set_timeout(Duration::from_millis(ms));
+        match c.apply_tip_path(r).await {
+            Err(s) if s.code() == Code::Cancelled && s.message() == "Timeout expired" => continue,
+            other => {
+                answered = Some(other);
+                break;
+            }
+        }
+    }
     assert_code(
-        c.apply_tip_path(r).await,
+        answered.expect("the server answered one of the three deadlines itself"),
         Code::DeadlineExceeded,
         &["part-pushed", "Observe before retrying"],
     );
