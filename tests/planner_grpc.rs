@@ -389,12 +389,14 @@ async fn a_comma_separated_url_spreads_plans_over_replicas() {
             },
         );
         let (_, finished) = collect(client.plan(r).await.unwrap().into_inner()).await;
-        // Planned to its budget by whichever replica took it (10 ms may find nothing better on
-        // a loaded machine, but it is never refused or cancelled).
+        // Planned to its budget by whichever replica took it (10 ms, counted from the call's
+        // arrival, may find nothing on a loaded machine: TIMEOUT; but it is never refused or
+        // cancelled).
         let planned = [
             v1::PlannerStatus::ExactSolution as i32,
             v1::PlannerStatus::ApproximateSolution as i32,
             v1::PlannerStatus::NoImprovement as i32,
+            v1::PlannerStatus::Timeout as i32,
         ];
         assert!(planned.contains(&finished.status), "{finished:?}");
     }
