@@ -19,7 +19,7 @@ pub struct Streamed {
     pub plans: Vec<v1::Plan>,
 }
 
-/// Streams one plan as [`crate::plan::stream_plan`] does, returning all the stream brought.
+/// Streams one plan query to its end, returning all the stream brought.
 ///
 /// Failover: when the stream breaks or its replica shuts down (`SERVER_SHUTDOWN`) the request
 /// goes again (to another replica, where there are several) with what is left of its budget
