@@ -70,6 +70,13 @@ async fn dns(table: Arc<Table>) -> Arc<Replicas> {
     .unwrap()
 }
 
+/// The replica set of a URL or comma-separated list (no DNS).
+async fn fixed(urls: &str) -> Arc<Replicas> {
+    transport::replicas_resolving(urls, &ClientSecurity::default(), Arc::new(Table::default()))
+        .await
+        .unwrap()
+}
+
 fn tset3(budget_ms: u64, seed: u64) -> v1::PlanRequest {
     plan_request(
         "tset3",
@@ -170,13 +177,7 @@ async fn three_with_a_fragile_one() -> (Vec<Server>, Vec<PlannerService>, Proxy,
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn plans_on_a_replica_that_dies_go_on_on_the_others() {
     let (_servers, services, p, urls) = three_with_a_fragile_one().await;
-    let replicas = transport::replicas_resolving(
-        &urls.join(","),
-        &ClientSecurity::default(),
-        Arc::new(Table::default()),
-    )
-    .await
-    .unwrap();
+    let replicas = fixed(&urls.join(",")).await;
     let client = client_over(replicas.clone());
     let mut tasks = tokio::task::JoinSet::new();
     for seed in 0..9 {
@@ -212,13 +213,7 @@ async fn plans_on_a_replica_that_dies_go_on_on_the_others() {
 async fn a_portfolio_puts_its_members_on_distinct_replicas_and_keeps_the_best() {
     let (servers, services) = planners(3).await;
     let urls: Vec<String> = servers.iter().map(|s| s.url.clone()).collect();
-    let replicas = transport::replicas_resolving(
-        &urls.join(","),
-        &ClientSecurity::default(),
-        Arc::new(Table::default()),
-    )
-    .await
-    .unwrap();
+    let replicas = fixed(&urls.join(",")).await;
     let client = client_over(replicas);
     let p = stream_portfolio(&client, tset3(300, 10), 3, None)
         .await
@@ -253,13 +248,7 @@ async fn a_portfolio_puts_its_members_on_distinct_replicas_and_keeps_the_best() 
 async fn a_portfolio_stops_every_member_once_one_reaches_the_target() {
     let (servers, services) = planners(3).await;
     let urls: Vec<String> = servers.iter().map(|s| s.url.clone()).collect();
-    let replicas = transport::replicas_resolving(
-        &urls.join(","),
-        &ClientSecurity::default(),
-        Arc::new(Table::default()),
-    )
-    .await
-    .unwrap();
+    let replicas = fixed(&urls.join(",")).await;
     let client = client_over(replicas);
     // A target any member reaches at once, on a budget none would end by itself.
     let mut r = tset3(30_000, 1);
@@ -306,13 +295,7 @@ async fn a_portfolio_stops_every_member_once_one_reaches_the_target() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_portfolio_goes_on_without_a_member_whose_replica_dies() {
     let (_servers, _services, p, urls) = three_with_a_fragile_one().await;
-    let replicas = transport::replicas_resolving(
-        &urls.join(","),
-        &ClientSecurity::default(),
-        Arc::new(Table::default()),
-    )
-    .await
-    .unwrap();
+    let replicas = fixed(&urls.join(",")).await;
     let client = client_over(replicas);
     let running =
         tokio::spawn(async move { stream_portfolio(&client, tset3(1500, 3), 3, None).await });
@@ -336,13 +319,7 @@ async fn a_portfolio_goes_on_without_a_member_whose_replica_dies() {
 async fn a_portfolio_fails_only_when_every_member_has() {
     let (servers, _services) = planners(1).await;
     let p = proxy(servers[0].url.trim_start_matches("http://").to_string()).await;
-    let replicas = transport::replicas_resolving(
-        &p.url,
-        &ClientSecurity::default(),
-        Arc::new(Table::default()),
-    )
-    .await
-    .unwrap();
+    let replicas = fixed(&p.url).await;
     let client = client_over(replicas);
     p.down.store(true, std::sync::atomic::Ordering::SeqCst);
     p.cut.send_modify(|g| *g += 1);
