@@ -52,9 +52,9 @@ impl Run {
     }
 }
 
-/// Push efficiency (see the README): the straight-line lower bound on the pushes that reach the
-/// plan's own final poses — per object, the larger of distance over its model's largest
-/// translation and net turn over its largest turn — summed, over the plan's pushes.
+/// Push efficiency (see docs/benchmarks.md): the straight-line lower bound on the pushes that
+/// reach the plan's own final poses — per object, the larger of distance over its model's
+/// largest translation and net turn over its largest turn — summed, over the plan's pushes.
 pub fn push_efficiency(problem: &Problem, plan: &Plan) -> f64 {
     if plan.is_empty() {
         return 1.0;

@@ -653,8 +653,7 @@ impl<'a> Episode<'a> {
         }
         // A repair that misses the kept target is executed — it lowers the cost — but the
         // target stays, and the next repair aims at it again from wherever this one left the
-        // objects: settling for the missed plan's end committed a tset6 run to −3.28 where the
-        // kept target was −4.14, one start in fourteen.
+        // objects: settling for the missed plan's end can commit a run to a costlier minimum.
         if matches!(why, Why::First | Why::Deepened) || plan.cost < self.target_cost {
             self.target = plan.target.clone();
             self.target_cost = plan.cost;

@@ -44,10 +44,9 @@ pub use stop::{Stop, Why};
 
 /// Room the loop's plans keep from edges and other objects, for the pushes that land off
 /// their prediction (m). Feedback re-aims every push from the observed pose, so execution error
-/// does not pile up along a plan and the margin need only cover a push or two of it: on tset6
-/// (`taskspace bench --loop --seeds 40`), 1.5 cm made plans of 130–145 pushes and a median of 136
-/// executed at 90 % success, 0.75 cm 116 at 100 %, and 0.5 cm 108 but two final states with
-/// objects touching.
+/// does not pile up along a plan and the margin need only cover a push or two of it: a wider
+/// one makes longer plans, a narrower one leaves objects touching at the end (the sweep that
+/// chose it: docs/design.md, "The loop's clearances").
 pub const EXECUTION_CLEARANCE: f64 = 0.0075;
 
 /// Room the pushes the loop executes must keep (m): a third of what its plans keep, so an
@@ -57,8 +56,8 @@ pub const FEEDBACK_CLEARANCE: f64 = 0.0025;
 
 /// How deep a violation of Eq. 4 in an observation may be and still be taken for camera noise
 /// (m): three times the bridge's default 1 mm. Two touching plates are seen overlapping half
-/// the time; on 20 jittered tset6 starts, 11 observations were invalid by 0.1–1.3 mm, each
-/// costing a planner call and a recovery push that often knocked an object off its path.
+/// the time, and taking such an observation for the world's state would cost a planner call
+/// and a recovery push that can knock an object off its path.
 pub const OBSERVATION_TOLERANCE: f64 = 0.003;
 
 /// A first plan is deepened when it gains less than this share of the way from the start's
@@ -113,8 +112,7 @@ pub struct RunSettings {
     pub warm_start: bool,
     /// Whether the first plan is followed by a repair from the same start toward its target
     /// (on [`Self::straighten_budget_ms`]), adopted only when it reaches the target in fewer
-    /// pushes. On by default; it is adopted on about one tset6 start in five, and on 40 starts
-    /// the medians with and without it (160 and 156–165 pushes) are within run-to-run noise.
+    /// pushes. On by default (what it measured: docs/design.md, "The kept target").
     pub straighten: bool,
     /// Budget of the straighten repair, ms.
     pub straighten_budget_ms: u64,

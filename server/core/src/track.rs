@@ -22,8 +22,9 @@ pub struct Toward {
 
 /// How far `pose` of `object` is from `waypoint`, in pushes: the distance over the object's
 /// longest push plus the turn over its largest turn. A disk counts the distance alone: its turn
-/// is not in the objective, and feedback re-chooses its push axis at every step anyway
-/// (counting it, tset6 took 210 pushes in the closed loop rather than 172, on 20 seeds).
+/// is not in the objective, and feedback re-chooses its push axis at every step anyway, so its
+/// turn says nothing about how far it is from where the plan needs it (docs/design.md, "The
+/// loop's clearances").
 pub fn off_path(problem: &Problem, object: usize, pose: &Pose, waypoint: &Pose) -> f64 {
     let model = &problem.models[object];
     let d = (pose.x - waypoint.x).hypot(pose.y - waypoint.y) / model.max_translation().max(1e-9);

@@ -14,9 +14,9 @@ use crate::planner::search::Search;
 use crate::pose::Pose;
 use crate::tolerance::GAIN_EPS;
 
-/// ARRANGE runs from the root in a repair with no warm start ([`Search::straightest`]): on
-/// 40 jittered tset6 starts, the loop's median fell from 110 pushes to 107 with 4 (108 with 8
-/// or 16).
+/// ARRANGE runs from the root in a repair with no warm start ([`Search::straightest`]):
+/// its buffers are drawn at random, so the shortest of a few draws is kept (why 4:
+/// docs/design.md, "The kept target").
 pub const STRAIGHT_TRIES: usize = 4;
 
 /// How much costlier than the cheapest a straighter plan may end and still be preferred.
