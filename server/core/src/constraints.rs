@@ -6,6 +6,7 @@
 //! finely) stays on the table and clear of everything, and the pusher disk at the primitive's
 //! contact point is clear of every other object and obstacle from approach to release.
 
+mod free_space;
 mod sweep;
 
 use crate::metric::{planar_distance, within};

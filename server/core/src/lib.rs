@@ -35,6 +35,7 @@ pub mod termination;
 pub mod tolerance;
 pub mod track;
 pub mod tree;
+pub mod wavefront;
 
 pub use taskspace_domain::{pose, primitive, table};
 

@@ -12,6 +12,7 @@ use crate::primitive::Primitive;
 use crate::problem::Problem;
 use crate::tolerance::MIN_STEP;
 use crate::tree::Action;
+use crate::wavefront::Wavefront;
 use std::cmp::Ordering;
 use std::collections::{BinaryHeap, HashSet};
 
@@ -30,6 +31,9 @@ pub struct RouteSettings {
     pub position_tolerance: f64,
     /// Goal tolerance in orientation, as a fraction of the object's largest turn.
     pub turn_tolerance: f64,
+    /// Whether the search is guided round the fixed obstacles by a [`Wavefront`] when one lies
+    /// across the straight way (else by the straight-line distance).
+    pub wavefront: bool,
     /// Whether RRT-CONNECT takes a blocked object part of the way (toward the reachable pose
     /// nearest its target) — which may free the way of others, but makes plans wander.
     pub partial: bool,
@@ -43,6 +47,7 @@ impl Default for RouteSettings {
             greed: 1.5,
             position_tolerance: 0.7,
             turn_tolerance: 0.6,
+            wavefront: true,
             partial: true,
         }
     }
@@ -51,6 +56,8 @@ impl Default for RouteSettings {
 /// What the route search needs to know about the goal of one object.
 struct Goal {
     pose: Pose,
+    /// The way round the fixed obstacles, when one lies across the straight way.
+    way: Option<Wavefront>,
     step: f64,
     turn: f64,
     counts_turn: bool,
@@ -66,10 +73,12 @@ impl Goal {
         pose: &Pose,
         counts_turn: bool,
         settings: &RouteSettings,
+        way: Option<Wavefront>,
     ) -> Goal {
         let model = &problem.models[i];
         Goal {
             pose: *pose,
+            way,
             step: model.max_translation().max(MIN_STEP),
             turn: model.max_turn().max(MIN_STEP),
             counts_turn,
@@ -79,9 +88,15 @@ impl Goal {
     }
 
     /// Pushes still needed at least: the larger of distance over the longest push and turn
-    /// over the largest turn.
+    /// over the largest turn, the distance measured round the fixed obstacles when they are in
+    /// the way.
     fn heuristic(&self, p: &Pose) -> f64 {
-        let moves = planar_distance(p, &self.pose) / self.step;
+        let straight = planar_distance(p, &self.pose);
+        let distance = self
+            .way
+            .as_ref()
+            .map_or(straight, |w| w.distance(p.x, p.y).max(straight));
+        let moves = distance / self.step;
         if self.counts_turn {
             moves.max(wrap_angle(p.theta - self.pose.theta).abs() / self.turn)
         } else {
@@ -155,9 +170,15 @@ pub fn route(
     settings: &RouteSettings,
 ) -> Route {
     let model = &problem.models[i];
-    let goal = Goal::new(problem, i, goal, counts_turn, settings);
+    let detour = problem
+        .constraints
+        .obstacle_in_corridor(i, &config[i], goal);
+    let way = (detour && settings.wavefront)
+        .then(|| way_round(problem, i, &config[i], goal))
+        .flatten();
+    let goal = Goal::new(problem, i, goal, counts_turn, settings, way);
     let blocked = !problem.constraints.object_clear(i, &goal.pose, config);
-    let max_expansions = expansions(problem, &config[i], i, &goal.pose, blocked, settings);
+    let max_expansions = expansions(blocked, detour, settings);
     let mut scratch = config.to_vec();
     let mut nodes = vec![Node {
         pose: config[i],
@@ -219,20 +240,22 @@ pub fn route(
     Route::Closer(unwind(&nodes, nearest.1, i))
 }
 
-/// How many nodes a route of object `i` from `from` to `goal` may expand: a quarter of the
-/// budget when the goal is `blocked` (the search only gets it closer), the detour budget when
-/// a fixed obstacle lies across its straight way.
-fn expansions(
-    problem: &Problem,
-    from: &Pose,
-    i: usize,
-    goal: &Pose,
-    blocked: bool,
-    settings: &RouteSettings,
-) -> usize {
+/// The wavefront that guides object `i` from `from` round the fixed obstacles to `goal`, on
+/// cells of half a push (at most its inner radius); `None` when it knows no way from `from`.
+fn way_round(problem: &Problem, i: usize, from: &Pose, goal: &Pose) -> Option<Wavefront> {
+    let step = problem.models[i].max_translation().max(MIN_STEP);
+    let resolution = (step / 2.0).min(problem.constraints.inner_radius(i));
+    let way = Wavefront::new(&problem.constraints, i, [goal.x, goal.y], resolution);
+    way.distance(from.x, from.y).is_finite().then_some(way)
+}
+
+/// How many nodes a route may expand: a quarter of the budget when the goal is `blocked` (the
+/// search only gets it closer), the detour budget when a fixed obstacle lies across its
+/// straight way (a `detour`).
+fn expansions(blocked: bool, detour: bool, settings: &RouteSettings) -> usize {
     if blocked {
         settings.max_expansions / 4
-    } else if problem.constraints.obstacle_in_corridor(i, from, goal) {
+    } else if detour {
         settings.detour_expansions.max(settings.max_expansions)
     } else {
         settings.max_expansions
@@ -401,9 +424,40 @@ pub(crate) mod tests {
         );
         let stingy = RouteSettings {
             detour_expansions: RouteSettings::default().max_expansions,
+            wavefront: false,
             ..Default::default()
         };
-        assert!(!reached(&stingy), "the ordinary budget does not");
+        assert!(
+            !reached(&stingy),
+            "the ordinary budget does not, by the straight line"
+        );
+    }
+
+    #[test]
+    fn the_wavefront_finds_the_way_round_in_a_fraction_of_the_expansions() {
+        let p = problem(
+            vec![Pose::new(0.3, 0.3, 0.0), Pose::new(0.9, 0.5, 0.0)],
+            true,
+        );
+        let goal = Pose::new(0.7, 0.3, 0.0);
+        let budget = |expansions: usize, wavefront: bool| RouteSettings {
+            max_expansions: expansions,
+            detour_expansions: expansions,
+            wavefront,
+            ..Default::default()
+        };
+        let reached = |settings: RouteSettings| {
+            matches!(
+                route(&p, &p.start.poses, 0, &goal, false, &settings),
+                Route::Reached(_)
+            )
+        };
+        assert!(reached(budget(60, true)), "round the wall's end in 60");
+        assert!(
+            !reached(budget(400, false)),
+            "straight-line guidance fills the near side"
+        );
+        assert!(reached(budget(1500, false)));
     }
 
     #[test]
