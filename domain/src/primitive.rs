@@ -36,6 +36,19 @@ impl Primitive {
         Primitive::RotNeg,
     ];
 
+    /// The primitive that pushes the other way (push+x and push−x, rot+ and rot−): one after
+    /// the other on an object, the two nearly cancel.
+    pub fn opposite(self) -> Primitive {
+        match self {
+            Primitive::PushPosX => Primitive::PushNegX,
+            Primitive::PushNegX => Primitive::PushPosX,
+            Primitive::PushPosY => Primitive::PushNegY,
+            Primitive::PushNegY => Primitive::PushPosY,
+            Primitive::RotPos => Primitive::RotNeg,
+            Primitive::RotNeg => Primitive::RotPos,
+        }
+    }
+
     /// Position in [`Primitive::ALL`] (the paper's number minus one).
     pub fn index(self) -> usize {
         self as usize
@@ -94,6 +107,14 @@ impl fmt::Display for Primitive {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn opposite_primitives_pair_up() {
+        for p in Primitive::ALL {
+            assert_eq!(p.opposite().opposite(), p);
+            assert_ne!(p.opposite(), p);
+        }
+    }
 
     #[test]
     fn names_round_trip() {

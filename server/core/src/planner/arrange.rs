@@ -15,12 +15,12 @@
 
 use crate::fraction::best_fraction;
 use crate::metric::planar_distance;
+use crate::planner::greedy::{Candidate, Push};
 use crate::planner::order::{routing_order, sits_in_the_way};
 use crate::planner::restart::random_pose;
 use crate::planner::route::{Route, route};
 use crate::planner::search::Search;
 use crate::pose::Pose;
-use crate::primitive::Primitive;
 use crate::tolerance::LENGTH_EPS;
 use crate::tree::Action;
 use rand::Rng;
@@ -297,31 +297,31 @@ impl Search<'_> {
     /// returns the last node reached.
     pub(crate) fn settle(&mut self, from: usize, i: usize, goal: &Pose) -> usize {
         let mut at = from;
+        let min_fraction = self.options.min_fraction;
         for _ in 0..SETTLE_PUSHES {
-            let metric = self.tree.metric();
-            let pose = self.tree.config(at)[i];
-            let now = metric.object(i, &pose, goal);
+            let now = self.tree.metric().object(i, &self.tree.config(at)[i], goal);
             if now < ON_TARGET {
                 break;
             }
-            let model = &self.problem.models[i];
-            let mut candidates: Vec<(f64, Action, Pose)> = Primitive::ALL
-                .iter()
-                .filter_map(|&p| {
-                    let (f, d) = best_fraction(self.options.min_fraction, |f| {
-                        metric.object(i, &model.predict_fraction(&pose, p, f), goal)
-                    });
-                    let action = if f < 1.0 {
-                        Action::partial(i, p, f)
-                    } else {
-                        Action::whole(i, p)
-                    };
-                    (now - d > ON_TARGET / 10.0)
-                        .then(|| (now - d, action, model.predict_fraction(&pose, p, f)))
+            let rate = |s: &Search, push: &Push| {
+                let (metric, model) = (s.tree.metric(), &s.problem.models[i]);
+                let pose = &push.config[i];
+                let (f, d) = best_fraction(min_fraction, |f| {
+                    metric.object(i, &model.predict_fraction(pose, push.primitive, f), goal)
+                });
+                let action = if f < 1.0 {
+                    Action::partial(i, push.primitive, f)
+                } else {
+                    Action::whole(i, push.primitive)
+                };
+                let to = model.predict_fraction(pose, push.primitive, f);
+                (now - d > ON_TARGET / 10.0).then_some(Candidate {
+                    gain: now - d,
+                    action,
+                    to,
                 })
-                .collect();
-            candidates.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
-            match self.first_valid(at, &candidates) {
+            };
+            match self.greedy_step(at, [i], rate) {
                 Some(next) => at = next,
                 None => break,
             }

@@ -3,11 +3,10 @@
 //! settling, buffers); what that leaves short is then extended greedily: at each step the
 //! valid push that brings the configuration closest to the target under ρ (Eq. 11).
 
+use crate::planner::greedy::closer_to;
 use crate::planner::search::Search;
 use crate::pose::Pose;
-use crate::primitive::Primitive;
-use crate::tolerance::{GAIN_EPS, LENGTH_EPS};
-use crate::tree::Action;
+use crate::tolerance::GAIN_EPS;
 
 impl Search<'_> {
     /// Extends from node `from` toward `target`, arranging objects one at a time and then
@@ -22,34 +21,14 @@ impl Search<'_> {
     /// closest to `target` under ρ, until none does.
     fn connect_greedy(&mut self, from: usize, target: &[Pose]) -> usize {
         let mut at = from;
-        let mut candidates: Vec<(f64, Action, Pose)> = Vec::new();
-        loop {
-            if self.should_stop() {
-                return at;
+        while !self.should_stop() {
+            let objects = 0..self.problem.objects();
+            match self.greedy_step(at, objects, closer_to(target, GAIN_EPS)) {
+                Some(next) => at = next,
+                None => break,
             }
-            candidates.clear();
-            let metric = self.tree.metric();
-            let config = self.tree.config(at);
-            for i in 0..config.len() {
-                let now = metric.object(i, &config[i], &target[i]);
-                if now <= LENGTH_EPS {
-                    continue;
-                }
-                for &primitive in &Primitive::ALL {
-                    let action = Action::whole(i, primitive);
-                    let to = self.problem.predict(config, action);
-                    let gain = now - metric.object(i, &to, &target[i]);
-                    if gain > GAIN_EPS {
-                        candidates.push((gain, action, to));
-                    }
-                }
-            }
-            candidates.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
-            let Some(next) = self.first_valid(at, &candidates) else {
-                return at;
-            };
-            at = next;
         }
+        at
     }
 }
 

@@ -5,8 +5,8 @@
 //! closes that last gap. (Not in the paper, whose pushes all have one length.)
 
 use crate::fraction::best_partial;
+use crate::planner::greedy::{Candidate, Push};
 use crate::planner::search::Search;
-use crate::pose::Pose;
 use crate::primitive::Primitive;
 use crate::tree::Action;
 
@@ -28,26 +28,44 @@ impl Search<'_> {
             return from;
         }
         let mut at = from;
+        let mut scratch = Vec::new();
         for _ in 0..2 * self.problem.objects() {
             if self.should_stop() {
                 break;
             }
-            let candidates = self.landing_candidates(at, min);
-            let Some(next) = self.first_valid(at, &candidates) else {
-                break;
+            let steepest = self.steepest(at);
+            let cost = self.tree.node(at).cost;
+            let floor = MIN_RELATIVE_GAIN * cost.abs().max(1.0);
+            let rate = |s: &Search, push: &Push| {
+                if !steepest.contains(&(push.object, push.primitive)) {
+                    return None;
+                }
+                scratch.clear();
+                scratch.extend_from_slice(push.config);
+                let whole = Action::whole(push.object, push.primitive);
+                let (fraction, after) = best_partial(s.problem, &mut scratch, whole, min);
+                let action = Action::partial(push.object, push.primitive, fraction);
+                (fraction < 1.0 && cost - after > floor).then(|| Candidate {
+                    gain: cost - after,
+                    action,
+                    to: s.problem.predict(push.config, action),
+                })
             };
-            at = next;
+            match self.greedy_step(at, 0..self.problem.objects(), rate) {
+                Some(next) => at = next,
+                None => break,
+            }
         }
         at
     }
 
-    /// The landing pushes from node `at`, best gain first: `(gain, action, end pose)`.
-    fn landing_candidates(&self, at: usize, min: f64) -> Vec<(f64, Action, Pose)> {
+    /// The [`CANDIDATES`] (object, primitive) pairs whose whole push from node `at` points
+    /// most steeply down the objective's gradient.
+    fn steepest(&self, at: usize) -> Vec<(usize, Primitive)> {
         let config = self.tree.config(at);
-        let cost = self.tree.node(at).cost;
         let mut grad = vec![0.0; 3 * config.len()];
         self.problem.objective.gradient(config, &mut grad);
-        let mut slopes: Vec<(f64, Action)> = Vec::new();
+        let mut slopes: Vec<(f64, (usize, Primitive))> = Vec::new();
         for (i, pose) in config.iter().enumerate() {
             for &primitive in &Primitive::ALL {
                 let to = self.problem.models[i].predict(pose, primitive);
@@ -55,28 +73,16 @@ impl Search<'_> {
                     + grad[3 * i + 1] * (to.y - pose.y)
                     + grad[3 * i + 2] * (to.theta - pose.theta);
                 if slope < 0.0 {
-                    slopes.push((slope, Action::whole(i, primitive)));
+                    slopes.push((slope, (i, primitive)));
                 }
             }
         }
         slopes.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
-        let floor = MIN_RELATIVE_GAIN * cost.abs().max(1.0);
-        let mut scratch = config.to_vec();
-        let mut out: Vec<(f64, Action, Pose)> = slopes
-            .iter()
+        slopes
+            .into_iter()
             .take(CANDIDATES)
-            .filter_map(|&(_, whole)| {
-                let (fraction, after) = best_partial(self.problem, &mut scratch, whole, min);
-                if fraction >= 1.0 {
-                    return None;
-                }
-                let gain = cost - after;
-                let action = Action::partial(whole.object, whole.primitive, fraction);
-                (gain > floor).then(|| (gain, action, self.problem.predict(config, action)))
-            })
-            .collect();
-        out.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
-        out
+            .map(|(_, p)| p)
+            .collect()
     }
 }
 

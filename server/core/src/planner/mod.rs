@@ -9,6 +9,7 @@ mod arrange;
 mod connect;
 mod descend;
 pub mod direct_gd;
+mod greedy;
 mod land;
 mod order;
 mod pack;

@@ -3,11 +3,11 @@
 
 use crate::plan::Plan;
 use crate::planner::direct_gd;
+use crate::planner::greedy::{Candidate, closer_to};
 use crate::planner::restart;
 use crate::planner::shortcut::shortcut;
 use crate::planner::{Observer, Options, Stats};
 use crate::pose::Pose;
-use crate::primitive::Primitive;
 use crate::problem::Problem;
 use crate::termination::{Progress, StopReason, Termination};
 use crate::tolerance::{COST_EPS, GAIN_EPS};
@@ -43,6 +43,8 @@ pub(crate) struct Search<'a> {
     termination: &'a Termination,
     observer: &'a dyn Observer,
     pub(crate) rng: &'a mut dyn RngCore,
+    /// The greedy steps' buffer of rated pushes, kept so a step allocates nothing.
+    pub(crate) candidates: Vec<Candidate>,
     started: Instant,
     best: usize,
     stop: Option<StopReason>,
@@ -93,6 +95,7 @@ impl<'a> Search<'a> {
             termination,
             observer,
             rng,
+            candidates: Vec::new(),
             started: now,
             best: 0,
             stop: None,
@@ -337,36 +340,11 @@ impl<'a> Search<'a> {
             _ => self.random_configuration(),
         };
         let (near, _) = self.tree.nearest(&sample);
-        let metric = self.tree.metric();
-        let config = self.tree.config(near);
-        let mut candidates = Vec::with_capacity(config.len() * 6);
-        for i in 0..config.len() {
-            let now = metric.object(i, &config[i], &sample[i]);
-            let ends = self.problem.models[i].predict_all(&config[i]);
-            for (&primitive, to) in Primitive::ALL.iter().zip(ends) {
-                let action = Action::whole(i, primitive);
-                let gain = now - metric.object(i, &to, &sample[i]);
-                if gain > COST_EPS {
-                    candidates.push((gain, action, to));
-                }
-            }
-        }
-        candidates.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
-        self.first_valid(near, &candidates);
-    }
-
-    /// Adds the first candidate push from node `at` that is valid along its motion; returns
-    /// the new node.
-    pub(crate) fn first_valid(
-        &mut self,
-        at: usize,
-        candidates: &[(f64, Action, Pose)],
-    ) -> Option<usize> {
-        let config = self.tree.config(at);
-        let &(_, action, to) = candidates
-            .iter()
-            .find(|(_, action, to)| self.problem.push_valid(config, *action, to))?;
-        Some(self.add_push(at, action, to))
+        self.greedy_step(
+            near,
+            0..self.problem.objects(),
+            closer_to(&sample, COST_EPS),
+        );
     }
 
     /// Adds the push `action` from node `at`, ending at `to` — which the caller has checked
@@ -606,31 +584,5 @@ mod tests {
                 assert!((-PI..PI).contains(&pose.theta));
             }
         }
-    }
-
-    #[test]
-    fn the_first_valid_candidate_is_added_and_none_when_none_is() {
-        let p = side_by_side();
-        let options = Options::default();
-        let termination = Termination::MaxNodes(100);
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        let mut search = Search::new(&p, &options, &termination, &mut rng, &Silent);
-        let start = p.start.poses.clone();
-        let candidate = |object: usize, primitive: Primitive| {
-            let action = Action::whole(object, primitive);
-            (1.0, action, p.predict(&start, action))
-        };
-        // a pushed +x runs into b, 1 cm away; b pushed +y slides clear along it.
-        let into = candidate(0, Primitive::PushPosX);
-        let away = candidate(1, Primitive::PushPosY);
-        assert!(!p.push_valid(&start, into.1, &into.2));
-        assert!(search.first_valid(0, std::slice::from_ref(&into)).is_none());
-        assert_eq!(search.nodes(), 1);
-        assert!(p.push_valid(&start, away.1, &away.2));
-        let added = search
-            .first_valid(0, &[into, away])
-            .expect("b's push is valid");
-        assert_eq!(search.tree.actions_to(added), vec![away.1]);
-        assert_eq!(search.tree.config(added)[1], away.2);
     }
 }

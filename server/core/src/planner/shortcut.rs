@@ -196,7 +196,7 @@ fn drop_opposite_pairs(
         }
         let a = actions[k];
         let Some(l) = (k + 1..actions.len()).find(|&l| {
-            actions[l].object == a.object && actions[l].primitive == opposite(a.primitive)
+            actions[l].object == a.object && actions[l].primitive == a.primitive.opposite()
         }) else {
             continue;
         };
@@ -239,7 +239,7 @@ fn merge_overshoots(
         }
         let back = actions[l];
         let Some(k) = (0..l).rev().find(|&k| {
-            actions[k].object == back.object && actions[k].primitive == opposite(back.primitive)
+            actions[k].object == back.object && actions[k].primitive == back.primitive.opposite()
         }) else {
             continue;
         };
@@ -266,17 +266,6 @@ fn merge_overshoots(
             *actions = merged;
             *cost = c;
         }
-    }
-}
-
-fn opposite(p: Primitive) -> Primitive {
-    match p {
-        Primitive::PushPosX => Primitive::PushNegX,
-        Primitive::PushNegX => Primitive::PushPosX,
-        Primitive::PushPosY => Primitive::PushNegY,
-        Primitive::PushNegY => Primitive::PushPosY,
-        Primitive::RotPos => Primitive::RotNeg,
-        Primitive::RotNeg => Primitive::RotPos,
     }
 }
 
@@ -363,13 +352,5 @@ mod tests {
         let short = shortcut(&p, plan.clone(), 0.1, &|| false);
         assert_eq!(short.len(), plan.len());
         assert!((short.cost - plan.cost).abs() < 1e-12);
-    }
-
-    #[test]
-    fn opposite_primitives_pair_up() {
-        for p in Primitive::ALL {
-            assert_eq!(opposite(opposite(p)), p);
-            assert_ne!(opposite(p), p);
-        }
     }
 }
