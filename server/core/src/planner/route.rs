@@ -27,6 +27,11 @@ pub struct RouteSettings {
     pub detour_expansions: usize,
     /// Weight of the heuristic (1 is A*, larger is greedier).
     pub greed: f64,
+    /// Weight of the heuristic when a [`Wavefront`] guides the search round a fixed obstacle.
+    /// The wavefront knows the way but not the turns a box needs at each corner, so with A*'s
+    /// weights the search fills every heading along the way before it gets round; greedier,
+    /// as lattice planners start (ARA*'s first ε), it follows the way.
+    pub detour_greed: f64,
     /// Goal tolerance in position, as a fraction of the object's largest push.
     pub position_tolerance: f64,
     /// Goal tolerance in orientation, as a fraction of the object's largest turn.
@@ -45,6 +50,7 @@ impl Default for RouteSettings {
             max_expansions: 400,
             detour_expansions: 1500,
             greed: 1.5,
+            detour_greed: 4.0,
             position_tolerance: 0.7,
             turn_tolerance: 0.6,
             wavefront: true,
@@ -194,6 +200,11 @@ pub fn route(
     });
     let mut closed = HashSet::new();
     let mut expansions = 0;
+    let greed = if goal.way.is_some() {
+        settings.detour_greed
+    } else {
+        settings.greed
+    };
     let mut nearest = (goal.heuristic(&config[i]), 0);
     while let Some(Entry { node, .. }) = open.pop() {
         let (pose, pushes) = (nodes[node].pose, nodes[node].pushes);
@@ -231,7 +242,7 @@ pub fn route(
                 pushes: pushes + 1,
             });
             open.push(Entry {
-                f: (pushes + 1) as f64 + settings.greed * h,
+                f: (pushes + 1) as f64 + greed * h,
                 h,
                 node: nodes.len() - 1,
             });

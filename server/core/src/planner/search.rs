@@ -149,7 +149,16 @@ impl<'a> Search<'a> {
         }
         self.dirty = false;
         self.extracted_at = self.tree.len();
+        let t = Instant::now();
         let plan = self.best_plan(shortcut_it && self.options.shortcut);
+        if std::env::var_os("TS_DEBUG").is_some() {
+            eprintln!(
+                "extract {} pushes (from {}) in {:?}",
+                plan.len(),
+                self.tree.node(self.best).depth,
+                t.elapsed()
+            );
+        }
         // A longer plan must pay for its extra pushes: each costs `push_penalty` of the gain
         // the plan makes over the start. A plan reaching the target is always taken.
         let gain = (self.tree.node(0).cost - plan.cost).max(0.0);
@@ -242,7 +251,13 @@ impl<'a> Search<'a> {
         if self.iterations == 0 && self.problem.kept_target.is_none() {
             // A repair has its target; a first plan looks for a better minimum than the
             // nearest before it connects.
+            if std::env::var_os("TS_DEBUG").is_some() {
+                eprintln!("descent at {:?}", self.started.elapsed());
+            }
             found = self.hop_before_connect(found);
+            if std::env::var_os("TS_DEBUG").is_some() {
+                eprintln!("hopped at {:?}", self.started.elapsed());
+            }
         }
         // The same minimum, in the orientations and object assignment nearest the start: the
         // RRT's samples and connects head for it, and a box turned half a turn from where it
@@ -271,6 +286,13 @@ impl<'a> Search<'a> {
         let target = self.gd_target.as_deref().expect("set above");
         let target = restart::assign(self.problem, self.tree.config(from), target, &stop);
         let reached = self.connect(from, &target);
+        if std::env::var_os("TS_DEBUG").is_some() {
+            eprintln!(
+                "connected from {from} at {:?} cost {}",
+                self.started.elapsed(),
+                self.tree.node(reached).cost
+            );
+        }
         self.descend_with_pushes(reached);
         self.refresh_kept();
     }
@@ -285,6 +307,9 @@ impl<'a> Search<'a> {
         // for objectives that gather objects it packs them as gravity would, a bar the
         // descent's minimum must then beat.
         self.descend_with_pushes(0);
+        if std::env::var_os("TS_DEBUG").is_some() {
+            eprintln!("descended at {:?}", self.started.elapsed());
+        }
         self.refresh_kept();
         // The greedy plan goes out now, before the packing and basin hopping below.
         self.maybe_emit();
@@ -293,6 +318,9 @@ impl<'a> Search<'a> {
             // Its plan is kept as grown: its routes are direct already, and shortcutting
             // hundreds of pushes would take the time the basin hopping needs.
             self.pack(0);
+            if std::env::var_os("TS_DEBUG").is_some() {
+                eprintln!("packed at {:?}", self.started.elapsed());
+            }
             self.refresh_kept_with(false);
             self.maybe_emit();
         }

@@ -2,6 +2,7 @@
 //! pairs of pushes that undo each other, re-validating every remaining step — so plans stay
 //! short (the paper needed 114 pushes for TSet 6; a tree path wanders).
 
+use crate::fraction::best_partial;
 use crate::plan::Plan;
 use crate::planner::restart::nearest_equivalent;
 use crate::planner::route::{Route, RouteSettings, route};
@@ -10,6 +11,9 @@ use crate::primitive::Primitive;
 use crate::problem::Problem;
 use crate::tolerance::{COST_EPS, FRACTION_EPS};
 use crate::tree::Action;
+
+/// Most cost-lowering pushes a re-routed object takes at the end of its new route.
+const POLISH_PUSHES: usize = 6;
 
 /// A shorter plan, every step valid, no costlier than `plan` but for re-routes that give back
 /// at most 1 % of its gain.
@@ -20,7 +24,7 @@ pub fn shortcut(problem: &Problem, plan: Plan, min_fraction: f64, stop: &dyn Fn(
     let gain = (problem.objective.cost(&problem.start.poses) - cost).max(0.0);
     for _ in 0..4 {
         let before = actions.len();
-        reroute_objects(problem, &mut actions, &mut cost, stop);
+        reroute_objects(problem, &mut actions, &mut cost, min_fraction, stop);
         if stop() {
             break;
         }
@@ -38,12 +42,14 @@ pub fn shortcut(problem: &Problem, plan: Plan, min_fraction: f64, stop: &dyn Fn(
 /// For each object with more pushes than its straight-line bound needs, most wasteful first:
 /// takes all its pushes out and routes it afresh from its start to (the footprint-equivalent
 /// of) where the plan left it — at the end of the plan, the others at their final poses —
-/// then lets it take a few cost-lowering pushes; kept when valid, shorter, and giving back at
-/// most 1 % of the plan's gain.
+/// then lets it take a few cost-lowering pushes, whole or of at least `min_fraction` (so it
+/// lands where the route only came near); kept when valid, shorter, and giving back at most
+/// 1 % of the plan's gain.
 fn reroute_objects(
     problem: &Problem,
     actions: &mut Vec<Action>,
     cost: &mut f64,
+    min_fraction: f64,
     stop: &dyn Fn() -> bool,
 ) {
     let settings = RouteSettings {
@@ -91,7 +97,7 @@ fn reroute_objects(
             without.push(*action);
             last[i] = *to;
         }
-        polish(problem, &mut without, &mut last, i, 6);
+        polish(problem, &mut without, &mut last, i, min_fraction);
         if without.len() >= actions.len() {
             continue;
         }
@@ -102,24 +108,40 @@ fn reroute_objects(
     }
 }
 
-/// Up to `most` pushes of object `i` appended to `actions`, each the valid one that lowers
-/// the cost most.
-fn polish(problem: &Problem, actions: &mut Vec<Action>, poses: &mut [Pose], i: usize, most: usize) {
-    for _ in 0..most {
+/// Pushes of object `i` appended to `actions` ([`POLISH_PUSHES`] at most), each the valid
+/// one that lowers the cost most: a whole push or, when `min_fraction` is in (0, 1), one of the
+/// length in `[min_fraction, 1)` that lowers it most along its primitive.
+fn polish(
+    problem: &Problem,
+    actions: &mut Vec<Action>,
+    poses: &mut [Pose],
+    i: usize,
+    min_fraction: f64,
+) {
+    let fractions = min_fraction > 0.0 && min_fraction < 1.0;
+    for _ in 0..POLISH_PUSHES {
         let now = problem.objective.cost(poses);
-        let keep = poses[i];
         let mut best: Option<(f64, Action, Pose)> = None;
         for primitive in Primitive::ALL {
-            let action = Action::whole(i, primitive);
-            let to = problem.predict(poses, action);
-            poses[i] = to;
-            let c = problem.objective.cost(poses);
-            poses[i] = keep;
-            if c < now - COST_EPS
-                && best.is_none_or(|b| c < b.0)
-                && problem.push_valid(poses, action, &to)
-            {
-                best = Some((c, action, to));
+            let whole = Action::whole(i, primitive);
+            let mut tries = vec![whole];
+            if fractions {
+                let (f, _) = best_partial(problem, poses, whole, min_fraction);
+                if f < 1.0 {
+                    tries.push(Action::partial(i, primitive, f));
+                }
+            }
+            for action in tries {
+                let to = problem.predict(poses, action);
+                let keep = std::mem::replace(&mut poses[i], to);
+                let c = problem.objective.cost(poses);
+                poses[i] = keep;
+                if c < now - COST_EPS
+                    && best.is_none_or(|b| c < b.0)
+                    && problem.push_valid(poses, action, &to)
+                {
+                    best = Some((c, action, to));
+                }
             }
         }
         let Some((_, action, to)) = best else { return };
