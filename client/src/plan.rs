@@ -1,11 +1,10 @@
 //! `taskspace plan`: stream a plan for a scenario from a planner service and write PLAN.json.
 
 use crate::scenario::{ModelsFile, Pose, Scenario};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::ProgressBar;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::time::Duration;
 use taskspace_core::Primitive;
 use taskspace_proto::v1;
 use taskspace_proto::v1::planner_client::PlannerClient;
@@ -217,16 +216,4 @@ pub fn primitive_name(p: i32) -> String {
         |_| format!("unknown({p})"),
         |p: Primitive| p.name().to_string(),
     )
-}
-
-/// A spinner for a stream.
-pub fn spinner(prefix: &str) -> ProgressBar {
-    let bar = ProgressBar::new_spinner();
-    bar.set_style(
-        ProgressStyle::with_template("{spinner} {prefix} {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
-    );
-    bar.set_prefix(prefix.to_string());
-    bar.enable_steady_tick(Duration::from_millis(100));
-    bar
 }

@@ -4,9 +4,10 @@
 //! plans, and with `--server-pid` a local server's peak memory.
 
 use crate::cli::LoadCommand;
-use crate::plan::{self, ClientSecurity, PlanSettings};
+use crate::plan::{self, PlanSettings};
 use crate::scenario::Scenario;
-use crate::transport::{self, Replicas, SystemResolver};
+use crate::stream::stream_finished;
+use crate::transport::{self, ClientSecurity, Replicas, SystemResolver};
 use anyhow::Context;
 use std::process::ExitCode;
 use std::sync::Arc;
@@ -88,7 +89,7 @@ async fn spawn_all(
 /// One plan through the library's failover (retried on another replica, budget kept).
 async fn with_failover(client: &mut PlannerClient<transport::Conn>, r: v1::PlanRequest) -> Outcome {
     let t = Instant::now();
-    match plan::stream_finished(client, r, None).await {
+    match stream_finished(client, r, None).await {
         Ok(s) => Outcome::Completed(
             s.improvements
                 .first()
