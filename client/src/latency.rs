@@ -2,8 +2,8 @@
 //! gRPC to receiving the first `PlanImproved`, on the embedded planner. Printed by
 //! `taskspace bench` (a benchmark, not a test).
 
-use crate::plan::{ClientSecurity, connect_with};
 use crate::scenario::Scenario;
+use crate::transport::{ClientSecurity, connect_with};
 use std::time::{Duration, Instant};
 use taskspace_proto::v1;
 

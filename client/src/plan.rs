@@ -1,4 +1,7 @@
-//! `taskspace plan`: stream a plan for a scenario from a planner service and write PLAN.json.
+//! Plans as the planner is asked for them and as `taskspace plan` writes them: what to ask
+//! ([`PlanSettings`], turned into a request by [`request`]) and PLAN.json ([`PlanFile`], from a
+//! finished stream). How the request reaches a planner — the connection, TLS, the token,
+//! retries — is `transport`'s; reading the stream to its end with failover is `stream`'s.
 
 use crate::scenario::{ModelsFile, Pose, Scenario};
 use indicatif::ProgressBar;
@@ -9,13 +12,13 @@ use taskspace_core::Primitive;
 use taskspace_proto::v1;
 use taskspace_proto::v1::planner_client::PlannerClient;
 
-pub use crate::stream::{Streamed, stream_finished};
-pub use crate::transport::{
-    Backoff, BearerToken, ClientSecurity, Conn, channel, connect, connect_bridge, connect_with,
-    retryable,
-};
+// What the integration tests reach through this module from when it held the transport and
+// the stream; the client itself uses `crate::transport` and `crate::stream`.
+pub use crate::stream::stream_finished;
+pub use crate::transport::{ClientSecurity, Conn, channel, connect, connect_bridge, connect_with};
 
-/// What to ask the planner.
+/// What to ask the planner: the budgets, seed and options of one plan query (the request's
+/// `PlannerOptions`).
 #[derive(Clone, Debug, Default)]
 pub struct PlanSettings {
     /// Time budget, ms (0: the server's default).
@@ -146,10 +149,10 @@ pub fn request(
     )
 }
 
-/// Streams one plan, showing best cost, nodes and elapsed live on `bar` (if any). If the
-/// planner is down, restarting or busy (see [`retryable`]), or the stream breaks, the request
-/// is sent again with [`Backoff::default`], to another replica where there are several, with
-/// what is left of its budget (see [`stream_finished`]).
+/// Streams one plan into PLAN.json, showing best cost, nodes and elapsed live on `bar` (if
+/// any). If the planner is down, restarting or busy (`transport::retryable`), or the stream
+/// breaks, the request is sent again with the default `Backoff`, to another replica where there
+/// are several, with what is left of its budget (see [`stream_finished`]).
 pub async fn stream_plan(
     client: &mut PlannerClient<Conn>,
     name: &str,

@@ -3,9 +3,11 @@
 //! closes, and how often the portfolio did at least as well. Runs against `--planner` (e.g.
 //! `dns:///tasks.planner:50051` on a stack) or, without it, K planners started in-process.
 
-use crate::plan::{self, ClientSecurity, Conn, PlanSettings};
+use crate::plan::{self, PlanSettings};
 use crate::portfolio::stream_best;
 use crate::scenario::{Reference, Scenario};
+use crate::stream::Streamed;
+use crate::transport::{ClientSecurity, Conn, connect_with};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use taskspace_proto::v1::planner_client::PlannerClient;
@@ -102,7 +104,7 @@ async fn bench_one(
 }
 
 /// The final plan's cost (the start's when the planner found none).
-fn cost_of(s: plan::Streamed) -> f64 {
+fn cost_of(s: Streamed) -> f64 {
     s.finished
         .plan
         .as_ref()
@@ -127,5 +129,5 @@ pub async fn planners(
             urls.join(",")
         }
     };
-    plan::connect_with(&url, &ClientSecurity::default()).await
+    connect_with(&url, &ClientSecurity::default()).await
 }

@@ -2,8 +2,8 @@
 //! overhead camera's picture read by perception (`--observe camera`), as the paper's robot
 //! did — "a simple threshold-based segmentation scheme with an overhead camera" (Sect. IV).
 
-use crate::plan::Conn;
 use crate::scenario::{ObjectSpec, Pose};
+use crate::transport::Conn;
 use anyhow::Context;
 use std::collections::BTreeMap;
 use taskspace_core::pose::wrap_angle;

@@ -4,8 +4,8 @@
 //! observed mean displacement compared with that prediction.
 
 use super::{LearnSettings, LearningWorld, key_of};
-use crate::plan::Conn as Channel;
 use crate::scenario::{ModelsFile, ObjectSpec, Scenario};
+use crate::transport::Conn as Channel;
 use taskspace_core::Primitive;
 use taskspace_proto::v1::bridge_client::BridgeClient;
 

@@ -16,9 +16,9 @@ pub mod samples;
 pub mod stopping;
 pub mod welford;
 
-use crate::plan::{Backoff, Conn as Channel, retryable};
 use crate::scenario::{GaussianSpec, ModelsFile, ObjectSpec, Pose, Scenario};
 use crate::sight::{Eyes, Sight};
+use crate::transport::{Backoff, Conn as Channel, retryable};
 use indicatif::ProgressBar;
 use samples::{LogScene, Sample, SampleLog};
 use std::collections::BTreeMap;

@@ -31,9 +31,9 @@ pub mod plan;
 pub mod record;
 pub mod stop;
 
-use crate::plan::Conn as Channel;
 use crate::plan::PlanSettings;
 use crate::scenario::{ModelsFile, Scenario};
+use crate::transport::Conn as Channel;
 use taskspace_proto::v1;
 use taskspace_proto::v1::bridge_client::BridgeClient;
 use taskspace_proto::v1::planner_client::PlannerClient;
