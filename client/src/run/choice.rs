@@ -7,13 +7,13 @@
 //! best plan toward the kept target by a margin.
 
 use super::envelope::{Envelope, Refusal};
-use super::plan::Plan;
+use super::proposal::Proposal;
 
 /// The cost `plan` is expected to leave the loop at, from observed cost `now`: its end cost,
 /// plus the climb its path makes above `now` in the share `1 − r` of executions that go wrong
 /// (`r`: its reliability over N(μ, Σ) draws of Eq. 9–10), where the loop is left somewhere on
 /// that climb. A plan that only descends is priced at its end cost, whatever its reliability.
-pub fn price(plan: &Plan, now: f64) -> f64 {
+pub fn price(plan: &Proposal, now: f64) -> f64 {
     let climb = plan.peak(now) - now;
     plan.cost + (1.0 - plan.probability()) * climb
 }
@@ -21,8 +21,8 @@ pub fn price(plan: &Plan, now: f64) -> f64 {
 /// A streamed plan and whether its target is another arrangement than the kept one.
 #[derive(Clone, Debug)]
 pub struct Candidate {
-    /// The plan.
-    pub plan: Plan,
+    /// The proposed plan.
+    pub proposal: Proposal,
     /// True when its end is not the kept target (see `SWITCH_DISTANCE` in the episode).
     pub switched: bool,
 }
@@ -32,8 +32,8 @@ pub struct Candidate {
 pub struct Choice {
     /// Candidates offered, empty ones included.
     pub offered: usize,
-    /// The plan to execute, if any was admitted.
-    pub plan: Option<Candidate>,
+    /// The candidate to execute, if any was admitted.
+    pub chosen: Option<Candidate>,
     /// Why the cheapest refused candidate was refused (when one was).
     pub refused: Option<Refusal>,
     /// True when a switched candidate was priced out by one toward the kept target.
@@ -49,11 +49,14 @@ pub fn choose(candidates: Vec<Candidate>, envelope: &Envelope, near: f64) -> Cho
     let offered = candidates.len();
     let mut refused: Option<(f64, Refusal)> = None;
     let mut admitted = Vec::new();
-    for c in candidates.into_iter().filter(|c| !c.plan.steps.is_empty()) {
-        match envelope.admits(&c.plan) {
+    for c in candidates
+        .into_iter()
+        .filter(|c| !c.proposal.steps.is_empty())
+    {
+        match envelope.admits(&c.proposal) {
             Ok(()) => admitted.push(c),
-            Err(r) if refused.is_none_or(|(cost, _)| c.plan.cost < cost) => {
-                refused = Some((c.plan.cost, r))
+            Err(r) if refused.is_none_or(|(cost, _)| c.proposal.cost < cost) => {
+                refused = Some((c.proposal.cost, r))
             }
             Err(_) => {}
         }
@@ -61,14 +64,16 @@ pub fn choose(candidates: Vec<Candidate>, envelope: &Envelope, near: f64) -> Cho
     let (switched, kept): (Vec<_>, Vec<_>) = admitted.into_iter().partition(|c| c.switched);
     let best_kept = best(kept, now, near);
     let best_switch = best(switched, now, near);
-    let (plan, kept_over_switch) = match (best_kept, best_switch) {
-        (Some(k), Some(s)) if price(&s.plan, now) < price(&k.plan, now) - near => (Some(s), false),
+    let (chosen, kept_over_switch) = match (best_kept, best_switch) {
+        (Some(k), Some(s)) if price(&s.proposal, now) < price(&k.proposal, now) - near => {
+            (Some(s), false)
+        }
         (Some(k), Some(_)) => (Some(k), true),
         (k, s) => (k.or(s), false),
     };
     Choice {
         offered,
-        plan,
+        chosen,
         refused: refused.map(|(_, r)| r),
         kept_over_switch,
     }
@@ -78,15 +83,15 @@ pub fn choose(candidates: Vec<Candidate>, envelope: &Envelope, near: f64) -> Cho
 fn best(candidates: Vec<Candidate>, now: f64, near: f64) -> Option<Candidate> {
     let lowest = candidates
         .iter()
-        .map(|c| price(&c.plan, now))
+        .map(|c| price(&c.proposal, now))
         .fold(f64::INFINITY, f64::min);
     candidates
         .into_iter()
-        .filter(|c| price(&c.plan, now) <= lowest + near)
+        .filter(|c| price(&c.proposal, now) <= lowest + near)
         .max_by(|a, b| {
-            let (ra, rb) = (a.plan.probability(), b.plan.probability());
+            let (ra, rb) = (a.proposal.probability(), b.proposal.probability());
             ra.total_cmp(&rb)
-                .then(b.plan.steps.len().cmp(&a.plan.steps.len()))
+                .then(b.proposal.steps.len().cmp(&a.proposal.steps.len()))
         })
 }
 
@@ -107,7 +112,7 @@ mod tests {
 
     fn kept(costs: &[f64], r: f64) -> Candidate {
         Candidate {
-            plan: plan_through(costs, r),
+            proposal: plan_through(costs, r),
             switched: false,
         }
     }
@@ -133,15 +138,15 @@ mod tests {
         // 0.005 through 0.6 with reliability 0.
         let c = vec![kept(&[0.03, 0.01], 0.2), switch(&[0.3, 0.6, 0.005], 0.0)];
         let choice = choose(c, &envelope(0.04), 1e-3);
-        let plan = choice.plan.expect("a plan");
-        assert!(!plan.switched && plan.plan.cost == 0.01 && choice.kept_over_switch);
+        let plan = choice.chosen.expect("a plan");
+        assert!(!plan.switched && plan.proposal.cost == 0.01 && choice.kept_over_switch);
         // A switch that is clearly cheaper, by its path too, is taken.
         let c = vec![kept(&[0.03, 0.02], 0.9), switch(&[0.03, 0.001], 0.9)];
-        let plan = choose(c, &envelope(0.04), 1e-3).plan.expect("a plan");
+        let plan = choose(c, &envelope(0.04), 1e-3).chosen.expect("a plan");
         assert!(plan.switched);
         // A switch only as good as the kept target is not taken.
         let c = vec![kept(&[0.03, 0.0105], 0.9), switch(&[0.03, 0.01], 0.9)];
-        assert!(!choose(c, &envelope(0.04), 1e-3).plan.unwrap().switched);
+        assert!(!choose(c, &envelope(0.04), 1e-3).chosen.unwrap().switched);
     }
 
     #[test]
@@ -151,10 +156,17 @@ mod tests {
             kept(&[0.3, 0.1005], 0.8),
             kept(&[0.2, 0.1004], 0.8),
         ];
-        let plan = choose(c, &envelope(0.4), 1e-3).plan.unwrap().plan;
+        let plan = choose(c, &envelope(0.4), 1e-3).chosen.unwrap().proposal;
         assert_eq!((plan.steps.len(), plan.cost), (2, 0.1004));
         let c = vec![kept(&[0.3, 0.1], 0.1), kept(&[0.2, 0.15], 1.0)];
-        assert_eq!(choose(c, &envelope(0.4), 1e-3).plan.unwrap().plan.cost, 0.1);
+        assert_eq!(
+            choose(c, &envelope(0.4), 1e-3)
+                .chosen
+                .unwrap()
+                .proposal
+                .cost,
+            0.1
+        );
     }
 
     #[test]
@@ -165,7 +177,7 @@ mod tests {
         };
         let c = vec![switch(&[0.3, 0.6, 0.005], 0.0), kept(&[], 1.0)];
         let choice = choose(c, &tight, 1e-3);
-        assert!(choice.plan.is_none());
+        assert!(choice.chosen.is_none());
         assert!(matches!(choice.refused, Some(Refusal::Climbs { .. })));
     }
 }

@@ -2,10 +2,10 @@
 //! above the observed cost only by an allowance that the plan's own gain, or half the progress
 //! already made, pays for (a detour round a blocker), and a path that climbs above the start's cost is begun only when the pushes left
 //! can finish it — so a loop that has to stop is never left mid-transit above where it began.
-//! What a stop mid-plan leaves behind is the plan's peak ([`Plan::peak`]); the retreat
+//! What a stop mid-plan leaves behind is the plan's peak ([`Proposal::peak`]); the retreat
 //! (`Episode::retreat`) spends the reserve when execution still leaves the loop above its start.
 
-use super::plan::Plan;
+use super::proposal::Proposal;
 use std::fmt;
 
 /// Pushes the loop executes per planned push, corrections included: plans are begun only when
@@ -66,14 +66,14 @@ impl fmt::Display for Refusal {
 impl Envelope {
     /// The highest cost `plan`'s path may reach: `now` plus the allowance on the larger of its
     /// gain and half the progress made.
-    pub fn cap(&self, plan: &Plan) -> f64 {
+    pub fn cap(&self, plan: &Proposal) -> f64 {
         let gain = (self.now - plan.cost).max(0.0);
         let progress = (self.start - self.now).max(0.0);
         self.now + self.allowance * gain.max(0.5 * progress)
     }
 
     /// Whether the loop may begin `plan` from here.
-    pub fn admits(&self, plan: &Plan) -> Result<(), Refusal> {
+    pub fn admits(&self, plan: &Proposal) -> Result<(), Refusal> {
         let peak = plan.peak(self.now);
         let cap = self.cap(plan);
         if peak > cap + 1e-12 {
@@ -91,14 +91,14 @@ impl Envelope {
 #[cfg(test)]
 pub(super) mod tests {
     use super::*;
-    use crate::run::plan::PlannedStep;
+    use crate::run::proposal::PlannedStep;
     use crate::scenario::Pose;
     use taskspace_core::Primitive;
     use taskspace_proto::v1;
 
     /// A plan whose steps are predicted to pass through `costs`, ending at the last, with
     /// reliability `r`.
-    pub(crate) fn plan_through(costs: &[f64], r: f64) -> Plan {
+    pub(crate) fn plan_through(costs: &[f64], r: f64) -> Proposal {
         let step = |&cost: &f64| PlannedStep {
             object: "a".into(),
             primitive: Primitive::PushPosX,
@@ -106,7 +106,7 @@ pub(super) mod tests {
             cost,
             fraction: 1.0,
         };
-        Plan {
+        Proposal {
             status: v1::PlannerStatus::ApproximateSolution,
             reason: v1::StopReason::Unspecified,
             steps: costs.iter().map(step).collect(),

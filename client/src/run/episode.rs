@@ -3,7 +3,7 @@
 use super::choice::{Candidate, Choice, choose, price};
 use super::envelope::Envelope;
 use super::judge::Judge;
-use super::plan::{Plan, PlannedStep, target_to};
+use super::proposal::{PlannedStep, Proposal, target_to};
 use super::record::{PlanRecord, RunRecord, StepRecord, Summary};
 use super::stop::{Stop, Why};
 use super::{RunSettings, Services};
@@ -77,7 +77,7 @@ pub(super) struct Episode<'a> {
     /// A plan held, with its record's index, while it is asked again — a short repair that
     /// missed the kept target (escalated), or a shallow first plan (deepened): the cheaper of
     /// the two by price is adopted.
-    missed: Option<(Plan, usize)>,
+    missed: Option<(Proposal, usize)>,
     /// First plans deepened so far ([`RunSettings::deep_tries`]).
     deepened: usize,
     /// The known minimum from the start (`Judge::known_minimum`), once asked for.
@@ -387,7 +387,7 @@ impl<'a> Episode<'a> {
         let t = Instant::now();
         let members = self.settings.plan.portfolio;
         let streamed = stream_best(&mut self.services.planner, request, members, None).await?;
-        let finished = Plan::try_from(streamed.finished)?;
+        let finished = Proposal::try_from(streamed.finished)?;
         self.plan_seconds += t.elapsed().as_secs_f64();
         let (plan, choice) = self.choose_plan(why, finished, streamed.plans)?;
         self.record_plan(why, &plan, choice, t);
@@ -435,7 +435,7 @@ impl<'a> Episode<'a> {
     }
 
     /// Records the plan `why` asked for, as chosen from its stream, asked for at `t`.
-    fn record_plan(&mut self, why: Why, plan: &Plan, choice: Choice, t: Instant) {
+    fn record_plan(&mut self, why: Why, plan: &Proposal, choice: Choice, t: Instant) {
         let invalid = plan.status == v1::PlannerStatus::InvalidStart;
         self.plans.push(PlanRecord {
             after_pushes: self.steps.len(),
@@ -444,7 +444,7 @@ impl<'a> Episode<'a> {
             reason: plan.reason.as_str_name().to_string(),
             pushes: plan.steps.len(),
             predicted_cost: plan.cost,
-            switched_target: choice.plan.as_ref().is_some_and(|c| c.switched),
+            switched_target: choice.chosen.as_ref().is_some_and(|c| c.switched),
             reliability: plan.reliability.map(|r| r.probability),
             reliability_tolerance: plan.reliability.map(|r| r.tolerance),
             candidates: choice.offered,
@@ -463,7 +463,7 @@ impl<'a> Episode<'a> {
     /// The plan to adopt after `why` brought `plan`, with its record's index: the plan held
     /// while it was asked again (escalated or deepened) when that one is priced lower — a
     /// longer search from a new seed can do worse — else `plan`, the last record's.
-    fn held_or(&mut self, why: Why, plan: Plan) -> (Plan, usize) {
+    fn held_or(&mut self, why: Why, plan: Proposal) -> (Proposal, usize) {
         let now = self.judge.cost(&self.observed);
         match self.missed.take() {
             Some((held, at))
@@ -481,31 +481,31 @@ impl<'a> Episode<'a> {
     fn choose_plan(
         &self,
         why: Why,
-        finished: Plan,
+        finished: Proposal,
         improved: Vec<v1::Plan>,
-    ) -> anyhow::Result<(Plan, Choice)> {
+    ) -> anyhow::Result<(Proposal, Choice)> {
         if finished.status == v1::PlannerStatus::InvalidStart {
             return Ok((finished, Choice::default()));
         }
         let mut plans = improved
             .into_iter()
-            .map(Plan::from_wire)
+            .map(Proposal::from_wire)
             .collect::<anyhow::Result<Vec<_>>>()?;
         plans.push(finished.clone());
         let kept = why != Why::First && self.committed;
-        let candidates = plans.into_iter().map(|plan| Candidate {
-            switched: kept && self.judge.distance(&plan.target, &self.target) > SWITCH_DISTANCE,
-            plan,
+        let candidates = plans.into_iter().map(|proposal| Candidate {
+            switched: kept && self.judge.distance(&proposal.target, &self.target) > SWITCH_DISTANCE,
+            proposal,
         });
         let choice = choose(candidates.collect(), &self.envelope(), self.min_gain());
-        let chosen = match &choice.plan {
-            Some(c) => Plan {
+        let chosen = match &choice.chosen {
+            Some(c) => Proposal {
                 status: finished.status,
                 reason: finished.reason,
                 seconds: finished.seconds,
-                ..c.plan.clone()
+                ..c.proposal.clone()
             },
-            None => Plan {
+            None => Proposal {
                 steps: Vec::new(),
                 ..finished
             },
@@ -563,7 +563,7 @@ impl<'a> Episode<'a> {
 
     /// True when the first `plan` gains less than [`super::DEEPEN_SHARE`] of the way from the
     /// observed cost to the known minimum.
-    fn shallow(&mut self, plan: &Plan) -> bool {
+    fn shallow(&mut self, plan: &Proposal) -> bool {
         let now = self.judge.cost(&self.observed);
         let budget = std::time::Duration::from_millis(super::KNOWN_MINIMUM_MS);
         let seed = self.settings.plan.seed;
@@ -577,14 +577,14 @@ impl<'a> Episode<'a> {
 
     /// True when a repair came back so unreliable ([`RunSettings::low_reliability`]) that the
     /// loop asks again with more room ([`RunSettings::roomier`]) before it chooses.
-    fn wants_room(&self, plan: &Plan) -> bool {
+    fn wants_room(&self, plan: &Proposal) -> bool {
         self.settings.roomier > 1.0
             && !plan.steps.is_empty()
             && plan.probability() < self.settings.low_reliability
     }
 
     /// True when `plan` is predicted to end within tolerance of the kept target's cost.
-    fn reaches_target(&self, plan: &Plan) -> bool {
+    fn reaches_target(&self, plan: &Proposal) -> bool {
         plan.cost <= self.target_cost + self.tolerance()
     }
 
@@ -632,7 +632,7 @@ impl<'a> Episode<'a> {
     /// Makes `plan` the remaining plan, keeping the target unless the plan is cheaper (a plan
     /// that misses the target does not move it); `Some` when no plan is expected to gain enough
     /// (its price, not only its end cost, must lie below the observed cost by the least gain).
-    fn adopt(&mut self, why: Why, plan: Plan) -> Option<Stop> {
+    fn adopt(&mut self, why: Why, plan: Proposal) -> Option<Stop> {
         let now = self.judge.cost(&self.observed);
         // The gain the plan is expected to bring: its end, less the climb it strands in the
         // executions its reliability says go wrong (see `choice::price`).

@@ -27,7 +27,7 @@ mod choice;
 mod envelope;
 mod episode;
 mod judge;
-pub mod plan;
+pub mod proposal;
 pub mod record;
 pub mod stop;
 

@@ -1,5 +1,5 @@
 //! What `run.json` holds: every executed push, every plan asked for, the summary. These are
-//! the file's types; the loop itself works on typed plans ([`super::plan::Plan`]).
+//! the file's types; the loop itself works on typed plans ([`super::proposal::Proposal`]).
 
 use crate::scenario::{ModelsFile, Pose};
 use serde::Serialize;

@@ -1,5 +1,8 @@
-//! The plans the loop executes, typed: the planner's final message with primitives as
-//! [`Primitive`]s and the status as the wire enum, not strings.
+//! The plans a planner proposes to the loop, typed: the stream's improvements and final
+//! message with primitives as [`Primitive`]s and the status as the wire enum, not strings.
+//! A [`Proposal`] is what the loop weighs (`choice.rs`), holds while it asks again, and
+//! adopts as its remaining plan; it is neither the wire's `Plan`, the planner core's, nor
+//! PLAN.json (`PlanFile`).
 
 use crate::plan::pose_of;
 use crate::scenario::Pose;
@@ -41,9 +44,9 @@ impl PlannedStep {
     }
 }
 
-/// A plan as the loop uses it.
+/// A plan the planner proposed, as the loop weighs and executes it.
 #[derive(Clone, Debug)]
-pub struct Plan {
+pub struct Proposal {
     /// The planner's status.
     pub status: v1::PlannerStatus,
     /// Why the planner stopped.
@@ -60,11 +63,11 @@ pub struct Plan {
     pub seconds: f64,
 }
 
-impl TryFrom<v1::PlanFinished> for Plan {
+impl TryFrom<v1::PlanFinished> for Proposal {
     type Error = anyhow::Error;
 
-    fn try_from(f: v1::PlanFinished) -> anyhow::Result<Plan> {
-        let mut plan = Plan::from_wire(f.plan.unwrap_or_default())?;
+    fn try_from(f: v1::PlanFinished) -> anyhow::Result<Proposal> {
+        let mut plan = Proposal::from_wire(f.plan.unwrap_or_default())?;
         plan.status = v1::PlannerStatus::try_from(f.status).unwrap_or_default();
         plan.reason = v1::StopReason::try_from(f.reason).unwrap_or_default();
         plan.seconds = f.elapsed_s;
@@ -72,10 +75,10 @@ impl TryFrom<v1::PlanFinished> for Plan {
     }
 }
 
-impl Plan {
+impl Proposal {
     /// A plan as the stream carries it (an improvement or the final plan), with the status of
     /// an improvement: a plan that lowers the cost, the search still going.
-    pub fn from_wire(plan: v1::Plan) -> anyhow::Result<Plan> {
+    pub fn from_wire(plan: v1::Plan) -> anyhow::Result<Proposal> {
         let steps = plan
             .steps
             .iter()
@@ -90,7 +93,7 @@ impl Plan {
                 })
             })
             .collect::<anyhow::Result<Vec<_>>>()?;
-        Ok(Plan {
+        Ok(Proposal {
             status: v1::PlannerStatus::ApproximateSolution,
             reason: v1::StopReason::Unspecified,
             steps,
