@@ -206,7 +206,7 @@ impl Merged {
                 t * 1e3
             ));
         }
-        self.got.plans.push(plan);
+        self.got.improved.push(plan);
     }
 
     /// The query's result: the best final message carrying the cheapest plan.
@@ -223,7 +223,7 @@ impl Merged {
         };
         f.nodes = self.nodes;
         f.elapsed_s = started.elapsed().as_secs_f64();
-        self.got.finished = keep_best(f, &self.got.plans);
+        self.got.finished = keep_best(f, &self.got.improved);
         Ok(Portfolio {
             streamed: self.got,
             members,

@@ -15,8 +15,9 @@ pub struct Streamed {
     pub finished: v1::PlanFinished,
     /// When each improved plan arrived (s) and its cost.
     pub improvements: Vec<(f64, f64)>,
-    /// The improved plans themselves, oldest first.
-    pub plans: Vec<v1::Plan>,
+    /// The improved plans themselves, oldest first (with, after a failover, the plan the
+    /// replica that went away ended on).
+    pub improved: Vec<v1::Plan>,
 }
 
 /// Streams one plan query to its end, returning all the stream brought.
@@ -47,7 +48,7 @@ pub async fn stream_finished(
             // No replica took the retry: the one that shut down gave the last word.
             Err(status) => match shut_down {
                 Some(f) => {
-                    got.finished = keep_best(f, &got.plans);
+                    got.finished = keep_best(f, &got.improved);
                     return Ok(got);
                 }
                 None => return Err(status.into()),
@@ -55,11 +56,11 @@ pub async fn stream_finished(
             Ok(None) => anyhow::bail!("the planner's stream ended without a final message"),
             Ok(Some(f)) if went_away(&f) && backoff.wait().await => {
                 tracing::warn!("the planner shut down mid-plan; going on on another");
-                got.plans.extend(f.plan.clone());
+                got.improved.extend(f.plan.clone());
                 shut_down = Some(f);
             }
             Ok(Some(f)) => {
-                got.finished = keep_best(f, &got.plans);
+                got.finished = keep_best(f, &got.improved);
                 return Ok(got);
             }
         }
@@ -130,7 +131,7 @@ async fn stream_plan_once(
                         (offset + i.elapsed_s) * 1e3
                     ));
                 }
-                got.plans.extend(i.plan);
+                got.improved.extend(i.plan);
             }
             Some(v1::plan_update::Update::Progress(p)) => {
                 if let Some(b) = bar {

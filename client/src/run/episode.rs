@@ -389,7 +389,7 @@ impl<'a> Episode<'a> {
         let streamed = stream_best(&mut self.services.planner, request, members, None).await?;
         let finished = Proposal::try_from(streamed.finished)?;
         self.plan_seconds += t.elapsed().as_secs_f64();
-        let (plan, choice) = self.choose_plan(why, finished, streamed.plans)?;
+        let (plan, choice) = self.choose_plan(why, finished, streamed.improved)?;
         self.record_plan(why, &plan, choice, t);
         if plan.status == v1::PlannerStatus::InvalidStart {
             self.executing = self.plans.len() - 1;
