@@ -40,6 +40,28 @@ enum Next {
     Done,
 }
 
+/// How an executed push landed.
+enum Landing {
+    /// Near its one-push prediction.
+    AsPredicted,
+    /// So far from it that the loop replans: something unmodelled happened (a collision, a
+    /// slip).
+    Surprise,
+    /// An object was lost: the run stops.
+    Stop(Stop),
+}
+
+/// The best observed cost, and the push and plan counts when it was reached.
+#[derive(Clone, Copy, Debug)]
+struct Best {
+    /// The cost.
+    cost: f64,
+    /// Pushes executed when it was reached.
+    at_push: usize,
+    /// Plans asked for when it was reached.
+    at_plan: usize,
+}
+
 /// The loop's state.
 pub(super) struct Episode<'a> {
     services: &'a mut Services,
@@ -84,8 +106,8 @@ pub(super) struct Episode<'a> {
     known: Option<f64>,
     /// True while the remaining plan is a recovery push, to be executed from an invalid state.
     recovering: bool,
-    /// The best observed cost, and the push and plan counts when it was reached.
-    best: (f64, usize, usize),
+    /// The best observed cost so far.
+    best: Best,
     /// The push count when the remaining plan ran out and polishing began.
     polish_from: Option<usize>,
     /// Pushes spent retreating after the stop.
@@ -158,7 +180,11 @@ impl<'a> Episode<'a> {
             deepened: 0,
             known: None,
             recovering: false,
-            best: (initial_cost, 0, 0),
+            best: Best {
+                cost: initial_cost,
+                at_push: 0,
+                at_plan: 0,
+            },
             polish_from: None,
             retreat_pushes: 0,
             plan_seconds: 0.0,
@@ -189,7 +215,7 @@ impl<'a> Episode<'a> {
                 break;
             };
             self.retreat_pushes += 1;
-            if self.execute_step(&step).await?.0.is_some() {
+            if let Landing::Stop(_) = self.execute_step(&step).await? {
                 break;
             }
         }
@@ -241,7 +267,7 @@ impl<'a> Episode<'a> {
             }
             if self.remaining.is_empty() {
                 let from = *self.polish_from.get_or_insert(self.steps.len());
-                if self.steps.len() >= from.max(self.best.1) + self.settings.stall_pushes {
+                if self.steps.len() >= from.max(self.best.at_push) + self.settings.stall_pushes {
                     return Ok(Stop::Stalled);
                 }
             }
@@ -250,17 +276,16 @@ impl<'a> Episode<'a> {
                 Next::Push(step) => {
                     // A push toward a plan's waypoint (not a recovery or a polishing push).
                     let tracked = !self.remaining.is_empty() && !self.recovering;
-                    let (stop, surprise) = self.execute_step(&step).await?;
-                    if let Some(stop) = stop {
-                        return Ok(stop);
-                    }
-                    if surprise {
-                        why = Why::Drift;
-                        if let Some(stop) = self.replan(why).await? {
-                            return Ok(stop);
+                    match self.execute_step(&step).await? {
+                        Landing::Stop(stop) => return Ok(stop),
+                        Landing::Surprise => {
+                            why = Why::Drift;
+                            if let Some(stop) = self.replan(why).await? {
+                                return Ok(stop);
+                            }
                         }
-                    } else if tracked {
-                        self.correct(step);
+                        Landing::AsPredicted if tracked => self.correct(step),
+                        Landing::AsPredicted => {}
                     }
                 }
                 Next::Replan(w) => {
@@ -299,9 +324,8 @@ impl<'a> Episode<'a> {
 
     /// True when many pushes and plans in a row have not lowered the best observed cost.
     fn livelocked(&self) -> bool {
-        let (_, at_push, at_plan) = self.best;
-        self.steps.len() >= at_push + LIVELOCK_STALLS * self.settings.stall_pushes
-            && self.plans.len() >= at_plan + LIVELOCK_PLANS
+        self.steps.len() >= self.best.at_push + LIVELOCK_STALLS * self.settings.stall_pushes
+            && self.plans.len() >= self.best.at_plan + LIVELOCK_PLANS
     }
 
     /// The tolerance on the target's cost.
@@ -556,9 +580,8 @@ impl<'a> Episode<'a> {
     /// True when the observed cost has been within tolerance of its best for
     /// [`RunSettings::plateau_pushes`] pushes without a new best.
     fn plateaued(&self) -> bool {
-        let (best, at, _) = self.best;
-        self.steps.len() >= at + self.settings.plateau_pushes
-            && self.judge.cost(&self.observed) <= best + self.tolerance()
+        self.steps.len() >= self.best.at_push + self.settings.plateau_pushes
+            && self.judge.cost(&self.observed) <= self.best.cost + self.tolerance()
     }
 
     /// True when the first `plan` gains less than [`super::DEEPEN_SHARE`] of the way from the
@@ -696,49 +719,20 @@ impl<'a> Episode<'a> {
     }
 
     /// Applies one push on the bridge, observes, and records it: apply → observe → evaluate →
-    /// record. Returns a stop if an object was lost, and whether the push landed so far from
-    /// its one-push prediction that the loop should replan.
-    async fn execute_step(&mut self, step: &PlannedStep) -> anyhow::Result<(Option<Stop>, bool)> {
+    /// record. Returns how it landed: as predicted, so far from its one-push prediction that
+    /// the loop should replan, or with an object lost.
+    async fn execute_step(&mut self, step: &PlannedStep) -> anyhow::Result<Landing> {
         self.remaining.pop_front();
         self.recovering = false;
-        let t = Instant::now();
         let predicted = self
             .judge
             .predict(&self.observed, &step.object, step.primitive, step.fraction)
             .unwrap_or(step.predicted);
-        let applied = self
-            .services
-            .bridge
-            .apply_primitive(v1::ApplyPrimitiveRequest {
-                world_id: self.world.clone(),
-                object_id: step.object.clone(),
-                primitive: taskspace_proto::models::primitive_to(step.primitive) as i32,
-                distance: (step.fraction < 1.0).then(|| step.fraction * self.push_distance()),
-            })
-            .await;
-        self.execute_seconds += t.elapsed().as_secs_f64();
-        let outcome = match applied {
-            Ok(o) => o.into_inner(),
-            Err(status) if status.code() == tonic::Code::FailedPrecondition => {
-                return Ok((Some(Stop::ObjectLost(status.message().to_string())), false));
-            }
-            Err(status) => return Err(status.into()),
+        let observation = match self.apply(step).await? {
+            Ok(observation) => observation,
+            Err(lost) => return Ok(Landing::Stop(lost)),
         };
-        let observation = outcome.observation.unwrap_or_default();
-        let look = self
-            .eyes
-            .look(&mut self.services.bridge, &self.world, &observation)
-            .await?;
-        self.seen = look.poses;
-        if look.ambiguous.contains(&step.object) {
-            // The camera could not read the pushed object: where the push was predicted to
-            // leave it stands in for where it was last seen.
-            self.seen.insert(step.object.clone(), predicted);
-            self.eyes.assume(&step.object, predicted);
-        }
-        self.observed = self
-            .judge
-            .estimate(&self.seen, self.settings.observation_tolerance);
+        let lost = self.look_after(step, predicted, &observation).await?;
         let (drift, turn_error) =
             self.observed
                 .get(&step.object)
@@ -749,8 +743,12 @@ impl<'a> Episode<'a> {
                     )
                 });
         let observed_cost = self.judge.cost(&self.observed);
-        if observed_cost < self.best.0 - self.min_gain() {
-            self.best = (observed_cost, self.steps.len() + 1, self.plans.len());
+        if observed_cost < self.best.cost - self.min_gain() {
+            self.best = Best {
+                cost: observed_cost,
+                at_push: self.steps.len() + 1,
+                at_plan: self.plans.len(),
+            };
         }
         self.steps.push(StepRecord {
             plan: self.executing,
@@ -767,15 +765,68 @@ impl<'a> Episode<'a> {
             correction: self.corrections > 0,
         });
         self.show(observed_cost, drift);
-        if let Some(lost) = look.lost {
-            return Ok((
-                Some(Stop::ObjectLost(format!("{lost} left the table"))),
-                false,
-            ));
+        if let Some(lost) = lost {
+            return Ok(Landing::Stop(Stop::ObjectLost(format!(
+                "{lost} left the table"
+            ))));
         }
         let surprise =
             drift > self.settings.drift_position || turn_error > self.settings.drift_angle;
-        Ok((None, surprise))
+        Ok(if surprise {
+            Landing::Surprise
+        } else {
+            Landing::AsPredicted
+        })
+    }
+
+    /// Applies `step` on the bridge (its time counted as execution): the observation after
+    /// it, or the stop when the bridge refuses it because an object is lost.
+    async fn apply(&mut self, step: &PlannedStep) -> anyhow::Result<Result<v1::Observation, Stop>> {
+        let t = Instant::now();
+        let applied = self
+            .services
+            .bridge
+            .apply_primitive(v1::ApplyPrimitiveRequest {
+                world_id: self.world.clone(),
+                object_id: step.object.clone(),
+                primitive: taskspace_proto::models::primitive_to(step.primitive) as i32,
+                distance: (step.fraction < 1.0).then(|| step.fraction * self.push_distance()),
+            })
+            .await;
+        self.execute_seconds += t.elapsed().as_secs_f64();
+        match applied {
+            Ok(o) => Ok(Ok(o.into_inner().observation.unwrap_or_default())),
+            Err(status) if status.code() == tonic::Code::FailedPrecondition => {
+                Ok(Err(Stop::ObjectLost(status.message().to_string())))
+            }
+            Err(status) => Err(status.into()),
+        }
+    }
+
+    /// Reads the world after `step` (predicted to leave its object at `predicted`) from
+    /// `observation`: what was seen, and the estimate the loop plans from; the object that
+    /// left the table, if one did.
+    async fn look_after(
+        &mut self,
+        step: &PlannedStep,
+        predicted: Pose,
+        observation: &v1::Observation,
+    ) -> anyhow::Result<Option<String>> {
+        let look = self
+            .eyes
+            .look(&mut self.services.bridge, &self.world, observation)
+            .await?;
+        self.seen = look.poses;
+        if look.ambiguous.contains(&step.object) {
+            // The camera could not read the pushed object: where the push was predicted to
+            // leave it stands in for where it was last seen.
+            self.seen.insert(step.object.clone(), predicted);
+            self.eyes.assume(&step.object, predicted);
+        }
+        self.observed = self
+            .judge
+            .estimate(&self.seen, self.settings.observation_tolerance);
+        Ok(look.lost)
     }
 
     /// The full length of a push on the bridge (m): what the models were learned with.
