@@ -22,6 +22,7 @@ COPY Cargo.toml Cargo.lock ./
 COPY domain domain
 COPY perception perception
 COPY proto proto
+COPY serving serving
 COPY server server
 COPY sim sim
 COPY client client
@@ -39,7 +40,7 @@ COPY scenarios scenarios
 # each time (about a minute); the dependencies stay cached.
 RUN --mount=type=cache,target=/usr/local/cargo/registry \
     --mount=type=cache,target=/src/target \
-    find domain perception proto server sim client tests scenarios -type f -exec touch {} + \
+    find domain perception proto serving server sim client tests scenarios -type f -exec touch {} + \
  && CARGO_PROFILE_RELEASE_DEBUG=false CARGO_PROFILE_RELEASE_STRIP=symbols \
     cargo build --release --locked \
         --bin taskspace --bin taskspace-planner --bin taskspace-sim \

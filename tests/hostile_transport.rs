@@ -6,9 +6,9 @@
 use bytes::Bytes;
 use prost::Message;
 use std::time::{Duration, Instant};
-use taskspace_proto::transport::Transport;
 use taskspace_proto::v1::{self, planner_client::PlannerClient};
 use taskspace_server::{Limits, PlannerService, Security};
+use taskspace_serving::transport::Transport;
 use taskspace_tests::{plan_request, plan_to_end, start_planner_on, start_planner_with};
 use tokio::net::TcpStream;
 use tonic::Code;

@@ -136,7 +136,7 @@ async fn the_bridge_needs_the_right_token() {
 }
 
 /// A test CA and a leaf certificate it signed for 127.0.0.1 and localhost: (CA PEM, server).
-fn test_pki() -> (String, taskspace_proto::security::TlsPem) {
+fn test_pki() -> (String, taskspace_serving::security::TlsPem) {
     use rcgen::{BasicConstraints, CertificateParams, CertifiedIssuer, DnType, IsCa, KeyPair};
     let mut ca_params = CertificateParams::new(Vec::<String>::new()).unwrap();
     ca_params.is_ca = IsCa::Ca(BasicConstraints::Unconstrained);
@@ -151,7 +151,7 @@ fn test_pki() -> (String, taskspace_proto::security::TlsPem) {
         .unwrap();
     (
         ca.pem(),
-        taskspace_proto::security::TlsPem {
+        taskspace_serving::security::TlsPem {
             cert: leaf.pem().into_bytes(),
             key: key.serialize_pem().into_bytes(),
         },

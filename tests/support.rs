@@ -103,7 +103,7 @@ pub async fn start_planner_with(
 /// Starts a planner serving `service` under `transport`'s HTTP/2 limits (plaintext, no token).
 pub async fn start_planner_on(
     service: taskspace_server::PlannerService,
-    transport: taskspace_proto::transport::Transport,
+    transport: taskspace_serving::transport::Transport,
 ) -> Server {
     spawn_server(false, |l, stop| {
         taskspace_server::serve_with(l, service, Default::default(), transport, stop)

@@ -2,7 +2,8 @@
 //!
 //! This crate owns the `.proto` files and their generated code, validates every request at the
 //! edge and converts it into the planner's core types (and back), and maps every error once
-//! into a `tonic::Status`.
+//! into a `tonic::Status`. Serving the services (TLS, token, limits, metrics, probe, shutdown)
+//! is `taskspace-serving`'s.
 
 /// Generated messages and services of package `taskspace.v1`.
 pub mod v1 {
@@ -24,15 +25,11 @@ pub mod error;
 pub mod fixtures;
 pub mod frame;
 pub mod kept_target;
-pub mod metrics;
 pub mod models;
 pub mod objective;
 pub mod plan;
 pub mod request;
 pub mod scene;
-pub mod security;
-pub mod serving;
-pub mod transport;
 
 pub use error::{ApiError, FieldError};
 pub use request::{EvaluateJob, PlanJob};

@@ -41,13 +41,13 @@ pub struct Cli {
     pub max_workers: Option<usize>,
     /// TLS and token.
     #[command(flatten)]
-    pub security: taskspace_proto::security::SecurityArgs,
+    pub security: taskspace_serving::security::SecurityArgs,
     /// HTTP/2 limits: streams per connection, keepalive, body timeout, bytes in flight.
     #[command(flatten)]
-    pub transport: taskspace_proto::transport::TransportArgs,
+    pub transport: taskspace_serving::transport::TransportArgs,
     /// Prometheus metrics on a port of their own (`--metrics-listen`).
     #[command(flatten)]
-    pub metrics: taskspace_proto::metrics::MetricsArgs,
+    pub metrics: taskspace_serving::metrics::MetricsArgs,
 }
 
 /// The subcommands.

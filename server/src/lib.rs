@@ -7,7 +7,7 @@
 //!
 //! With a metrics listener ([`serve_with_metrics`], the binary's `--metrics-listen ADDR`) it
 //! also serves Prometheus metrics on that port: `taskspace_requests_total` for every call (see
-//! `taskspace_proto::metrics`) and the planner's own figures ([`metrics`]).
+//! `taskspace_serving::metrics`) and the planner's own figures ([`metrics`]).
 
 pub mod cli;
 pub mod deadline;
@@ -21,10 +21,10 @@ pub use limits::Limits;
 pub use service::PlannerService;
 
 use std::future::Future;
-use taskspace_proto::metrics::Metrics;
-pub use taskspace_proto::security::Security;
-use taskspace_proto::transport::Transport;
 use taskspace_proto::v1::planner_server::PlannerServer;
+use taskspace_serving::metrics::Metrics;
+pub use taskspace_serving::security::Security;
+use taskspace_serving::transport::Transport;
 use tokio::net::TcpListener;
 use tonic::codec::CompressionEncoding;
 use tonic::service::interceptor::InterceptedService;
@@ -91,7 +91,7 @@ pub async fn serve_with_metrics(
     reporter
         .set_serving::<PlannerServer<PlannerService>>()
         .await;
-    let reflection = taskspace_proto::serving::reflection(&security)?;
+    let reflection = taskspace_serving::reflection(&security)?;
     let stopper = service.clone();
     let planner = InterceptedService::new(
         PlannerServer::new(service)

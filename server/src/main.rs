@@ -3,9 +3,9 @@
 use clap::Parser;
 use std::process::ExitCode;
 use std::time::Duration;
-use taskspace_proto::serving;
 use taskspace_server::cli::{Cli, Command};
 use taskspace_server::{Limits, PlannerService, serve_with_metrics};
+use taskspace_serving as serving;
 use tracing_subscriber::EnvFilter;
 
 #[tokio::main]

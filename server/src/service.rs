@@ -14,9 +14,9 @@ use taskspace_core::{
     Constraints, Outcome, StopFlag, Termination, constraints::DEFAULT_PUSHER_RADIUS,
 };
 use taskspace_proto::plan::{plan_to, reason_to, status_to, term_costs, violations_to};
-use taskspace_proto::transport::Arrival;
 use taskspace_proto::v1::planner_server::Planner;
 use taskspace_proto::{ApiError, EvaluateJob, FieldError, PlanJob, v1};
+use taskspace_serving::transport::Arrival;
 use tokio::sync::{Semaphore, mpsc};
 use tokio_stream::Stream;
 use tokio_stream::wrappers::ReceiverStream;

@@ -46,13 +46,13 @@ pub struct Cli {
     pub max_polygon_points: usize,
     /// TLS and token.
     #[command(flatten)]
-    pub security: taskspace_proto::security::SecurityArgs,
+    pub security: taskspace_serving::security::SecurityArgs,
     /// HTTP/2 limits: streams per connection, keepalive, body timeout, bytes in flight.
     #[command(flatten)]
-    pub transport: taskspace_proto::transport::TransportArgs,
+    pub transport: taskspace_serving::transport::TransportArgs,
     /// Prometheus metrics on a port of their own (`--metrics-listen`).
     #[command(flatten)]
-    pub metrics: taskspace_proto::metrics::MetricsArgs,
+    pub metrics: taskspace_serving::metrics::MetricsArgs,
     /// A subcommand (none: serve).
     #[command(subcommand)]
     pub command: Option<Command>,
@@ -68,7 +68,7 @@ pub enum Command {
         listen: Option<String>,
         /// Prometheus metrics, as the top-level `--metrics-listen` (this one wins).
         #[command(flatten)]
-        metrics: taskspace_proto::metrics::MetricsArgs,
+        metrics: taskspace_serving::metrics::MetricsArgs,
     },
     /// Replay recorded real pushes (MIT push data set format) and print the final-pose errors
     /// per shape and overall, beside the "stays put" and "rigid with the tip" baselines.

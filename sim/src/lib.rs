@@ -17,7 +17,7 @@
 //!
 //! With a metrics listener ([`serve_with_metrics`], the binary's `--metrics-listen ADDR`) it
 //! also serves Prometheus metrics on that port: `taskspace_requests_total` for every call (see
-//! `taskspace_proto::metrics`) and the bridge's own figures ([`metrics`]).
+//! `taskspace_serving::metrics`) and the bridge's own figures ([`metrics`]).
 
 pub mod bench;
 pub mod cli;
@@ -27,12 +27,12 @@ pub mod service;
 pub mod worlds;
 
 pub use service::{BridgeService, DEFAULT_MAX_WORLDS, SimLimits};
-pub use taskspace_proto::security::Security;
-pub use taskspace_proto::transport::Transport;
+pub use taskspace_serving::security::Security;
+pub use taskspace_serving::transport::Transport;
 
 use std::future::Future;
-use taskspace_proto::metrics::Metrics;
 use taskspace_proto::v1::bridge_server::BridgeServer;
+use taskspace_serving::metrics::Metrics;
 use tokio::net::TcpListener;
 use tonic::codec::CompressionEncoding;
 use tonic::service::interceptor::InterceptedService;
@@ -100,7 +100,7 @@ pub async fn serve_with_metrics(
 ) -> Result<(), ServeError> {
     let (reporter, health) = tonic_health::server::health_reporter();
     reporter.set_serving::<BridgeServer<BridgeService>>().await;
-    let reflection = taskspace_proto::serving::reflection(&security)?;
+    let reflection = taskspace_serving::reflection(&security)?;
     let max_bytes = limits.max_message_bytes;
     let service = std::sync::Arc::new(BridgeService::with_limits(limits));
     let stop_pushes = service.shutdown_flag();

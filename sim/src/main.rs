@@ -7,7 +7,7 @@ use anyhow::Context;
 use clap::Parser;
 use taskspace_physics::SceneSpec;
 use taskspace_physics::mit::{self, Comparison, ErrorStats, MitDataset, ReplayParams};
-use taskspace_proto::serving;
+use taskspace_serving as serving;
 use taskspace_sim::cli::{Cli, Command};
 use taskspace_sim::perception_bench;
 use tracing_subscriber::EnvFilter;
@@ -27,7 +27,7 @@ fn run() -> anyhow::Result<ExitCode> {
     match cli.command.take() {
         None => serve(&cli.listen, &cli.metrics, &cli),
         Some(Command::Serve { listen, metrics }) => {
-            let metrics = taskspace_proto::metrics::MetricsArgs {
+            let metrics = taskspace_serving::metrics::MetricsArgs {
                 metrics_listen: metrics.metrics_listen.or(cli.metrics.metrics_listen),
             };
             serve(listen.as_deref().unwrap_or(&cli.listen), &metrics, &cli)
@@ -118,7 +118,7 @@ fn world_ttl(secs: f64) -> anyhow::Result<Option<std::time::Duration>> {
 
 fn serve(
     listen: &str,
-    metrics: &taskspace_proto::metrics::MetricsArgs,
+    metrics: &taskspace_serving::metrics::MetricsArgs,
     cli: &Cli,
 ) -> anyhow::Result<ExitCode> {
     tracing_subscriber::fmt()

@@ -1,5 +1,5 @@
 //! The bridge's own figures, registered beside `taskspace_requests_total` (see
-//! `taskspace_proto::metrics`). Every name below is a contract with the operators' dashboards:
+//! `taskspace_serving::metrics`). Every name below is a contract with the operators' dashboards:
 //!
 //! | name | type | what |
 //! | --- | --- | --- |

@@ -20,8 +20,8 @@ use taskspace_proto::sim::{
     self as conv, ApplyPrimitive, ApplyTipPath, Capture, CreateWorld, Observe, ResetWorld,
     SimRequestError,
 };
-use taskspace_proto::transport::Arrival;
 use taskspace_proto::v1;
+use taskspace_serving::transport::Arrival;
 use tonic::{Request, Response, Status};
 use tracing::{Instrument, debug, info, info_span};
 
@@ -40,7 +40,7 @@ pub const DEFAULT_MAX_WORLD_OBJECTS: usize = 20_000;
 pub const DEFAULT_WORLD_TTL: Duration = Duration::from_secs(300);
 /// How much earlier than the client's deadline (`grpc-timeout`, from the call's [`Arrival`]) a
 /// handler answers DEADLINE_EXCEEDED itself, saying what state the call left: two ticks before
-/// the transport's guard (`taskspace_proto::transport::Guard`), the backstop that answers at the
+/// the transport's guard (`taskspace_serving::transport::Guard`), the backstop that answers at the
 /// deadline for a call still arriving. A deadline shorter than this is answered
 /// DEADLINE_EXCEEDED at once, before any work.
 pub const DEADLINE_MARGIN: Duration = Duration::from_millis(2);

@@ -1,75 +1,13 @@
-//! What both service binaries do around serving, written once: warn when a listener is exposed,
-//! stop on SIGINT/SIGTERM, serve reflection behind the token, and answer `probe` (one
-//! grpc.health.v1 check) with the same lines.
+//! `probe`, as both service binaries answer it: one grpc.health.v1 check of a server, said in
+//! one line (health checks of containers and orchestrators run it).
 
-use crate::security::{RequireToken, Security};
-use std::net::SocketAddr;
 use std::process::ExitCode;
 use std::time::Duration;
 use tonic_health::pb::health_check_response::ServingStatus;
 use tonic_health::pb::{HealthCheckRequest, health_client::HealthClient};
 
-/// Server reflection (v1) over the taskspace and health descriptors, behind `security`'s token
-/// like every call but health.
-pub fn reflection(
-    security: &Security,
-) -> Result<
-    tonic::service::interceptor::InterceptedService<
-        tonic_reflection::server::v1::ServerReflectionServer<
-            impl tonic_reflection::server::v1::ServerReflection,
-        >,
-        RequireToken,
-    >,
-    tonic_reflection::server::Error,
-> {
-    let service = tonic_reflection::server::Builder::configure()
-        .register_encoded_file_descriptor_set(crate::FILE_DESCRIPTOR_SET)
-        .register_encoded_file_descriptor_set(tonic_health::pb::FILE_DESCRIPTOR_SET)
-        .build_v1()?;
-    Ok(tonic::service::interceptor::InterceptedService::new(
-        service,
-        security.interceptor(),
-    ))
-}
-
 /// The longest a `probe` waits for its answer, connecting included.
 pub const PROBE_TIMEOUT: Duration = Duration::from_secs(5);
-
-/// Warns when `addr` is reachable beyond loopback without a token (anyone who reaches the port
-/// can `what`), or when a token would travel without TLS.
-pub fn warn_exposure(addr: SocketAddr, security: &Security, what: &str) {
-    let exposed = !addr.ip().is_loopback();
-    if exposed && security.token.is_none() {
-        tracing::warn!(%addr, "listening beyond loopback without --token: anyone who reaches this port can {what}");
-    }
-    if exposed && security.token.is_some() && security.tls.is_none() {
-        tracing::warn!(%addr, "the bearer token travels in plaintext: add --tls-cert/--tls-key");
-    }
-}
-
-/// Completes on SIGINT or SIGTERM (as `docker stop` sends): the server then stops accepting and
-/// drains in-flight calls.
-pub async fn shutdown_signal() {
-    let ctrl_c = async {
-        let _ = tokio::signal::ctrl_c().await;
-    };
-    #[cfg(unix)]
-    let term = async {
-        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(mut s) => {
-                s.recv().await;
-            }
-            Err(_) => std::future::pending::<()>().await,
-        }
-    };
-    #[cfg(not(unix))]
-    let term = std::future::pending::<()>();
-    tokio::select! {
-        _ = ctrl_c => {}
-        _ = term => {}
-    }
-    tracing::info!("shutting down");
-}
 
 /// One grpc.health.v1 check of `service` at `addr`, at most [`PROBE_TIMEOUT`]. Prints
 /// `ADDR: SERVICE SERVING` (stdout, exit 0) or `ADDR: SERVICE not serving (WHY)` (stderr,

@@ -1,7 +1,9 @@
 //! Optional transport security shared by both services: TLS (rustls with ring) and a bearer
 //! token checked by an interceptor on the Planner and Bridge services. Both are off unless
-//! configured; health stays open for probes (reflection is behind the token too).
+//! configured; health stays open for probes (reflection is behind the token too). A listener
+//! reachable beyond loopback without them is warned about ([`warn_exposure`]).
 
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tonic::transport::{Identity, ServerTlsConfig};
@@ -149,6 +151,18 @@ impl Security {
                 .as_ref()
                 .map(|t| Arc::from(format!("Bearer {t}").into_bytes().into_boxed_slice())),
         }
+    }
+}
+
+/// Warns when `addr` is reachable beyond loopback without a token (anyone who reaches the port
+/// can `what`), or when a token would travel without TLS.
+pub fn warn_exposure(addr: SocketAddr, security: &Security, what: &str) {
+    let exposed = !addr.ip().is_loopback();
+    if exposed && security.token.is_none() {
+        tracing::warn!(%addr, "listening beyond loopback without --token: anyone who reaches this port can {what}");
+    }
+    if exposed && security.token.is_some() && security.tls.is_none() {
+        tracing::warn!(%addr, "the bearer token travels in plaintext: add --tls-cert/--tls-key");
     }
 }
 

@@ -72,7 +72,7 @@ fn status_in(headers: &http::HeaderMap) -> Option<&'static str> {
 /// read once from the taskspace, health and reflection descriptor sets.
 static METHODS: LazyLock<HashMap<String, (String, String)>> = LazyLock::new(|| {
     let sets = [
-        crate::FILE_DESCRIPTOR_SET,
+        taskspace_proto::FILE_DESCRIPTOR_SET,
         tonic_health::pb::FILE_DESCRIPTOR_SET,
         tonic_reflection::pb::v1::FILE_DESCRIPTOR_SET,
     ];

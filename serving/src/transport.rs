@@ -255,7 +255,7 @@ where
             .headers()
             .get("grpc-timeout")
             .and_then(|v| v.to_str().ok())
-            .and_then(crate::deadline::parse_grpc_timeout)
+            .and_then(taskspace_proto::deadline::parse_grpc_timeout)
             .map(|d| (now + d, d));
         let (parts, body) = request.into_parts();
         let body = Body::new(Metered {
