@@ -22,23 +22,12 @@ pub use service::PlannerService;
 
 use std::future::Future;
 use taskspace_proto::v1::planner_server::PlannerServer;
-use taskspace_serving::metrics::Metrics;
+pub use taskspace_serving::ServeError;
 pub use taskspace_serving::security::Security;
+use taskspace_serving::serve::Serving;
 use taskspace_serving::transport::Transport;
 use tokio::net::TcpListener;
 use tonic::codec::CompressionEncoding;
-use tonic::service::interceptor::InterceptedService;
-
-/// Errors starting or running the server.
-#[derive(Debug, thiserror::Error)]
-pub enum ServeError {
-    /// The reflection service could not load the descriptors.
-    #[error("reflection: {0}")]
-    Reflection(#[from] tonic_reflection::server::Error),
-    /// The transport failed.
-    #[error("transport: {0}")]
-    Transport(#[from] tonic::transport::Error),
-}
 
 /// Serves the planner on `listener` until `shutdown` completes, then drains in-flight
 /// streams. Plaintext, without a token, default transport limits; see [`serve_with`].
@@ -84,38 +73,13 @@ pub async fn serve_with_metrics(
     transport: Transport,
     shutdown: impl Future<Output = ()> + Send,
 ) -> Result<(), ServeError> {
-    let mut figures = Metrics::new();
-    service.metrics().register(figures.registry_mut());
-    let max_bytes = service.limits().max_message_bytes;
-    let (reporter, health) = tonic_health::server::health_reporter();
-    reporter
-        .set_serving::<PlannerServer<PlannerService>>()
-        .await;
-    let reflection = taskspace_serving::reflection(&security)?;
-    let stopper = service.clone();
-    let planner = InterceptedService::new(
-        PlannerServer::new(service)
-            .max_decoding_message_size(max_bytes)
-            .accept_compressed(CompressionEncoding::Gzip)
-            .send_compressed(CompressionEncoding::Gzip),
-        security.interceptor(),
-    );
-    let mut builder = transport.server(figures.calls());
-    if let Some(tls) = security.server_tls() {
-        builder = builder.tls_config(tls)?;
-    }
-    let router = builder
-        .add_service(health)
-        .add_service(reflection)
-        .add_service(planner);
-    figures
-        .serve_beside(metrics, shutdown, |shutdown| {
-            transport.serve_until(
-                shutdown,
-                move || stopper.shut_down(),
-                |signal| router.serve_with_incoming_shutdown(transport.incoming(listener), signal),
-            )
-        })
-        .await?;
-    Ok(())
+    let mut serving = Serving::new(security, transport).metrics_at(metrics);
+    service.metrics().register(serving.registry_mut());
+    let planner = PlannerServer::new(service.clone())
+        .max_decoding_message_size(service.limits().max_message_bytes)
+        .accept_compressed(CompressionEncoding::Gzip)
+        .send_compressed(CompressionEncoding::Gzip);
+    serving
+        .serve(listener, planner, shutdown, move || service.shut_down())
+        .await
 }

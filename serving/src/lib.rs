@@ -1,8 +1,9 @@
 //! The serving runtime both taskspace services share: TLS and the bearer token
 //! ([`security`]), the HTTP/2 limits and the guard every call passes ([`transport`]), the
-//! operators' metrics and their port ([`metrics`]), reflection behind the token ([`serve`]),
-//! the health `probe` ([`probe`]) and the SIGINT/SIGTERM future ([`signal`]), with the command
-//! line flags of each (clap), flattened into both binaries.
+//! operators' metrics and their port ([`metrics`]), the health `probe` ([`mod@probe`]) and the
+//! SIGINT/SIGTERM future ([`signal`]), with the command line flags of each (clap), flattened
+//! into both binaries; and [`Serving`], which serves one gRPC service with all of it, health
+//! and reflection beside it ([`serve`]).
 //!
 //! The wire protocol itself — the `.proto` files, validation and conversions — is
 //! `taskspace-proto`'s; this crate knows only that there are gRPC services to serve.
@@ -17,6 +18,6 @@ pub mod transport;
 pub use metrics::{Metrics, MetricsArgs};
 pub use probe::probe;
 pub use security::{Security, SecurityArgs, warn_exposure};
-pub use serve::reflection;
+pub use serve::{ServeError, Serving, reflection};
 pub use signal::shutdown_signal;
 pub use transport::{Transport, TransportArgs};

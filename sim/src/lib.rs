@@ -27,29 +27,19 @@ pub mod service;
 pub mod worlds;
 
 pub use service::{BridgeService, DEFAULT_MAX_WORLDS, SimLimits};
+pub use taskspace_serving::ServeError;
 pub use taskspace_serving::security::Security;
 pub use taskspace_serving::transport::Transport;
 
 use std::future::Future;
+use std::sync::Arc;
 use taskspace_proto::v1::bridge_server::BridgeServer;
-use taskspace_serving::metrics::Metrics;
+use taskspace_serving::serve::Serving;
 use tokio::net::TcpListener;
 use tonic::codec::CompressionEncoding;
-use tonic::service::interceptor::InterceptedService;
 
 /// The name under which health reports the Bridge service.
 pub const SERVICE_NAME: &str = "taskspace.v1.Bridge";
-
-/// Errors starting or running the server.
-#[derive(Debug, thiserror::Error)]
-pub enum ServeError {
-    /// The reflection service could not load the descriptors.
-    #[error("reflection: {0}")]
-    Reflection(#[from] tonic_reflection::server::Error),
-    /// The transport failed.
-    #[error("transport: {0}")]
-    Transport(#[from] tonic::transport::Error),
-}
 
 /// Serves the Bridge (holding at most `max_worlds` worlds), grpc.health.v1 and reflection on
 /// `listener` until `shutdown` completes. Plaintext, no token, default limits otherwise; see
@@ -98,43 +88,21 @@ pub async fn serve_with_metrics(
     transport: Transport,
     shutdown: impl Future<Output = ()> + Send,
 ) -> Result<(), ServeError> {
-    let (reporter, health) = tonic_health::server::health_reporter();
-    reporter.set_serving::<BridgeServer<BridgeService>>().await;
-    let reflection = taskspace_serving::reflection(&security)?;
     let max_bytes = limits.max_message_bytes;
-    let service = std::sync::Arc::new(BridgeService::with_limits(limits));
+    let service = Arc::new(BridgeService::with_limits(limits));
     let stop_pushes = service.shutdown_flag();
-    let mut figures = Metrics::new();
-    crate::metrics::register(&service, figures.registry_mut());
+    let mut serving = Serving::new(security, transport).metrics_at(metrics);
+    crate::metrics::register(&service, serving.registry_mut());
     // Idle worlds expire even when no call comes; the sweeper ends with the service.
-    tokio::spawn(service::sweep_idle(std::sync::Arc::downgrade(&service)));
+    tokio::spawn(service::sweep_idle(Arc::downgrade(&service)));
     // A call past its deadline is DEADLINE_EXCEEDED: the handlers answer it with the state
     // the call left, the transport's guard for a call still arriving.
-    let bridge = InterceptedService::new(
-        BridgeServer::from_arc(service)
-            .max_decoding_message_size(max_bytes)
-            .accept_compressed(CompressionEncoding::Gzip)
-            .send_compressed(CompressionEncoding::Gzip),
-        security.interceptor(),
-    );
-    let mut builder = transport.server(figures.calls());
-    if let Some(tls) = security.server_tls() {
-        builder = builder.tls_config(tls)?;
-    }
-    let router = builder
-        .add_service(health)
-        .add_service(reflection)
-        .add_service(bridge);
+    let bridge = BridgeServer::from_arc(service)
+        .max_decoding_message_size(max_bytes)
+        .accept_compressed(CompressionEncoding::Gzip)
+        .send_compressed(CompressionEncoding::Gzip);
     // On shutdown, stop running pushes first: draining then waits one physics step, not a
     // whole push.
-    figures
-        .serve_beside(metrics, shutdown, |shutdown| {
-            transport.serve_until(
-                shutdown,
-                move || stop_pushes.store(true, std::sync::atomic::Ordering::Relaxed),
-                |signal| router.serve_with_incoming_shutdown(transport.incoming(listener), signal),
-            )
-        })
-        .await?;
-    Ok(())
+    let stop = move || stop_pushes.store(true, std::sync::atomic::Ordering::Relaxed);
+    serving.serve(listener, bridge, shutdown, stop).await
 }
