@@ -45,6 +45,7 @@ fn tset3() -> World {
     World::new(
         SceneSpec::from_scenario_json(text).unwrap(),
         WorldSettings::default(),
+        &StepBound::UNBOUNDED,
     )
     .unwrap()
 }
@@ -88,11 +89,11 @@ fuzz_target!(
                 let first = scene.objects.iter().find(|o| o.movable).map(|o| o.id.clone());
                 // Settling is bounded as the server bounds it (the first crash this target
                 // found: 38 s of settling for plates on a 2.5 cm table).
-                let Ok(mut world) = World::new_within(scene, settings, &bound()) else {
+                let Ok(mut world) = World::new(scene, settings, &bound()) else {
                     return;
                 };
                 if let Some(id) = first {
-                    check(world.apply_primitive_within(
+                    check(world.apply_primitive(
                         &id,
                         taskspace_physics::Primitive::PushPosX,
                         None,
@@ -114,7 +115,7 @@ fuzz_target!(
                     return;
                 };
                 in_world(|w| {
-                    check(w.apply_primitive_within(&object_id, primitive, distance, &bound()))
+                    check(w.apply_primitive(&object_id, primitive, distance, &bound()))
                 });
             }
             _ => {
@@ -130,7 +131,7 @@ fuzz_target!(
                 else {
                     return;
                 };
-                in_world(|w| check(w.apply_tip_path_within(&path, object_id.as_deref(), &bound())));
+                in_world(|w| check(w.apply_tip_path(&path, object_id.as_deref(), &bound())));
             }
         }
     }

@@ -4,7 +4,7 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-use taskspace_physics::{PhysicsError, Primitive, SceneSpec, World, WorldSettings};
+use taskspace_physics::{PhysicsError, Primitive, SceneSpec, StepBound, World, WorldSettings};
 
 /// CPU time the calling thread has used, seconds.
 pub fn thread_cpu_seconds() -> f64 {
@@ -53,7 +53,7 @@ pub fn run(scene: SceneSpec, pushes: usize, seed: u64) -> Result<BenchReport, Ph
         .map(|o| o.id.clone())
         .collect();
     let c0 = thread_cpu_seconds();
-    let mut world = World::new(scene, WorldSettings::default())?;
+    let mut world = World::new(scene, WorldSettings::default(), &StepBound::UNBOUNDED)?;
     let build_cpu_ms = (thread_cpu_seconds() - c0) * 1e3;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut times = Vec::with_capacity(pushes);
@@ -67,7 +67,7 @@ pub fn run(scene: SceneSpec, pushes: usize, seed: u64) -> Result<BenchReport, Ph
         }
         let primitive = Primitive::ALL[rng.random_range(0..Primitive::ALL.len())];
         let (t0, s0) = (thread_cpu_seconds(), world.sim_time());
-        world.apply_primitive(id, primitive, None)?;
+        world.apply_primitive(id, primitive, None, &StepBound::UNBOUNDED)?;
         times.push((thread_cpu_seconds() - t0) * 1e3);
         sim += world.sim_time() - s0;
     }

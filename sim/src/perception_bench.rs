@@ -12,7 +12,7 @@ use taskspace_physics::geometry::Outline;
 use taskspace_physics::mit::quantile;
 use taskspace_physics::render::{Lighting, Painted, render};
 use taskspace_physics::{
-    ObjectSpec, PhysicsError, Pose2, Primitive, SceneSpec, Shape, World, WorldSettings,
+    ObjectSpec, PhysicsError, Pose2, Primitive, SceneSpec, Shape, StepBound, World, WorldSettings,
 };
 
 /// A reading farther than this from the truth is a wrong pose (m)…
@@ -118,7 +118,7 @@ pub fn run(
     for o in &mut scene.objects {
         o.brightness = Some(condition.brightness(o));
     }
-    let mut world = World::new(scene.clone(), settings)?;
+    let mut world = World::new(scene.clone(), settings, &StepBound::UNBOUNDED)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut known = known_of(&scene);
     let mut tally = Tally::default();
@@ -185,7 +185,7 @@ fn push_some(
         };
         if world.is_on_table(&o.id)? {
             let p = Primitive::ALL[rng.random_range(0..Primitive::ALL.len())];
-            world.apply_primitive(&o.id, p, None)?;
+            world.apply_primitive(&o.id, p, None, &StepBound::UNBOUNDED)?;
             return Ok(());
         }
     }

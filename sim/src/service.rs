@@ -356,7 +356,7 @@ impl BridgeService {
         self.check_push_time(&settings)?;
         let room = self.worlds.reserve(&client, scene.objects.len())?;
         let (world, observation) = tokio::task::spawn_blocking(move || {
-            World::new_within(scene, settings, &bound).map(|mut w| {
+            World::new(scene, settings, &bound).map(|mut w| {
                 let o = w.observe();
                 (w, o)
             })
@@ -418,7 +418,7 @@ impl v1::bridge_server::Bridge for BridgeService {
             } = ResetWorld::try_from(&msg)?;
             let world = self.world(&world_id)?;
             let o = with_world(world, move |w| {
-                w.reset_within(scene, seed, &bound)?;
+                w.reset(scene, seed, &bound)?;
                 Ok(w.observe())
             })
             .await?;
@@ -506,7 +506,7 @@ impl v1::bridge_server::Bridge for BridgeService {
             } = ApplyPrimitive::try_from(&msg)?;
             let world = self.world(&world_id)?;
             let out = with_world(world, move |w| {
-                Ok(w.apply_primitive_within(&object_id, primitive, distance, &bound)?)
+                Ok(w.apply_primitive(&object_id, primitive, distance, &bound)?)
             })
             .await?;
             drop(cancel);
@@ -544,7 +544,7 @@ impl v1::bridge_server::Bridge for BridgeService {
             } = ApplyTipPath::try_from(&msg)?;
             let world = self.world(&world_id)?;
             let out = with_world(world, move |w| {
-                Ok(w.apply_tip_path_within(&path, object_id.as_deref(), &bound)?)
+                Ok(w.apply_tip_path(&path, object_id.as_deref(), &bound)?)
             })
             .await?;
             drop(cancel);

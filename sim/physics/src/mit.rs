@@ -12,7 +12,7 @@ use crate::geometry::Outline;
 use crate::geometry::wrap_angle;
 use crate::scene::{ObjectSpec, Pose2, SceneSpec, Shape, Table, WorldSettings};
 use crate::tip_path::{TipPath, TipWaypoint};
-use crate::world::World;
+use crate::world::{StepBound, World};
 
 pub use crate::calibration::{CALIBRATED_SURFACE_FRICTION, CALIBRATED_TIP_FRICTION};
 /// Density used to derive an object's thickness from its mass and outline (steel), kg/m³.
@@ -342,7 +342,7 @@ pub fn replay_push(
         dt: params.dt,
         ..WorldSettings::default()
     };
-    let mut world = World::new(scene, settings)?;
+    let mut world = World::new(scene, settings, &StepBound::UNBOUNDED)?;
     // The tip's rows, with times made strictly increasing (duplicated samples dropped).
     let mut waypoints: Vec<TipWaypoint> = Vec::with_capacity(push.tip.len());
     for r in &push.tip {
@@ -358,7 +358,7 @@ pub fn replay_push(
         waypoints,
         height: Some(height / 2.0),
     };
-    world.apply_tip_path(&path, None)?;
+    world.apply_tip_path(&path, None, &StepBound::UNBOUNDED)?;
     world.true_pose(&push.shape)
 }
 

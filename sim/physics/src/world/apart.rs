@@ -89,7 +89,7 @@ impl<'a> Pieces<'a> {
 mod tests {
     use super::super::fixtures::{boxed, table};
     use crate::scene::{SceneSpec, WorldSettings};
-    use crate::world::World;
+    use crate::world::{StepBound, World};
 
     #[test]
     fn objects_must_start_apart() {
@@ -98,7 +98,7 @@ mod tests {
             table: table(),
             objects: vec![boxed("a", 0.4, 0.5, 0.0), boxed("b", 0.5, 0.5, 0.0)],
         };
-        let Err(e) = World::new(inside, WorldSettings::default()) else {
+        let Err(e) = World::new(inside, WorldSettings::default(), &StepBound::UNBOUNDED) else {
             panic!("overlapping objects were accepted");
         };
         assert!(e.to_string().starts_with("objects[1].pose"), "{e}");
@@ -107,6 +107,7 @@ mod tests {
             table: table(),
             objects: vec![boxed("a", 0.4, 0.5, 0.0), boxed("b", 0.5205, 0.5, 0.0)],
         };
-        World::new(apart, WorldSettings::default()).expect("objects just apart are fine");
+        World::new(apart, WorldSettings::default(), &StepBound::UNBOUNDED)
+            .expect("objects just apart are fine");
     }
 }

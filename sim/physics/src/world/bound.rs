@@ -9,9 +9,10 @@ use super::World;
 use crate::error::{Interruption, PhysicsError, Result};
 use crate::tip_path::TipPath;
 
-/// What bounds one push's work, checked before every physics step: its simulated time, a
-/// wall-clock deadline, and flags set from outside (the caller went away, the server shuts
-/// down). `Default`: unbounded, as for local replays and benches.
+/// What bounds the work of one call that steps the physics, checked before every step: a
+/// push's simulated time, a wall-clock deadline, and flags set from outside (the caller went
+/// away, the server shuts down). [`StepBound::UNBOUNDED`] (also `Default`): none of them, as
+/// for local replays, benches and tests.
 #[derive(Clone, Debug, Default)]
 pub struct StepBound {
     /// Longest tip path accepted, simulated seconds (checked before stepping), and the bound
@@ -31,6 +32,14 @@ pub(super) const MAX_SETTLE: f64 = 3.0;
 const AFTER_PATH_S: f64 = MAX_SETTLE + 1.0;
 
 impl StepBound {
+    /// No bound at all: no simulated-time limit, no deadline, no flags.
+    pub const UNBOUNDED: StepBound = StepBound {
+        max_sim_s: None,
+        deadline: None,
+        cancel: None,
+        shutdown: None,
+    };
+
     /// Refuses to go on `sim_s` simulated seconds into the work when a flag is set, the
     /// deadline has passed or the simulated time is spent.
     fn check(&self, sim_s: f64) -> Result<()> {
@@ -106,25 +115,23 @@ mod tests {
             table: table(),
             objects: vec![boxed("a", 0.5, 0.5, 0.0)],
         };
-        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        let mut w = World::new(scene, WorldSettings::default(), &StepBound::UNBOUNDED).unwrap();
         let bound = StepBound {
             max_sim_s: Some(60.0),
-            ..StepBound::default()
+            ..StepBound::UNBOUNDED
         };
         let slow = TipPath::straight([0.5, 0.3], [0.5, 0.48], 1e-6);
-        let e = w.apply_tip_path_within(&slow, None, &bound).unwrap_err();
+        let e = w.apply_tip_path(&slow, None, &bound).unwrap_err();
         assert!(e.to_string().starts_with("waypoints[1].t"), "{e}");
         assert_eq!(w.sim_time(), 0.0, "refused before any step");
 
         let flag = Arc::new(AtomicBool::new(true));
         let cancelled = StepBound {
             cancel: Some(flag),
-            ..StepBound::default()
+            ..StepBound::UNBOUNDED
         };
         let path = TipPath::straight([0.5, 0.3], [0.5, 0.48], 0.1);
-        let e = w
-            .apply_tip_path_within(&path, Some("a"), &cancelled)
-            .unwrap_err();
+        let e = w.apply_tip_path(&path, Some("a"), &cancelled).unwrap_err();
         assert!(matches!(
             e,
             PhysicsError::Interrupted {
@@ -134,10 +141,10 @@ mod tests {
         ));
         let late = StepBound {
             deadline: Some(Instant::now()),
-            ..StepBound::default()
+            ..StepBound::UNBOUNDED
         };
         let e = w
-            .apply_primitive_within("a", Primitive::PushPosX, None, &late)
+            .apply_primitive("a", Primitive::PushPosX, None, &late)
             .unwrap_err();
         assert!(matches!(
             e,
@@ -147,6 +154,7 @@ mod tests {
             }
         ));
         // The world still pushes afterwards.
-        w.apply_primitive("a", Primitive::PushPosX, None).unwrap();
+        w.apply_primitive("a", Primitive::PushPosX, None, &StepBound::UNBOUNDED)
+            .unwrap();
     }
 }

@@ -235,9 +235,9 @@ mod tests {
             table: table(),
             objects: vec![boxed("a", 0.3, 0.4, 0.7)],
         };
-        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        let mut w = World::new(scene, WorldSettings::default(), &StepBound::UNBOUNDED).unwrap();
         for _ in 0..60 {
-            w.step(&StepBound::default(), 0.0).unwrap();
+            w.step(&StepBound::UNBOUNDED, 0.0).unwrap();
         }
         let p = w.true_pose("a").unwrap();
         assert!(
@@ -248,7 +248,8 @@ mod tests {
         assert!(w.is_on_table("a").unwrap());
         // Still standing on the table after a few pushes.
         for p in [Primitive::PushPosX, Primitive::RotNeg, Primitive::PushNegY] {
-            w.apply_primitive("a", p, None).unwrap();
+            w.apply_primitive("a", p, None, &StepBound::UNBOUNDED)
+                .unwrap();
         }
         let z = w.pose_of(0).1;
         assert!((z - 0.016).abs() < 0.0005, "{z}");
@@ -273,15 +274,15 @@ mod tests {
                 object("l", l, 0.7, 0.7, 0.0),
             ],
         };
-        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        let mut w = World::new(scene, WorldSettings::default(), &StepBound::UNBOUNDED).unwrap();
         let d = w
-            .apply_primitive("disk", Primitive::PushPosY, None)
+            .apply_primitive("disk", Primitive::PushPosY, None, &StepBound::UNBOUNDED)
             .unwrap()
             .displacement
             .unwrap();
         assert!((d.dy - 0.05).abs() < 0.01 && d.dx.abs() < 0.005, "{d:?}");
         let d = w
-            .apply_primitive("l", Primitive::PushNegX, None)
+            .apply_primitive("l", Primitive::PushNegX, None, &StepBound::UNBOUNDED)
             .unwrap()
             .displacement
             .unwrap();

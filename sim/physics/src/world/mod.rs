@@ -35,6 +35,11 @@ use build::{Body, add_ground, add_object, new_physics};
 use tip::{TipFriction, add_tip};
 
 /// A tabletop world: build it from a scene, observe it, push objects in it.
+///
+/// Every call that steps the physics — [`World::new`], [`World::reset`],
+/// [`World::apply_primitive`] and [`World::apply_tip_path`] — runs within the [`StepBound`] it
+/// is given: a server passes each request's simulated-time limit, deadline, cancel and shutdown
+/// flags; replays, benches and tests pass [`StepBound::UNBOUNDED`].
 pub struct World {
     scene: SceneSpec,
     settings: WorldSettings,
@@ -60,19 +65,11 @@ impl std::fmt::Debug for World {
 }
 
 impl World {
-    /// Builds a world from a scene: validates both, puts every object at rest on the table.
-    pub fn new(scene: SceneSpec, settings: WorldSettings) -> Result<Self> {
-        Self::new_within(scene, settings, &StepBound::default())
-    }
-
-    /// [`World::new`], settling within `bound`'s deadline, cancel and shutdown flags (its
-    /// simulated-time limit is for pushes): objects started inside each other or off a sliver
-    /// of a table can make each settling step cost seconds of CPU.
-    pub fn new_within(
-        scene: SceneSpec,
-        settings: WorldSettings,
-        bound: &StepBound,
-    ) -> Result<Self> {
+    /// Builds a world from a scene: validates both, puts every object at rest on the table,
+    /// settling within `bound`'s deadline, cancel and shutdown flags (its simulated-time limit
+    /// is for pushes): objects started inside each other or off a sliver of a table can make
+    /// each settling step cost seconds of CPU.
+    pub fn new(scene: SceneSpec, settings: WorldSettings, bound: &StepBound) -> Result<Self> {
         scene.validate()?;
         settings.validate()?;
         let mut physics = new_physics(&settings);
@@ -113,14 +110,10 @@ impl World {
     }
 
     /// Rebuilds the world from its scene as created (or from `scene`), with the camera reseeded
-    /// (with `seed` if given, else the world's seed). Simulated time restarts at 0.
-    pub fn reset(&mut self, scene: Option<SceneSpec>, seed: Option<u64>) -> Result<()> {
-        self.reset_within(scene, seed, &StepBound::default())
-    }
-
-    /// [`World::reset`], settling within `bound` (see [`World::new_within`]); the world is
-    /// left as it was when it fails.
-    pub fn reset_within(
+    /// (with `seed` if given, else the world's seed), settling within `bound` as
+    /// [`World::new`] does. Simulated time restarts at 0. The world is left as it was when it
+    /// fails.
+    pub fn reset(
         &mut self,
         scene: Option<SceneSpec>,
         seed: Option<u64>,
@@ -131,7 +124,7 @@ impl World {
             settings.seed = s;
         }
         let scene = scene.unwrap_or_else(|| self.scene.clone());
-        *self = World::new_within(scene, settings, bound)?;
+        *self = World::new(scene, settings, bound)?;
         Ok(())
     }
 
@@ -170,7 +163,7 @@ mod tests {
     use super::fixtures::{boxed, table};
     use crate::primitive::Primitive;
     use crate::scene::{SceneSpec, WorldSettings};
-    use crate::world::World;
+    use crate::world::{StepBound, World};
 
     #[test]
     fn reset_puts_the_world_back() {
@@ -178,10 +171,11 @@ mod tests {
             table: table(),
             objects: vec![boxed("a", 0.5, 0.5, 0.0)],
         };
-        let mut w = World::new(scene, WorldSettings::default()).unwrap();
-        w.apply_primitive("a", Primitive::PushPosX, None).unwrap();
+        let mut w = World::new(scene, WorldSettings::default(), &StepBound::UNBOUNDED).unwrap();
+        w.apply_primitive("a", Primitive::PushPosX, None, &StepBound::UNBOUNDED)
+            .unwrap();
         assert!(w.true_pose("a").unwrap().x > 0.53);
-        w.reset(None, Some(5)).unwrap();
+        w.reset(None, Some(5), &StepBound::UNBOUNDED).unwrap();
         assert!((w.true_pose("a").unwrap().x - 0.5).abs() < 1e-4);
         assert_eq!(w.sim_time(), 0.0);
         assert_eq!(w.settings().seed, 5);

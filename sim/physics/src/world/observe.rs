@@ -123,7 +123,7 @@ mod tests {
     use crate::error::PhysicsError;
     use crate::primitive::Primitive;
     use crate::scene::{SceneSpec, WorldSettings};
-    use crate::world::World;
+    use crate::world::{StepBound, World};
 
     #[test]
     fn an_object_pushed_over_the_edge_is_reported_off_the_table() {
@@ -131,16 +131,16 @@ mod tests {
             table: table(),
             objects: vec![boxed("a", 0.95, 0.5, 0.0)],
         };
-        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        let mut w = World::new(scene, WorldSettings::default(), &StepBound::UNBOUNDED).unwrap();
         let out = w
-            .apply_primitive("a", Primitive::PushPosX, Some(0.15))
+            .apply_primitive("a", Primitive::PushPosX, Some(0.15), &StepBound::UNBOUNDED)
             .unwrap();
         let seen = out.observation.get("a").unwrap();
         assert!(!seen.on_table, "{seen:?}");
         assert_eq!(out.observation.objects.len(), 1);
         assert!(!w.is_on_table("a").unwrap());
         assert_eq!(
-            w.apply_primitive("a", Primitive::PushPosX, None)
+            w.apply_primitive("a", Primitive::PushPosX, None, &StepBound::UNBOUNDED)
                 .unwrap_err(),
             PhysicsError::OffTable("a".into())
         );
@@ -159,10 +159,12 @@ mod tests {
             ..WorldSettings::default()
         };
         let run = |settings: WorldSettings| {
-            let mut w = World::new(scene.clone(), settings).unwrap();
+            let mut w = World::new(scene.clone(), settings, &StepBound::UNBOUNDED).unwrap();
             let mut outs = Vec::new();
             for p in [Primitive::PushPosX, Primitive::RotPos, Primitive::PushNegY] {
-                let o = w.apply_primitive("a", p, None).unwrap();
+                let o = w
+                    .apply_primitive("a", p, None, &StepBound::UNBOUNDED)
+                    .unwrap();
                 outs.push((o.displacement, o.observation));
             }
             (outs, w.true_pose("a").unwrap(), w.true_pose("b").unwrap())

@@ -39,21 +39,11 @@ impl World {
     /// Applies a primitive to an object as the robot would: observes the object, lowers the
     /// ball before the face of the observed bounding box, pushes `distance` (default: the
     /// world's push distance) along the primitive's direction, lifts, lets the world settle
-    /// and observes again.
+    /// and observes again. Within `bound`: a push whose path lasts longer than the bound's
+    /// simulated time is refused before it starts (naming `distance`, or `settings.push_speed`
+    /// for the world's own push distance), and the push stops at the first step after its
+    /// deadline passes or a flag is set.
     pub fn apply_primitive(
-        &mut self,
-        id: &str,
-        primitive: Primitive,
-        distance: Option<f64>,
-    ) -> Result<PushOutcome> {
-        self.apply_primitive_within(id, primitive, distance, &StepBound::default())
-    }
-
-    /// [`World::apply_primitive`] within `bound`: a push whose path lasts longer than the
-    /// bound's simulated time is refused before it starts (naming `distance`, or
-    /// `settings.push_speed` for the world's own push distance), and the push stops at the
-    /// first step after its deadline passes or a flag is set.
-    pub fn apply_primitive_within(
         &mut self,
         id: &str,
         primitive: Primitive,
@@ -98,18 +88,10 @@ impl World {
     }
 
     /// Moves the tip along a path (lowered at the first waypoint, lifted after the last), lets
-    /// the world settle, and reports the displacement of `object_id` if given.
+    /// the world settle, and reports the displacement of `object_id` if given. Within `bound`
+    /// as [`World::apply_primitive`] is; a path too long is refused naming its last
+    /// waypoint's time.
     pub fn apply_tip_path(
-        &mut self,
-        path: &TipPath,
-        object_id: Option<&str>,
-    ) -> Result<PushOutcome> {
-        self.apply_tip_path_within(path, object_id, &StepBound::default())
-    }
-
-    /// [`World::apply_tip_path`] within `bound` (see [`World::apply_primitive_within`]; a
-    /// path too long is refused naming its last waypoint's time).
-    pub fn apply_tip_path_within(
         &mut self,
         path: &TipPath,
         object_id: Option<&str>,
@@ -168,7 +150,7 @@ mod tests {
     use crate::primitive::Primitive;
     use crate::scene::{SceneSpec, WorldSettings};
     use crate::tip_path::TipPath;
-    use crate::world::World;
+    use crate::world::{StepBound, World};
 
     #[test]
     fn push_moves_an_isolated_box_along_the_push_about_the_distance() {
@@ -177,8 +159,10 @@ mod tests {
                 table: table(),
                 objects: vec![boxed("a", 0.5, 0.5, theta)],
             };
-            let mut w = World::new(scene, WorldSettings::default()).unwrap();
-            let out = w.apply_primitive("a", Primitive::PushPosX, None).unwrap();
+            let mut w = World::new(scene, WorldSettings::default(), &StepBound::UNBOUNDED).unwrap();
+            let out = w
+                .apply_primitive("a", Primitive::PushPosX, None, &StepBound::UNBOUNDED)
+                .unwrap();
             let d = out.displacement.unwrap();
             assert!((d.dx - 0.05).abs() < 0.01, "theta {theta}: {d:?}");
             assert!(d.dy.abs() < 0.003, "theta {theta}: {d:?}");
@@ -197,23 +181,33 @@ mod tests {
             table: table(),
             objects: vec![boxed("a", 0.5, 0.5, 0.0)],
         };
-        let mut w = World::new(scene.clone(), WorldSettings::default()).unwrap();
+        let mut w = World::new(
+            scene.clone(),
+            WorldSettings::default(),
+            &StepBound::UNBOUNDED,
+        )
+        .unwrap();
         let d = w
-            .apply_primitive("a", Primitive::PushNegY, None)
+            .apply_primitive("a", Primitive::PushNegY, None, &StepBound::UNBOUNDED)
             .unwrap()
             .displacement
             .unwrap();
         assert!(d.dy < -0.03 && d.dx.abs() < 0.005, "{d:?}");
-        let mut w = World::new(scene.clone(), WorldSettings::default()).unwrap();
+        let mut w = World::new(
+            scene.clone(),
+            WorldSettings::default(),
+            &StepBound::UNBOUNDED,
+        )
+        .unwrap();
         let d = w
-            .apply_primitive("a", Primitive::RotPos, None)
+            .apply_primitive("a", Primitive::RotPos, None, &StepBound::UNBOUNDED)
             .unwrap()
             .displacement
             .unwrap();
         assert!(d.dtheta > 0.1, "rot+ {d:?}");
-        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        let mut w = World::new(scene, WorldSettings::default(), &StepBound::UNBOUNDED).unwrap();
         let d = w
-            .apply_primitive("a", Primitive::RotNeg, None)
+            .apply_primitive("a", Primitive::RotNeg, None, &StepBound::UNBOUNDED)
             .unwrap()
             .displacement
             .unwrap();
@@ -226,9 +220,9 @@ mod tests {
             table: table(),
             objects: vec![boxed("a", 0.4, 0.5, 0.0), boxed("b", 0.4 + 0.125, 0.5, 0.0)],
         };
-        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        let mut w = World::new(scene, WorldSettings::default(), &StepBound::UNBOUNDED).unwrap();
         let out = w
-            .apply_primitive("a", Primitive::PushPosX, Some(0.06))
+            .apply_primitive("a", Primitive::PushPosX, Some(0.06), &StepBound::UNBOUNDED)
             .unwrap();
         let a = w.true_pose("a").unwrap();
         let b = w.true_pose("b").unwrap();
@@ -246,13 +240,13 @@ mod tests {
             table: table(),
             objects: vec![boxed("a", 0.45, 0.5, 0.0), wall],
         };
-        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        let mut w = World::new(scene, WorldSettings::default(), &StepBound::UNBOUNDED).unwrap();
         assert_eq!(
-            w.apply_primitive("wall", Primitive::PushNegX, None)
+            w.apply_primitive("wall", Primitive::PushNegX, None, &StepBound::UNBOUNDED)
                 .unwrap_err(),
             PhysicsError::FixedObstacle("wall".into())
         );
-        w.apply_primitive("a", Primitive::PushPosX, Some(0.08))
+        w.apply_primitive("a", Primitive::PushPosX, Some(0.08), &StepBound::UNBOUNDED)
             .unwrap();
         let wall = w.true_pose("wall").unwrap();
         assert!(
@@ -262,7 +256,7 @@ mod tests {
         let a = w.true_pose("a").unwrap();
         assert!(a.x < 0.6 - 0.119, "pushed through the wall: {a:?}");
         assert_eq!(
-            w.apply_primitive("nope", Primitive::PushPosX, None)
+            w.apply_primitive("nope", Primitive::PushPosX, None, &StepBound::UNBOUNDED)
                 .unwrap_err(),
             PhysicsError::UnknownObject("nope".into())
         );
@@ -274,9 +268,11 @@ mod tests {
             table: table(),
             objects: vec![boxed("a", 0.5, 0.5, 0.0)],
         };
-        let mut w = World::new(scene, WorldSettings::default()).unwrap();
+        let mut w = World::new(scene, WorldSettings::default(), &StepBound::UNBOUNDED).unwrap();
         let path = TipPath::straight([0.5, 0.3], [0.5, 0.48], 0.1);
-        let out = w.apply_tip_path(&path, Some("a")).unwrap();
+        let out = w
+            .apply_tip_path(&path, Some("a"), &StepBound::UNBOUNDED)
+            .unwrap();
         let d = out.displacement.unwrap();
         assert!((d.dy - 0.03).abs() < 0.006 && d.dx.abs() < 0.003, "{d:?}");
     }

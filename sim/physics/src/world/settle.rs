@@ -75,9 +75,9 @@ mod tests {
         };
         let cancelled = StepBound {
             cancel: Some(Arc::new(AtomicBool::new(true))),
-            ..StepBound::default()
+            ..StepBound::UNBOUNDED
         };
-        let Err(e) = World::new_within(scene.clone(), WorldSettings::default(), &cancelled) else {
+        let Err(e) = World::new(scene.clone(), WorldSettings::default(), &cancelled) else {
             panic!("a cancelled settling still built the world");
         };
         assert!(matches!(
@@ -90,15 +90,15 @@ mod tests {
         // A world's push-time limit does not apply to its settling.
         let pushes_only = StepBound {
             max_sim_s: Some(0.0),
-            ..StepBound::default()
+            ..StepBound::UNBOUNDED
         };
-        let mut w = World::new_within(scene, WorldSettings::default(), &pushes_only).unwrap();
+        let mut w = World::new(scene, WorldSettings::default(), &pushes_only).unwrap();
         let before = w.observe();
         let late = StepBound {
             deadline: Some(Instant::now()),
-            ..StepBound::default()
+            ..StepBound::UNBOUNDED
         };
-        let e = w.reset_within(None, Some(9), &late).unwrap_err();
+        let e = w.reset(None, Some(9), &late).unwrap_err();
         assert!(matches!(
             e,
             PhysicsError::Interrupted {
@@ -127,7 +127,7 @@ mod tests {
             seed: 7,
             ..WorldSettings::default()
         };
-        let mut w = World::new(scene, settings).unwrap();
+        let mut w = World::new(scene, settings, &StepBound::UNBOUNDED).unwrap();
         let pushes = [
             ("plate-3", Primitive::PushNegX, 0.047),
             ("plate-1", Primitive::PushNegX, 0.050),
@@ -137,7 +137,9 @@ mod tests {
             ("plate-3", Primitive::RotPos, 0.050),
         ];
         for (k, (id, primitive, distance)) in pushes.into_iter().enumerate() {
-            let out = w.apply_primitive(id, primitive, Some(distance)).unwrap();
+            let out = w
+                .apply_primitive(id, primitive, Some(distance), &StepBound::UNBOUNDED)
+                .unwrap();
             for o in &out.observation.objects {
                 assert!(
                     o.on_table,
