@@ -145,3 +145,46 @@ impl From<SimRequestError> for tonic::Status {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn status_of(e: SimRequestError) -> tonic::Status {
+        e.into()
+    }
+
+    #[test]
+    fn statuses_by_kind() {
+        let nf = status_of(SimRequestError::UnknownWorld("w".into()));
+        assert_eq!(nf.code(), tonic::Code::NotFound);
+        let obj: SimRequestError = PhysicsError::UnknownObject("x".into()).into();
+        assert_eq!(status_of(obj).code(), tonic::Code::InvalidArgument);
+        let fixed: SimRequestError = PhysicsError::FixedObstacle("x".into()).into();
+        let st = status_of(fixed);
+        assert_eq!(st.code(), tonic::Code::InvalidArgument);
+        assert!(st.message().starts_with("object_id"), "{}", st.message());
+        let off: SimRequestError = PhysicsError::OffTable("x".into()).into();
+        assert_eq!(status_of(off).code(), tonic::Code::FailedPrecondition);
+    }
+
+    #[test]
+    fn unknown_worlds_are_echoed_clipped() {
+        let e = SimRequestError::UnknownWorld("q".repeat(255));
+        assert!(e.to_string().len() < 200, "{e}");
+    }
+
+    #[test]
+    fn interrupted_pushes_get_their_codes() {
+        let code = |why| {
+            status_of(SimRequestError::from(PhysicsError::Interrupted {
+                why,
+                sim_s: 1.0,
+            }))
+            .code()
+        };
+        assert_eq!(code(Interruption::Deadline), tonic::Code::DeadlineExceeded);
+        assert_eq!(code(Interruption::Cancelled), tonic::Code::Cancelled);
+        assert_eq!(code(Interruption::Shutdown), tonic::Code::Unavailable);
+    }
+}
