@@ -1,12 +1,13 @@
-//! Scenes from the wire, for the physics: the table and objects within the range the bridge's
-//! f32 physics is accurate in, each object's mass, friction and grey, then the physics' own
-//! checks of the scene.
+//! Scenes from the wire, for the physics: the checks both services share (`crate::scene`'s
+//! `read_scene`) within the range the bridge's f32 physics is accurate in, each object's mass,
+//! friction and grey, then the physics' own checks of the scene.
 
 use taskspace_physics as phys;
 
 use super::{MAX_FRICTION, MAX_MASS, MAX_SIM_COORDINATE, MAX_SIM_HEADING, Result};
-use super::{invalid, rooted, sim_coordinate};
-use crate::error::{bounded_id, clip, finite, non_negative, positive, required, within};
+use super::{invalid, rooted};
+use crate::error::{FieldError, finite, non_negative, positive, within};
+use crate::scene::{CheckedScene, SceneObject, SceneRules, pose_within, read_scene, shape_within};
 use crate::v1;
 
 /// Checks a scene's polygons against the server's limit of points per polygon, before any
@@ -30,89 +31,54 @@ pub fn check_polygon_points(scene: Option<&v1::Scene>, max: usize) -> Result<()>
     Ok(())
 }
 
+/// How the bridge reads a scene: coordinates within ±[`MAX_SIM_COORDINATE`], headings within
+/// ±[`MAX_SIM_HEADING`], footprints by [`shape_from`].
+pub const BRIDGE_RULES: SceneRules = SceneRules {
+    coordinate: MAX_SIM_COORDINATE,
+    heading: MAX_SIM_HEADING,
+    shape: shape_from,
+};
+
 /// A pose from the wire: x and y within ±[`MAX_SIM_COORDINATE`], the heading within
 /// ±[`MAX_SIM_HEADING`].
 pub fn pose_from(path: &str, msg: &v1::Pose2) -> Result<phys::Pose2> {
-    let v1::Pose2 { x, y, theta } = msg;
-    Ok(phys::Pose2::new(
-        sim_coordinate(format!("{path}.x"), *x)?,
-        sim_coordinate(format!("{path}.y"), *y)?,
-        within(format!("{path}.theta"), *theta, MAX_SIM_HEADING)?,
-    ))
+    Ok(pose_within(path, msg, MAX_SIM_COORDINATE, MAX_SIM_HEADING)?)
 }
 
-/// A shape for the bridge: the shared reading within the sim's accurate range; positivity, the
-/// 1 mm floor and the outline are the physics' own checks (`SceneSpec::validate`).
-fn shape_from(path: &str, msg: &v1::Shape) -> Result<phys::Shape> {
-    Ok(crate::scene::shape_within(path, msg, MAX_SIM_COORDINATE)?)
+/// A shape for the bridge: the shared reading within the sim's accurate range; the 1 mm floor
+/// and the outline are the physics' own checks (`SceneSpec::validate`).
+fn shape_from(path: &str, msg: &v1::Shape) -> std::result::Result<phys::Shape, FieldError> {
+    shape_within(path, msg, MAX_SIM_COORDINATE)
 }
 
-/// A scene from the wire, validated (field paths start with `scene.`). Objects without
-/// `physics` get the sim's default mass and friction.
+/// A scene from the wire, validated (field paths start with `scene.`): the checks both
+/// services share ([`read_scene`] under [`BRIDGE_RULES`]), each object's physics, then the
+/// physics' own. Objects without `physics` get the sim's default mass and friction.
 pub fn scene_from(msg: &v1::Scene) -> Result<phys::SceneSpec> {
-    let v1::Scene { table, objects } = msg;
-    let v1::Table {
-        x_min,
-        x_max,
-        y_min,
-        y_max,
-    } = required("scene.table", table.as_ref())?;
-    let table = phys::Table {
-        x_min: sim_coordinate("scene.table.x_min", *x_min)?,
-        x_max: sim_coordinate("scene.table.x_max", *x_max)?,
-        y_min: sim_coordinate("scene.table.y_min", *y_min)?,
-        y_max: sim_coordinate("scene.table.y_max", *y_max)?,
-    };
-    let mut specs = Vec::with_capacity(objects.len());
-    let mut seen = std::collections::HashSet::new();
-    for (k, o) in objects.iter().enumerate() {
-        let path = format!("scene.objects[{k}]");
-        if !o.id.is_empty() && !seen.insert(o.id.as_str()) {
-            return Err(invalid(
-                format!("{path}.id"),
-                format!("duplicate id {:?}", clip(&o.id)),
-            ));
-        }
-        specs.push(object_from(&path, o)?);
-    }
-    let scene = phys::SceneSpec {
-        table,
-        objects: specs,
-    };
+    let CheckedScene { table, objects } = read_scene(msg, &BRIDGE_RULES, object_from)?;
+    let scene = phys::SceneSpec { table, objects };
     scene.validate().map_err(|e| rooted(e, "scene."))?;
     Ok(scene)
 }
 
-/// One object from the wire (paths under `path`); ids are checked for duplicates by the caller.
-fn object_from(path: &str, o: &v1::Object) -> Result<phys::ObjectSpec> {
-    let v1::Object {
+/// One object, read with the shared checks, for the physics: its mass, friction and grey.
+fn object_from(o: SceneObject<'_>) -> std::result::Result<phys::ObjectSpec, FieldError> {
+    let SceneObject {
+        path,
         id,
-        class_name,
+        class,
         shape,
         pose,
         movable,
         physics,
     } = o;
-    if id.is_empty() {
-        return Err(invalid(format!("{path}.id"), "must not be empty"));
-    }
-    bounded_id(format!("{path}.id"), id)?;
-    bounded_id(format!("{path}.class_name"), class_name)?;
-    let shape = shape_from(
-        &format!("{path}.shape"),
-        required(format!("{path}.shape"), shape.as_ref())?,
-    )?;
-    let pose = pose_from(
-        &format!("{path}.pose"),
-        required(format!("{path}.pose"), pose.as_ref())?,
-    )?;
-    let (mass, friction, brightness) = physics_from(path, physics.as_ref(), *movable)?;
+    let (mass, friction, brightness) = physics_from(&path, physics, movable)?;
     Ok(phys::ObjectSpec {
-        id: id.clone(),
-        class: class_name.clone(),
+        id: id.to_owned(),
+        class: class.to_owned(),
         shape,
         pose,
-        movable: *movable,
+        movable,
         mass,
         friction,
         height: None,
@@ -126,7 +92,7 @@ fn physics_from(
     path: &str,
     physics: Option<&v1::Physics>,
     movable: bool,
-) -> Result<(f64, f64, Option<f64>)> {
+) -> std::result::Result<(f64, f64, Option<f64>), FieldError> {
     let Some(v1::Physics {
         mass,
         friction,
@@ -298,5 +264,51 @@ mod tests {
             "{e}"
         );
         assert!(check_polygon_points(Some(&scene()), 256).is_ok());
+    }
+
+    #[test]
+    fn both_services_answer_the_shared_checks_alike() {
+        type Change = fn(&mut v1::Scene);
+        let cases: [(&str, Change); 9] = [
+            ("no table", |m| m.table = None),
+            ("inverted table", |m| m.table.as_mut().unwrap().y_max = -1.0),
+            ("empty id", |m| m.objects[0].id = String::new()),
+            ("long class", |m| m.objects[0].class_name = "c".repeat(300)),
+            ("duplicate id", |m| m.objects.push(m.objects[0].clone())),
+            ("no shape", |m| m.objects[0].shape = None),
+            ("negative box", |m| {
+                m.objects[0].shape = Some(v1::Shape {
+                    kind: Some(v1::shape::Kind::Box(v1::Box {
+                        length: -0.1,
+                        width: 0.05,
+                    })),
+                })
+            }),
+            ("no pose", |m| m.objects[0].pose = None),
+            ("NaN pose", |m| {
+                m.objects[0].pose.as_mut().unwrap().x = f64::NAN
+            }),
+        ];
+        for (what, change) in cases {
+            let mut m = scene();
+            change(&mut m);
+            let planner = crate::scene::SceneParts::try_from(&m)
+                .unwrap_err()
+                .to_string();
+            let bridge = scene_from(&m).unwrap_err().to_string();
+            assert_eq!(planner, bridge, "{what}");
+        }
+    }
+
+    #[test]
+    fn the_bridge_reads_headings_in_its_narrower_range() {
+        let mut m = scene();
+        m.objects[0].pose.as_mut().unwrap().theta = 200.0;
+        let e = scene_from(&m).unwrap_err();
+        assert!(
+            e.to_string().starts_with("scene.objects[0].pose.theta"),
+            "{e}"
+        );
+        crate::scene::SceneParts::try_from(&m).expect("the planner reads headings to 1e4");
     }
 }
