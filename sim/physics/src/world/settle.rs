@@ -14,9 +14,9 @@ const REST_ANGULAR: f64 = 0.02;
 
 impl World {
     /// Steps until every awake object is (nearly) at rest for a few steps, then stops them.
-    /// They fall asleep by rapier's own rule (0.2 s at rest, set in `build::add_object`): put to sleep by
-    /// hand, a body could lose its contacts with the table and fall through it when the next
-    /// push woke it.
+    /// They fall asleep by rapier's own rule (0.2 s at rest, set in `build::add_object`): put
+    /// to sleep by hand, a body could lose its contacts with the table and fall through it when
+    /// the next push woke it.
     pub(super) fn settle(&mut self, bound: &StepBound, t0: f64) -> Result<()> {
         let dt = self.settings.dt;
         let quiet_needed = (0.05 / dt).ceil() as usize;
