@@ -238,7 +238,7 @@ fn table_within(t: &v1::Table, limit: f64) -> Result<core::Table, FieldError> {
     Ok(table)
 }
 
-/// A pose, every component finite and within the physical range ([`MAX_COORDINATE`](crate::error::MAX_COORDINATE)).
+/// A pose, every component finite and within the physical range ([`MAX_COORDINATE`]).
 pub fn pose_from(path: &str, p: &v1::Pose2) -> Result<core::Pose, FieldError> {
     pose_within(path, p, MAX_COORDINATE, MAX_COORDINATE)
 }

@@ -21,7 +21,7 @@ pub use requests::{
     ApplyPrimitive, ApplyTipPath, Capture, CreateWorld, DEFAULT_PIXEL_SIZE, Observe, ResetWorld,
     primitive_from,
 };
-pub use scene::{check_polygon_points, pose_from, scene_from};
+pub use scene::{BRIDGE_RULES, check_polygon_points, pose_from, scene_from};
 pub use settings::settings_from;
 
 type Result<T> = std::result::Result<T, SimRequestError>;

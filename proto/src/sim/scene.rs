@@ -32,7 +32,7 @@ pub fn check_polygon_points(scene: Option<&v1::Scene>, max: usize) -> Result<()>
 }
 
 /// How the bridge reads a scene: coordinates within ±[`MAX_SIM_COORDINATE`], headings within
-/// ±[`MAX_SIM_HEADING`], footprints by [`shape_from`].
+/// ±[`MAX_SIM_HEADING`], footprints by [`shape_within`] that range.
 pub const BRIDGE_RULES: SceneRules = SceneRules {
     coordinate: MAX_SIM_COORDINATE,
     heading: MAX_SIM_HEADING,

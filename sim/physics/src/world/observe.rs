@@ -78,8 +78,9 @@ impl World {
     }
 
     /// A picture from the overhead camera at `pixel_size` (m): the table and every object's
-    /// top face at its true pose, under the world's lighting ([`WorldSettings::camera`]), with
-    /// fresh sensor noise each call. Objects off the table are not in the picture.
+    /// top face at its true pose, under the world's lighting
+    /// ([`WorldSettings::camera`](crate::scene::WorldSettings::camera)), with fresh sensor
+    /// noise each call. Objects off the table are not in the picture.
     pub fn capture(&mut self, pixel_size: f64) -> Result<taskspace_domain::Frame> {
         use crate::render::{MAX_PIXEL_SIZE, MAX_PIXELS, MIN_PIXEL_SIZE, Painted};
         if !(pixel_size.is_finite() && (MIN_PIXEL_SIZE..=MAX_PIXEL_SIZE).contains(&pixel_size)) {
