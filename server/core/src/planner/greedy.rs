@@ -6,22 +6,11 @@
 //! target, DESCEND by how much it lowers the objective, LAND the same for a push of a chosen
 //! length, and ARRANGE's settling by how much closer it brings one object to its goal.
 
+pub(crate) use crate::planner::candidate::Candidate;
 use crate::planner::search::Search;
 use crate::pose::Pose;
 use crate::primitive::Primitive;
 use crate::tree::Action;
-
-/// A push the planner may take from a node: what it gains under the step's rating, the action,
-/// and where the model says it leaves the pushed object.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct Candidate {
-    /// The gain the rating gives it (larger is better).
-    pub(crate) gain: f64,
-    /// The push.
-    pub(crate) action: Action,
-    /// The pushed object's pose after it.
-    pub(crate) to: Pose,
-}
 
 /// One push a greedy step rates: an object's primitive from a node's configuration.
 pub(crate) struct Push<'c> {

@@ -6,9 +6,11 @@
 //! [`PlannerStatus`] says what was achieved — partial results are statuses, not errors.
 
 mod arrange;
+mod candidate;
 mod connect;
 mod descend;
 pub mod direct_gd;
+mod extend;
 mod greedy;
 mod land;
 mod order;

@@ -64,6 +64,9 @@ struct Goal {
     pose: Pose,
     /// The way round the fixed obstacles, when one lies across the straight way.
     way: Option<Wavefront>,
+    /// The heuristic's weight: [`RouteSettings::detour_greed`] along a way round, else
+    /// [`RouteSettings::greed`].
+    greed: f64,
     step: f64,
     turn: f64,
     counts_turn: bool,
@@ -84,6 +87,11 @@ impl Goal {
         let model = &problem.models[i];
         Goal {
             pose: *pose,
+            greed: if way.is_some() {
+                settings.detour_greed
+            } else {
+                settings.greed
+            },
             way,
             step: model.max_translation().max(MIN_STEP),
             turn: model.max_turn().max(MIN_STEP),
@@ -183,6 +191,7 @@ pub fn route(
         .then(|| way_round(problem, i, &config[i], goal))
         .flatten();
     let goal = Goal::new(problem, i, goal, counts_turn, settings, way);
+    let greed = goal.greed;
     let blocked = !problem.constraints.object_clear(i, &goal.pose, config);
     let max_expansions = expansions(blocked, detour, settings);
     let mut scratch = config.to_vec();
@@ -192,19 +201,13 @@ pub fn route(
         primitive: None,
         pushes: 0,
     }];
-    let mut open = BinaryHeap::new();
-    open.push(Entry {
+    let mut open = BinaryHeap::from([Entry {
         f: 0.0,
         h: 0.0,
         node: 0,
-    });
+    }]);
     let mut closed = HashSet::new();
     let mut expansions = 0;
-    let greed = if goal.way.is_some() {
-        settings.detour_greed
-    } else {
-        settings.greed
-    };
     let mut nearest = (goal.heuristic(&config[i]), 0);
     while let Some(Entry { node, .. }) = open.pop() {
         let (pose, pushes) = (nodes[node].pose, nodes[node].pushes);

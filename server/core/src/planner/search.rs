@@ -2,8 +2,8 @@
 //! objective's local minima by DIRECTGD and RRT-CONNECT, tracking the best node at all times.
 
 use crate::plan::Plan;
+use crate::planner::candidate::Candidate;
 use crate::planner::direct_gd;
-use crate::planner::greedy::{Candidate, closer_to};
 use crate::planner::restart;
 use crate::planner::shortcut::shortcut;
 use crate::planner::{Observer, Options, Stats};
@@ -48,7 +48,7 @@ pub(crate) struct Search<'a> {
     started: Instant,
     best: usize,
     stop: Option<StopReason>,
-    gd_target: Option<Vec<Pose>>,
+    pub(crate) gd_target: Option<Vec<Pose>>,
     pub(crate) gd_target_cost: f64,
     iterations: usize,
     last_emit: Option<Instant>,
@@ -359,22 +359,6 @@ impl<'a> Search<'a> {
         }
     }
 
-    /// One RRT extension: sample (a random configuration with probability ε, else the DIRECTGD
-    /// state), find the nearest node under ρ, and add the first valid push, in order of ρ to
-    /// the sample, that comes closer than its parent.
-    fn extend(&mut self) {
-        let sample = match &self.gd_target {
-            Some(t) if self.rng.random::<f64>() >= self.options.epsilon => t.clone(),
-            _ => self.random_configuration(),
-        };
-        let (near, _) = self.tree.nearest(&sample);
-        self.greedy_step(
-            near,
-            0..self.problem.objects(),
-            closer_to(&sample, COST_EPS),
-        );
-    }
-
     /// Adds the push `action` from node `at`, ending at `to` — which the caller has checked
     /// valid along its motion — and tracks the best node; returns the new node.
     pub(crate) fn add_push(&mut self, at: usize, action: Action, to: Pose) -> usize {
@@ -391,7 +375,7 @@ impl<'a> Search<'a> {
 
     /// A configuration drawn uniformly: each object somewhere its bounding disk fits on the
     /// table, at any orientation.
-    fn random_configuration(&mut self) -> Vec<Pose> {
+    pub(crate) fn random_configuration(&mut self) -> Vec<Pose> {
         let t = self.problem.scene.table;
         self.problem
             .scene
