@@ -5,6 +5,7 @@
 use crate::planner::greedy::{Candidate, Push, Rating};
 use crate::planner::search::Search;
 use crate::pose::Pose;
+use crate::primitive::Primitive;
 use crate::tolerance::GAIN_EPS;
 use crate::tree::Action;
 
@@ -32,12 +33,17 @@ impl Search<'_> {
 
 /// Rates a whole push by how much it lowers the objective from `cost`, the others where they
 /// are (`scratch` holds the trial configuration); the opposite of `last` on its object is not
-/// rated.
+/// rated. One object's pushes cost six evaluations of the objective (O(n²) for a spread over
+/// n objects), so the clock is read per object: once out of time, nothing more is rated.
 fn lower_cost<'s>(cost: f64, last: Option<Action>, scratch: &'s mut Vec<Pose>) -> impl Rating + 's {
+    let mut stopped = false;
     move |s: &Search, push: &Push| -> Option<Candidate> {
+        if push.primitive == Primitive::ALL[0] {
+            stopped = stopped || s.out_of_time();
+        }
         let undoes = last
             .is_some_and(|a| a.object == push.object && a.primitive == push.primitive.opposite());
-        if undoes {
+        if stopped || undoes {
             return None;
         }
         scratch.clear();
