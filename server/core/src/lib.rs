@@ -24,6 +24,7 @@ pub mod metric;
 mod narrow;
 pub mod nearest;
 pub mod objective;
+mod ordered;
 pub mod plan;
 pub mod planner;
 pub mod problem;

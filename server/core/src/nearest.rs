@@ -19,6 +19,7 @@
 //! logarithmic at an amortised O(log² n) per insertion.
 
 use crate::metric::Metric;
+use crate::ordered::Ordered;
 use crate::pose::{Pose, wrap_angle};
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
@@ -198,8 +199,8 @@ impl NearestIndex {
         let home = self.leaf_of(q);
         self.scan(home, &mut search, &config);
         let mut open = BinaryHeap::with_capacity(64);
-        open.push(Reverse((Bound(self.bound(0, &coords, metric)), 0u32)));
-        while let Some(Reverse((Bound(bound), cell))) = open.pop() {
+        open.push(Reverse((Ordered(self.bound(0, &coords, metric)), 0u32)));
+        while let Some(Reverse((Ordered(bound), cell))) = open.pop() {
             if bound >= search.best.1 || search.work == 0 {
                 break;
             }
@@ -211,7 +212,7 @@ impl NearestIndex {
                         search.work = search.work.saturating_sub(self.objects + CELL_COST);
                         let b = self.bound(child, &coords, metric);
                         if b < search.best.1 {
-                            open.push(Reverse((Bound(b), child)));
+                            open.push(Reverse((Ordered(b), child)));
                         }
                     }
                 }
@@ -380,24 +381,6 @@ struct Query<'q> {
     metric: &'q Metric,
     best: (usize, f64),
     work: usize,
-}
-
-/// A cell's bound, ordered for the heap (bounds are never NaN).
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct Bound(f64);
-
-impl Eq for Bound {}
-
-impl PartialOrd for Bound {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
-}
-
-impl Ord for Bound {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        self.0.total_cmp(&other.0)
-    }
 }
 
 /// ρ from `config` to `q` if it is below `limit`, summed only while it can be.

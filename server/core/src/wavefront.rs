@@ -11,6 +11,7 @@
 //! an optimistic guide, as a search heuristic must be. Movable objects are not in it; they move.
 
 use crate::constraints::Constraints;
+use crate::ordered::Ordered;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
@@ -72,8 +73,9 @@ impl Wavefront {
         let diagonal = straight * std::f32::consts::SQRT_2;
         let mut open = BinaryHeap::new();
         self.distance[seed] = 0.0;
-        open.push(Reverse((Dist(0.0), seed)));
-        while let Some(Reverse((Dist(d), k))) = open.pop() {
+        open.push(Reverse((Ordered(0.0), seed)));
+        while let Some(Reverse((Ordered(d), k))) = open.pop() {
+            let d = d as f32;
             if d > self.distance[k] {
                 continue;
             }
@@ -95,7 +97,7 @@ impl Wavefront {
                 };
                 if free[n] && d + step < self.distance[n] {
                     self.distance[n] = d + step;
-                    open.push(Reverse((Dist(d + step), n)));
+                    open.push(Reverse((Ordered(f64::from(d + step)), n)));
                 }
             }
         }
@@ -144,24 +146,6 @@ const NEIGHBOURS: [(isize, isize); 8] = [
     (-1, 1),
     (-1, -1),
 ];
-
-/// A distance ordered totally, for the heap.
-#[derive(Clone, Copy, PartialEq)]
-struct Dist(f32);
-
-impl Eq for Dist {}
-
-impl PartialOrd for Dist {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
-}
-
-impl Ord for Dist {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        self.0.total_cmp(&other.0)
-    }
-}
 
 #[cfg(test)]
 mod tests {

@@ -51,7 +51,11 @@ impl Search<'_> {
                     to: s.problem.predict(push.config, action),
                 })
             };
-            match self.greedy_step(at, 0..self.problem.objects(), rate) {
+            // Only the steepest pairs' objects are rated: the others would all be passed over.
+            let mut objects: Vec<usize> = steepest.iter().map(|&(i, _)| i).collect();
+            objects.sort_unstable();
+            objects.dedup();
+            match self.greedy_step(at, objects, rate) {
                 Some(next) => at = next,
                 None => break,
             }

@@ -181,36 +181,20 @@ mod tests {
             table: table(),
             objects: vec![boxed("a", 0.5, 0.5, 0.0)],
         };
-        let mut w = World::new(
-            scene.clone(),
-            WorldSettings::default(),
-            &StepBound::UNBOUNDED,
-        )
-        .unwrap();
-        let d = w
-            .apply_primitive("a", Primitive::PushNegY, None, &StepBound::UNBOUNDED)
-            .unwrap()
-            .displacement
-            .unwrap();
+        // Each primitive on a fresh world.
+        let push = |primitive: Primitive| {
+            let settings = WorldSettings::default();
+            let mut w = World::new(scene.clone(), settings, &StepBound::UNBOUNDED).unwrap();
+            w.apply_primitive("a", primitive, None, &StepBound::UNBOUNDED)
+                .unwrap()
+                .displacement
+                .unwrap()
+        };
+        let d = push(Primitive::PushNegY);
         assert!(d.dy < -0.03 && d.dx.abs() < 0.005, "{d:?}");
-        let mut w = World::new(
-            scene.clone(),
-            WorldSettings::default(),
-            &StepBound::UNBOUNDED,
-        )
-        .unwrap();
-        let d = w
-            .apply_primitive("a", Primitive::RotPos, None, &StepBound::UNBOUNDED)
-            .unwrap()
-            .displacement
-            .unwrap();
+        let d = push(Primitive::RotPos);
         assert!(d.dtheta > 0.1, "rot+ {d:?}");
-        let mut w = World::new(scene, WorldSettings::default(), &StepBound::UNBOUNDED).unwrap();
-        let d = w
-            .apply_primitive("a", Primitive::RotNeg, None, &StepBound::UNBOUNDED)
-            .unwrap()
-            .displacement
-            .unwrap();
+        let d = push(Primitive::RotNeg);
         assert!(d.dtheta < -0.1, "rot- {d:?}");
     }
 
