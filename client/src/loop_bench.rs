@@ -192,7 +192,7 @@ pub async fn loop_once(
     let _ = std::fs::remove_file(&log);
     let _ = std::fs::remove_dir(&dir);
     let mut settings = run.clone();
-    settings.plan.seed = seed;
+    settings.query.seed = seed;
     settings.sim = v1::SimSettings {
         seed: seed.wrapping_mul(7919).wrapping_add(2),
         ..noise

@@ -1,5 +1,5 @@
 //! Plans as the planner is asked for them and as `taskspace plan` writes them: what to ask
-//! ([`PlanSettings`], turned into a request by [`request`]) and PLAN.json ([`PlanFile`], from a
+//! ([`QuerySettings`], turned into a request by [`request`]) and PLAN.json ([`PlanFile`], from a
 //! finished stream). How the request reaches a planner — the connection, TLS, the token,
 //! retries — is `transport`'s; reading the stream to its end with failover is `stream`'s.
 
@@ -20,7 +20,7 @@ pub use crate::transport::{ClientSecurity, Conn, channel, connect, connect_bridg
 /// What to ask the planner: the budgets, seed and options of one plan query (the request's
 /// `PlannerOptions`).
 #[derive(Clone, Debug, Default)]
-pub struct PlanSettings {
+pub struct QuerySettings {
     /// Time budget, ms (0: the server's default).
     pub budget_ms: u64,
     /// Node cap (0: the server's default).
@@ -129,7 +129,7 @@ pub fn request(
     s: &Scenario,
     models: Vec<v1::ActionModel>,
     poses: Option<&BTreeMap<String, Pose>>,
-    settings: &PlanSettings,
+    settings: &QuerySettings,
 ) -> v1::PlanRequest {
     s.plan_request(
         models,

@@ -3,7 +3,7 @@
 //! closes, and how often the portfolio did at least as well. Runs against `--planner` (e.g.
 //! `dns:///tasks.planner:50051` on a stack) or, without it, K planners started in-process.
 
-use crate::plan::{self, PlanSettings};
+use crate::plan::{self, QuerySettings};
 use crate::portfolio::stream_best;
 use crate::scenario::{Reference, Scenario};
 use crate::stream::Streamed;
@@ -80,7 +80,7 @@ async fn bench_one(
     let gap = |cost: f64| (reference.c_init - cost) / (reference.c_init - reference.c_opt);
     let (mut single, mut portfolio, mut better) = (Vec::new(), Vec::new(), 0);
     for seed in 1..=bench.seeds {
-        let settings = PlanSettings {
+        let settings = QuerySettings {
             budget_ms: bench.budget_ms,
             seed: seed * 1000,
             workers: 1,

@@ -4,7 +4,7 @@
 
 use super::connect_bridge;
 use crate::cli::BenchCommand;
-use crate::plan::PlanSettings;
+use crate::plan::QuerySettings;
 use crate::run::{RunSettings, Services};
 use crate::scenario::{self, Reference};
 use crate::transport::{self, ClientSecurity};
@@ -45,9 +45,9 @@ pub async fn exec(args: BenchCommand) -> anyhow::Result<()> {
     if closed_loop {
         let defaults = RunSettings::default();
         let settings = stopping.apply(RunSettings {
-            plan: PlanSettings {
+            query: QuerySettings {
                 clearance: Some(clearance),
-                ..defaults.plan.clone()
+                ..defaults.query.clone()
             },
             feedback_clearance,
             sight: observe,

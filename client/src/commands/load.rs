@@ -4,7 +4,7 @@
 //! plans, and with `--server-pid` a local server's peak memory.
 
 use crate::cli::LoadCommand;
-use crate::plan::{self, PlanSettings};
+use crate::plan::{self, QuerySettings};
 use crate::scenario::Scenario;
 use crate::stream::stream_finished;
 use crate::transport::{self, ClientSecurity, Replicas, SystemResolver};
@@ -30,7 +30,7 @@ enum Outcome {
 /// Runs the load and prints its figures; exit status 1 if any plan failed.
 pub async fn exec(args: LoadCommand, security: &ClientSecurity) -> anyhow::Result<ExitCode> {
     let s = Scenario::load(&args.scenario)?;
-    let settings = PlanSettings {
+    let settings = QuerySettings {
         budget_ms: args.budget_ms,
         ..Default::default()
     };

@@ -3,7 +3,7 @@
 
 use super::{connect_planner, start_planner, url_or_start};
 use crate::cli::PlanCommand;
-use crate::plan::{self, PlanSettings};
+use crate::plan::{self, QuerySettings};
 use crate::transport::ClientSecurity;
 use crate::{output, portfolio, progress, scenario};
 use anyhow::Context;
@@ -28,7 +28,7 @@ pub async fn exec(args: PlanCommand, security: &ClientSecurity) -> anyhow::Resul
     let s = scenario::Scenario::load(&scenario)?;
     let models = plan::models_for(&s, models.as_deref())?;
     output::check_file(&out, false)?;
-    let settings = PlanSettings {
+    let settings = QuerySettings {
         budget_ms,
         max_nodes,
         seed,

@@ -5,7 +5,7 @@
 use super::learn::{SavedModels, learn_and_save};
 use super::{connect_bridge, connect_planner, start_planner, url_or_start};
 use crate::cli::RunCommand;
-use crate::plan::PlanSettings;
+use crate::plan::QuerySettings;
 use crate::run::{self, RunSettings, Services};
 use crate::scenario::{ModelsFile, Scenario};
 use crate::transport::ClientSecurity;
@@ -53,12 +53,12 @@ pub async fn exec(args: RunCommand, security: &ClientSecurity) -> anyhow::Result
         }
     };
     let settings = stopping.apply(RunSettings {
-        plan: PlanSettings {
+        query: QuerySettings {
             budget_ms,
             seed,
             clearance: Some(clearance),
             portfolio,
-            ..RunSettings::default().plan
+            ..RunSettings::default().query
         },
         push_budget,
         drift_position: drift,

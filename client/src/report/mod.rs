@@ -519,7 +519,7 @@ mod tests {
             ])
         };
         let step = |xa: f64, cost: f64, replan: bool| StepRecord {
-            plan: 0,
+            from_plan: 0,
             object: "a".into(),
             primitive: "push-x".into(),
             fraction: 1.0,

@@ -414,13 +414,13 @@ fn spec(p: &Pose) -> Pose {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plan::{PlanSettings, request};
+    use crate::plan::{QuerySettings, request};
 
     fn judge_of(name: &str, min_fraction: Option<f64>) -> (Judge, BTreeMap<String, Pose>) {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join(format!("../scenarios/{name}.json"));
         let s = Scenario::load(&path).unwrap();
-        let settings = PlanSettings {
+        let settings = QuerySettings {
             min_fraction,
             ..Default::default()
         };
@@ -497,7 +497,7 @@ mod tests {
         // drifted off — breaks their clearance, but not the feedback's.
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/clean.json");
         let s = Scenario::load(&path).unwrap();
-        let settings = PlanSettings {
+        let settings = QuerySettings {
             clearance: Some(crate::run::EXECUTION_CLEARANCE),
             ..Default::default()
         };
@@ -556,7 +556,7 @@ mod tests {
         models.retain(|k, _| k == "eraser");
         let s: Scenario = serde_json::from_value(v).unwrap();
         let judge = |min_fraction| {
-            let settings = PlanSettings {
+            let settings = QuerySettings {
                 min_fraction,
                 ..Default::default()
             };

@@ -31,7 +31,7 @@ pub mod proposal;
 pub mod record;
 pub mod stop;
 
-use crate::plan::PlanSettings;
+use crate::plan::QuerySettings;
 use crate::scenario::{ModelsFile, Scenario};
 use crate::transport::Conn as Channel;
 use taskspace_proto::v1;
@@ -74,8 +74,9 @@ pub const DEFAULT_PUSH_DISTANCE: f64 = 0.05;
 /// How the loop runs.
 #[derive(Clone, Debug)]
 pub struct RunSettings {
-    /// Planning settings of the first plan (its budget, stall window, seed, clearance).
-    pub plan: PlanSettings,
+    /// The first plan query (its budget, stall window, seed, clearance); replans derive theirs
+    /// from it.
+    pub query: QuerySettings,
     /// Budget of each repair, ms: a repair that reaches the kept target returns at once.
     pub repair_budget_ms: u64,
     /// Stall window of each repair, ms (`None`: none, e.g. for node-capped runs).
@@ -169,7 +170,7 @@ pub struct RunSettings {
 impl Default for RunSettings {
     fn default() -> Self {
         RunSettings {
-            plan: PlanSettings {
+            query: QuerySettings {
                 budget_ms: 2000,
                 stall_ms: Some(150),
                 clearance: Some(EXECUTION_CLEARANCE),

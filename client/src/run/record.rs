@@ -8,8 +8,9 @@ use std::collections::BTreeMap;
 /// One executed push.
 #[derive(Clone, Debug, Serialize)]
 pub struct StepRecord {
-    /// Which plan it came from (0: the first).
-    pub plan: usize,
+    /// Which plan it came from (0: the first), `plan` in run.json.
+    #[serde(rename = "plan")]
+    pub from_plan: usize,
     /// The object pushed.
     pub object: String,
     /// The primitive's name.

@@ -72,7 +72,11 @@ fn object_from(o: SceneObject<'_>) -> std::result::Result<phys::ObjectSpec, Fiel
         movable,
         physics,
     } = o;
-    let (mass, friction, brightness) = physics_from(&path, physics, movable)?;
+    let Material {
+        mass,
+        friction,
+        brightness,
+    } = physics_from(&path, physics, movable)?;
     Ok(phys::ObjectSpec {
         id: id.to_owned(),
         class: class.to_owned(),
@@ -86,24 +90,33 @@ fn object_from(o: SceneObject<'_>) -> std::result::Result<phys::ObjectSpec, Fiel
     })
 }
 
-/// An object's mass (positive and bounded when it moves), friction and top face's grey, or
-/// the defaults.
+/// What an object's `physics` gives the simulator.
+struct Material {
+    /// kg: positive and bounded when the object moves.
+    mass: f64,
+    /// Coulomb friction coefficient with the table.
+    friction: f64,
+    /// The top face's grey for the camera (`None`: the renderer's own).
+    brightness: Option<f64>,
+}
+
+/// An object's [`Material`] from its `physics`, or the defaults.
 fn physics_from(
     path: &str,
     physics: Option<&v1::Physics>,
     movable: bool,
-) -> std::result::Result<(f64, f64, Option<f64>), FieldError> {
+) -> std::result::Result<Material, FieldError> {
     let Some(v1::Physics {
         mass,
         friction,
         brightness,
     }) = physics
     else {
-        return Ok((
-            phys::scene::DEFAULT_MASS,
-            phys::scene::DEFAULT_FRICTION,
-            None,
-        ));
+        return Ok(Material {
+            mass: phys::scene::DEFAULT_MASS,
+            friction: phys::scene::DEFAULT_FRICTION,
+            brightness: None,
+        });
     };
     let mass = if movable {
         within(
@@ -128,7 +141,11 @@ fn physics_from(
             )
         })
         .transpose()?;
-    Ok((mass, friction, brightness))
+    Ok(Material {
+        mass,
+        friction,
+        brightness,
+    })
 }
 
 #[cfg(test)]

@@ -58,7 +58,7 @@ impl Episode<'_> {
             };
         }
         self.log.steps.push(StepRecord {
-            plan: self.course.record,
+            from_plan: self.course.record,
             object: step.object.clone(),
             primitive: step.primitive.name().to_string(),
             fraction: step.fraction,

@@ -194,7 +194,7 @@ impl<'a> Episode<'a> {
             scenario,
             wire_models.clone(),
             None,
-            &settings.plan,
+            &settings.query,
         ))?;
         judge.set_clearance(settings.feedback_clearance);
         let created = services

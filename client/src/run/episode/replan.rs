@@ -81,7 +81,7 @@ impl Episode<'_> {
             ));
         }
         let t = Instant::now();
-        let members = self.settings.plan.portfolio;
+        let members = self.settings.query.portfolio;
         let streamed = stream_best(&mut self.services.planner, request, members, None).await?;
         let finished = Proposal::try_from(streamed.finished)?;
         self.log.plan_seconds += t.elapsed().as_secs_f64();
@@ -145,7 +145,7 @@ impl Episode<'_> {
     fn shallow(&mut self, plan: &Proposal) -> bool {
         let now = self.observed_cost();
         let budget = Duration::from_millis(KNOWN_MINIMUM_MS);
-        let seed = self.settings.plan.seed;
+        let seed = self.settings.query.seed;
         let (judge, observed) = (&self.judge, &self.world.observed);
         let known = *self
             .start
@@ -167,15 +167,15 @@ impl Episode<'_> {
     /// the short repair budget unless escalated.
     fn request(&self, why: Why) -> v1::PlanRequest {
         let s = self.settings;
-        let mut query = s.plan.clone();
-        query.seed = s.plan.seed.wrapping_add(self.log.plans.len() as u64);
+        let mut query = s.query.clone();
+        query.seed = s.query.seed.wrapping_add(self.log.plans.len() as u64);
         let repair = !matches!(why, Why::First | Why::Deepened);
         if why == Why::Deepened {
             query.budget_ms = s.deep_budget_ms;
             query.stall_ms = s.deep_stall_ms;
         }
         if why == Why::Roomier {
-            query.clearance = s.plan.clearance.map(|c| c * s.roomier);
+            query.clearance = s.query.clearance.map(|c| c * s.roomier);
         }
         if repair {
             if why != Why::Escalated {

@@ -13,7 +13,6 @@ use crate::termination::{Progress, StopReason, Termination};
 use crate::tolerance::{COST_EPS, GAIN_EPS};
 use crate::tree::{Action, Tree};
 use rand::{Rng, RngCore};
-use std::f64::consts::PI;
 use std::time::Instant;
 
 /// Basin-hopping restarts, per object, before the first connect ([`restart::basin_hop`]).
@@ -34,6 +33,16 @@ const GD_BACKOFF: usize = 32;
 /// extraction shortcuts the plan, whose work grows as the square of its pushes, so a deeper best
 /// node waits longer: [`Search::extract_interval`].
 const EXTRACT_EVERY: usize = 64;
+
+/// Which DIRECTGD round: the one that opens the search, or a later one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Round {
+    /// The first: the opening pushes ([`Search::open_round`]), then a descent from the root —
+    /// basin hopped for a first plan — toward the minimum the tree then connects to.
+    Opening,
+    /// Every later one: a descent from the best node, a random node or a perturbed minimum.
+    Later,
+}
 
 /// The state of one tree search.
 pub(crate) struct Search<'a> {
@@ -116,21 +125,30 @@ impl<'a> Search<'a> {
     /// Grows the tree until the termination condition holds; returns why it stopped and the
     /// best plan (shortcut if enabled).
     pub(crate) fn run(&mut self) -> (StopReason, Plan) {
+        if !self.should_stop() {
+            self.iterate(Round::Opening);
+        }
         while !self.should_stop() {
-            if self.options.gradient_descent && self.iterations >= self.next_gd {
-                self.paced_gd_round();
-            }
-            if self.should_stop() {
-                break;
-            }
-            self.extend();
-            self.iterations += 1;
-            self.maybe_progress();
+            self.iterate(Round::Later);
         }
         self.refresh_kept();
         self.last_emit = None;
         self.maybe_emit();
         (self.stop.unwrap_or(StopReason::Budget), self.kept.clone())
+    }
+
+    /// One iteration: a DIRECTGD round when one is due (always in the opening), then one RRT
+    /// extension unless the termination holds by then.
+    fn iterate(&mut self, round: Round) {
+        if self.options.gradient_descent && self.iterations >= self.next_gd {
+            self.paced_gd_round(round);
+        }
+        if self.should_stop() {
+            return;
+        }
+        self.extend();
+        self.iterations += 1;
+        self.maybe_progress();
     }
 
     /// Extracts and shortcuts the best node's plan if the best changed, keeping the cheapest
@@ -211,9 +229,9 @@ impl<'a> Search<'a> {
     /// A DIRECTGD round, and when the next is due: the options' period after a round that
     /// lowered the best node or found a better minimum, else twice the last, up to
     /// [`GD_BACKOFF`] periods.
-    fn paced_gd_round(&mut self) {
+    fn paced_gd_round(&mut self, round: Round) {
         let (best, minimum) = (self.tree.node(self.best).cost, self.gd_target_cost);
-        self.gd_round();
+        self.gd_round(round);
         let helped = self.tree.node(self.best).cost < best - GAIN_EPS
             || self.gd_target_cost < minimum - GAIN_EPS;
         let period = self.options.gd_period.max(1);
@@ -230,11 +248,11 @@ impl<'a> Search<'a> {
     /// best minimum as the target. When the target beats the tree's best, connect toward it —
     /// from the best node when the target is new, else now and then from a random node — and
     /// finish with cost-lowering pushes.
-    fn gd_round(&mut self) {
-        if self.iterations == 0 {
+    fn gd_round(&mut self, round: Round) {
+        if round == Round::Opening {
             self.open_round();
         }
-        let leaf = self.gd_leaf();
+        let leaf = self.gd_leaf(round);
         let restart =
             self.gd_target.is_some() && self.rng.random_bool(self.options.restart_probability);
         let seed = match &self.gd_target {
@@ -248,7 +266,7 @@ impl<'a> Search<'a> {
         let mut found = direct_gd::descend(self.problem, &seed, &self.options.descent, &|| {
             termination.out_of_time()
         });
-        if self.iterations == 0 && self.problem.kept_target.is_none() {
+        if round == Round::Opening && self.problem.kept_target.is_none() {
             // A repair has its target; a first plan looks for a better minimum than the
             // nearest before it connects.
             if std::env::var_os("TS_DEBUG").is_some() {
@@ -347,10 +365,10 @@ impl<'a> Search<'a> {
         )
     }
 
-    /// The tree node a descent starts from when it does not restart: the root first, then the
-    /// best node or a random one.
-    fn gd_leaf(&mut self) -> usize {
-        if self.iterations == 0 {
+    /// The tree node a descent starts from when it does not restart: the root in the opening,
+    /// then the best node or a random one.
+    fn gd_leaf(&mut self, round: Round) -> usize {
+        if round == Round::Opening {
             0
         } else if self.rng.random_bool(0.5) {
             self.best
@@ -374,25 +392,11 @@ impl<'a> Search<'a> {
     }
 
     /// A configuration drawn uniformly: each object somewhere its bounding disk fits on the
-    /// table, at any orientation.
+    /// table, at any orientation ([`restart::random_pose`] of each in turn).
     pub(crate) fn random_configuration(&mut self) -> Vec<Pose> {
-        let t = self.problem.scene.table;
-        self.problem
-            .scene
-            .objects
-            .iter()
-            .map(|o| {
-                let r = o
-                    .shape
-                    .bounding_radius()
-                    .min((t.x_max - t.x_min) / 2.0)
-                    .min((t.y_max - t.y_min) / 2.0);
-                Pose::new(
-                    self.rng.random_range(t.x_min + r..=t.x_max - r),
-                    self.rng.random_range(t.y_min + r..=t.y_max - r),
-                    self.rng.random_range(-PI..PI),
-                )
-            })
+        let problem = self.problem;
+        (0..problem.objects())
+            .map(|i| restart::random_pose(problem, i, &mut *self.rng))
             .collect()
     }
 
@@ -482,6 +486,7 @@ mod tests {
     use crate::planner::route::tests::problem;
     use crate::{Options, Silent, Stats};
     use rand::SeedableRng;
+    use std::f64::consts::PI;
     use std::sync::Mutex;
 
     /// Every improvement a search reports.
@@ -543,7 +548,7 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
         let mut search = Search::new(&p, &options, &termination, &mut rng, &Silent);
         let (period, cap) = (options.gd_period, options.gd_period * GD_BACKOFF);
-        search.paced_gd_round();
+        search.paced_gd_round(Round::Opening);
         assert_eq!(
             search.gd_every, period,
             "the first round lowers the best node"
@@ -552,7 +557,7 @@ mod tests {
         for _ in 0..40 {
             let before = search.gd_every;
             search.iterations = search.next_gd;
-            search.paced_gd_round();
+            search.paced_gd_round(Round::Later);
             let now = search.gd_every;
             assert!(
                 now == period || now == (2 * before).min(cap),
