@@ -19,6 +19,7 @@ use prometheus_client::registry::{Registry, Unit};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 use taskspace_core::Outcome;
+use taskspace_serving::Activity;
 
 /// Upper bounds of `taskspace_first_plan_seconds`: 1 ms to 10 s, 1-2-5 per decade.
 pub const FIRST_PLAN_BUCKETS: [f64; 13] = [
@@ -51,6 +52,7 @@ pub struct PlannerMetrics {
     refusals: Family<Refusal, Counter>,
     plan_nodes: Counter,
     nodes_per_second: Histogram,
+    activity: Activity,
 }
 
 impl Default for PlannerMetrics {
@@ -69,7 +71,19 @@ impl PlannerMetrics {
             refusals: Family::default(),
             plan_nodes: Counter::default(),
             nodes_per_second: Histogram::new(NODES_PER_SECOND_BUCKETS),
+            activity: Activity::default(),
         }
+    }
+
+    /// The signal raised as streams open and close (and, from the service, as requests
+    /// arrive and jobs start and end).
+    pub fn activity(&self) -> &Activity {
+        &self.activity
+    }
+
+    /// Plan streams open now (`taskspace_active_streams`).
+    pub fn active_streams(&self) -> i64 {
+        self.active_streams.get()
     }
 
     /// Registers every figure in `registry` (under its `taskspace_` prefix).
@@ -118,7 +132,8 @@ impl PlannerMetrics {
     /// A Plan stream opened: counted in `taskspace_active_streams` until the guard drops.
     pub fn stream_opened(&self) -> OpenStream {
         self.active_streams.inc();
-        OpenStream(self.active_streams.clone())
+        self.activity.moved();
+        OpenStream(self.active_streams.clone(), self.activity.clone())
     }
 
     /// The tracker of a Plan call's first plan, from its arrival at `received`.
@@ -130,7 +145,7 @@ impl PlannerMetrics {
         }
     }
 
-    /// A stream's last message handed over: its run since `received`.
+    /// A stream's last message is ready to hand over: its run since `received`.
     pub fn finished(&self, received: Instant) {
         self.plan_duration.observe(received.elapsed().as_secs_f64());
     }
@@ -147,11 +162,12 @@ impl PlannerMetrics {
 
 /// Holds one count of `taskspace_active_streams` while alive.
 #[derive(Debug)]
-pub struct OpenStream(Gauge);
+pub struct OpenStream(Gauge, Activity);
 
 impl Drop for OpenStream {
     fn drop(&mut self) {
         self.0.dec();
+        self.1.moved();
     }
 }
 

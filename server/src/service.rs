@@ -16,6 +16,7 @@ use taskspace_core::{
 use taskspace_proto::plan::{plan_to, reason_to, status_to, term_costs, violations_to};
 use taskspace_proto::v1::planner_server::Planner;
 use taskspace_proto::{ApiError, EvaluateJob, FieldError, PlanJob, v1};
+use taskspace_serving::Activity;
 use taskspace_serving::transport::Arrival;
 use tokio::sync::{Semaphore, mpsc};
 use tokio_stream::Stream;
@@ -29,23 +30,33 @@ pub struct PlannerService {
     jobs: Arc<Semaphore>,
     next_id: Arc<AtomicU64>,
     active: Arc<AtomicUsize>,
+    activity: Activity,
     shutdown: StopFlag,
     metrics: PlannerMetrics,
 }
 
-/// Counts a planning thread as busy while alive.
-struct Busy(Arc<AtomicUsize>);
+/// Counts a planning thread as busy while alive, raising the service's [`Activity`] as it
+/// starts and ends.
+struct Busy {
+    gauge: Arc<AtomicUsize>,
+    activity: Activity,
+}
 
 impl Busy {
-    fn new(gauge: &Arc<AtomicUsize>) -> Self {
+    fn new(gauge: &Arc<AtomicUsize>, activity: &Activity) -> Self {
         gauge.fetch_add(1, Ordering::SeqCst);
-        Busy(gauge.clone())
+        activity.moved();
+        Busy {
+            gauge: gauge.clone(),
+            activity: activity.clone(),
+        }
     }
 }
 
 impl Drop for Busy {
     fn drop(&mut self) {
-        self.0.fetch_sub(1, Ordering::SeqCst);
+        self.gauge.fetch_sub(1, Ordering::SeqCst);
+        self.activity.moved();
     }
 }
 
@@ -53,13 +64,15 @@ impl PlannerService {
     /// A service enforcing `limits`.
     pub fn new(limits: Limits) -> Self {
         let jobs = Arc::new(Semaphore::new(limits.max_jobs.max(1)));
+        let metrics = PlannerMetrics::new();
         PlannerService {
             limits: Arc::new(limits),
             jobs,
             next_id: Arc::new(AtomicU64::new(1)),
             active: Arc::new(AtomicUsize::new(0)),
+            activity: metrics.activity().clone(),
             shutdown: StopFlag::new(),
-            metrics: PlannerMetrics::new(),
+            metrics,
         }
     }
 
@@ -86,9 +99,33 @@ impl PlannerService {
         self.active.load(Ordering::SeqCst)
     }
 
+    /// Planning slots free now, of [`Limits::max_jobs`]: a slot is held from admission until
+    /// the job's final message is in its stream.
+    pub fn free_slots(&self) -> usize {
+        self.jobs.available_permits()
+    }
+
     /// Plan requests this service has received (a counter; each also names its tracing span).
     pub fn plan_requests(&self) -> u64 {
         self.next_id.load(Ordering::Relaxed) - 1
+    }
+
+    /// Returns once `ready` holds of this service, looked at again each time a request
+    /// arrives, a planning job starts or ends, or a stream opens or closes
+    /// ([`active_jobs`](Self::active_jobs), [`free_slots`](Self::free_slots),
+    /// [`plan_requests`](Self::plan_requests), [`PlannerMetrics::active_streams`]): for a caller that must know the service got
+    /// there — a drain, a test — without polling. Bound it with a timeout where the state may
+    /// never come.
+    pub async fn wait_until(&self, ready: impl Fn(&Self) -> bool) {
+        self.activity.until(|| ready(self)).await;
+    }
+
+    /// Takes the next request id, raising the activity a waiter on
+    /// [`plan_requests`](Self::plan_requests) looks at.
+    fn next_request(&self) -> u64 {
+        let id = self.next_id.fetch_add(1, Ordering::Relaxed);
+        self.activity.moved();
+        id
     }
 }
 
@@ -125,7 +162,7 @@ impl Planner for PlannerService {
         &self,
         request: tonic::Request<v1::PlanRequest>,
     ) -> Result<tonic::Response<PlanStream>, tonic::Status> {
-        let id = self.next_id.fetch_add(1, Ordering::Relaxed);
+        let id = self.next_request();
         let received = Instant::now();
         // The figures count from the call's arrival, as its client does.
         let arrived = request
@@ -183,7 +220,7 @@ impl Planner for PlannerService {
             deadline,
             received,
             span: span.clone(),
-            busy: Busy::new(&self.active),
+            busy: Busy::new(&self.active, &self.activity),
             permit,
             first: self.metrics.first_plan(arrived),
             arrived,
@@ -211,7 +248,7 @@ impl Planner for PlannerService {
         async move {
             self.limits.admit_size(msg.scene.as_ref())?;
             let job = EvaluateJob::try_from(&msg).map_err(ApiError::from)?;
-            let id = self.next_id.fetch_add(1, Ordering::Relaxed);
+            let id = self.next_request();
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| evaluate(&job)))
                 .map_err(|panic| internal_panic(id, "evaluating", panic.as_ref()))?
                 .map(tonic::Response::new)
@@ -294,9 +331,11 @@ impl Running {
         if last.is_ok() {
             self.first.sent();
         }
-        self.last_slot.send(last);
+        // Counted before it is handed over, so a client that has seen the end sees it counted.
         self.metrics.finished(self.arrived);
+        self.last_slot.send(last);
         drop(self.permit);
+        self.metrics.activity().moved();
     }
 }
 

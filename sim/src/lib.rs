@@ -88,8 +88,21 @@ pub async fn serve_with_metrics(
     transport: Transport,
     shutdown: impl Future<Output = ()> + Send,
 ) -> Result<(), ServeError> {
-    let max_bytes = limits.max_message_bytes;
     let service = Arc::new(BridgeService::with_limits(limits));
+    serve_service(listener, metrics, service, security, transport, shutdown).await
+}
+
+/// [`serve_with_metrics`] of a service the caller made and keeps, to read its figures or wait
+/// for a state of it ([`BridgeService::wait_until`]).
+pub async fn serve_service(
+    listener: TcpListener,
+    metrics: Option<TcpListener>,
+    service: Arc<BridgeService>,
+    security: Security,
+    transport: Transport,
+    shutdown: impl Future<Output = ()> + Send,
+) -> Result<(), ServeError> {
+    let max_bytes = service.limits().max_message_bytes;
     let stop_pushes = service.shutdown_flag();
     let mut serving = Serving::new(security, transport).metrics_at(metrics);
     crate::metrics::register(&service, serving.registry_mut());

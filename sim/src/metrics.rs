@@ -18,7 +18,9 @@ use prometheus_client::metrics::counter::{ConstCounter, Counter};
 use prometheus_client::metrics::family::Family;
 use prometheus_client::metrics::gauge::ConstGauge;
 use prometheus_client::registry::Registry;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Weak};
+use taskspace_serving::Activity;
 
 /// The labels of `taskspace_pushes_total`.
 #[derive(Clone, Debug, Hash, PartialEq, Eq, EncodeLabelSet)]
@@ -27,10 +29,14 @@ struct PushLabels {
     outcome: &'static str,
 }
 
-/// The push figures of one service (clones share them).
+/// The push figures of one service (clones share them): the outcomes it exports, and the
+/// pushes under way and answered, which raise its [`Activity`] as they move.
 #[derive(Clone, Debug, Default)]
 pub struct BridgeMetrics {
     pushes: Family<PushLabels, Counter>,
+    running: Arc<AtomicUsize>,
+    answered: Arc<AtomicU64>,
+    activity: Activity,
 }
 
 /// How a push call ended, as `taskspace_pushes_total` labels it.
@@ -53,13 +59,31 @@ impl BridgeMetrics {
     /// A push call started: counted when [`Push::ended`] says how, `cancelled` if dropped
     /// first (its client went away).
     pub fn push(&self) -> Push {
-        Push(Some(self.pushes.clone()))
+        self.running.fetch_add(1, Ordering::SeqCst);
+        self.activity.moved();
+        Push(Some(self.clone()))
+    }
+
+    /// Push calls under way: arrived and not yet answered.
+    pub fn pushes_running(&self) -> usize {
+        self.running.load(Ordering::SeqCst)
+    }
+
+    /// Push calls answered so far, however they ended.
+    pub fn pushes_answered(&self) -> u64 {
+        self.answered.load(Ordering::SeqCst)
+    }
+
+    /// The signal raised each time a push starts or is answered (and, from the service, each
+    /// time worlds expire).
+    pub fn activity(&self) -> &Activity {
+        &self.activity
     }
 }
 
 /// One push call not yet counted.
 #[derive(Debug)]
-pub struct Push(Option<Family<PushLabels, Counter>>);
+pub struct Push(Option<BridgeMetrics>);
 
 impl Push {
     /// The call answered `result`.
@@ -71,8 +95,11 @@ impl Push {
     }
 
     fn add(&mut self, outcome: &'static str) {
-        if let Some(pushes) = self.0.take() {
-            pushes.get_or_create(&PushLabels { outcome }).inc();
+        if let Some(m) = self.0.take() {
+            m.pushes.get_or_create(&PushLabels { outcome }).inc();
+            m.answered.fetch_add(1, Ordering::SeqCst);
+            m.running.fetch_sub(1, Ordering::SeqCst);
+            m.activity.moved();
         }
     }
 }

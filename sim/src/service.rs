@@ -203,6 +203,11 @@ impl BridgeService {
         }
     }
 
+    /// The limits this service enforces.
+    pub fn limits(&self) -> &SimLimits {
+        &self.limits
+    }
+
     /// The push figures this service keeps (registered by `serve_with_metrics`).
     pub fn metrics(&self) -> &BridgeMetrics {
         &self.metrics
@@ -225,8 +230,17 @@ impl BridgeService {
         let n = self.worlds.sweep();
         if n > 0 {
             info!(expired = n, "idle worlds removed");
+            self.metrics.activity().moved();
         }
         n
+    }
+
+    /// Returns once `ready` holds of this service, looked at again each time a push starts
+    /// or is answered and each time the sweep expires worlds ([`BridgeMetrics::pushes_running`],
+    /// [`world_tally`](Self::world_tally)): for a caller that must know the bridge got there
+    /// without polling. Bound it with a timeout where the state may never come.
+    pub async fn wait_until(&self, ready: impl Fn(&Self) -> bool) {
+        self.metrics.activity().until(|| ready(self)).await;
     }
 
     /// Stops every running push at its next step (they answer UNAVAILABLE) and every later
