@@ -123,17 +123,41 @@ pub async fn start_sim_with(
     .await
 }
 
+/// Starts `service` (keep a clone of the `Arc` to read its figures or wait on them) as a sim
+/// bridge on 127.0.0.1:0, plaintext, no token.
+pub async fn start_sim_service(service: std::sync::Arc<taskspace_sim::BridgeService>) -> Server {
+    spawn_server(false, |l, stop| {
+        taskspace_sim::serve_service(
+            l,
+            None,
+            service,
+            Default::default(),
+            Default::default(),
+            stop,
+        )
+    })
+    .await
+}
+
+/// `f`, which must finish within `secs`: a guard against a hang (the state waited for never
+/// came), not a measure of speed — the bound is many times what the wait takes.
+pub async fn within<T>(secs: u64, what: &str, f: impl Future<Output = T>) -> T {
+    tokio::time::timeout(std::time::Duration::from_secs(secs), f)
+        .await
+        .unwrap_or_else(|_| panic!("{what}: not within {secs} s"))
+}
+
 /// Closed-loop settings capped by nodes rather than time — the same seeds give the same run on
 /// any machine — with a 150-push budget and the bridge settings `sim`; straighten and escalate
 /// as by default, for each test to set.
 pub fn node_capped_run(sim: v1::SimSettings) -> taskspace_client::run::RunSettings {
     use taskspace_client::run::RunSettings;
     RunSettings {
-        plan: taskspace_client::plan::PlanSettings {
+        query: taskspace_client::plan::QuerySettings {
             budget_ms: 20_000,
             max_nodes: 1500,
             stall_ms: None,
-            ..RunSettings::default().plan
+            ..RunSettings::default().query
         },
         repair_budget_ms: 20_000,
         repair_stall_ms: None,

@@ -1,58 +1,86 @@
 //! Faults: the bridge restarting mid-learn (the client recreates its worlds with backoff and
 //! loses no sample), and the planner going away mid-plan (the client retries the request).
 
+use crate::proxy::proxy;
 use std::net::SocketAddr;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::time::{Duration, Instant};
 use taskspace_client::learn::{self, LearnSettings, stopping::StoppingRule};
 use taskspace_client::plan::{connect, connect_bridge, stream_plan};
 use taskspace_proto::v1;
-use taskspace_tests::{plan_request, scenario, start_planner};
-use tokio::net::{TcpListener, TcpStream};
-use tokio::sync::{oneshot, watch};
+use taskspace_server::{PlannerService, Security};
+use taskspace_sim::BridgeService;
+use taskspace_tests::{plan_request, scenario, start_planner_with, within};
+use tokio::net::{TcpListener, TcpSocket};
+use tokio::sync::oneshot;
 use tokio::task::JoinHandle;
-
-mod replicas;
 
 /// A sim on a fixed address that can be stopped and started again on the same port.
 struct Sim {
+    service: Arc<BridgeService>,
     stop: oneshot::Sender<()>,
     task: JoinHandle<()>,
 }
 
-async fn start_sim_on(addr: SocketAddr) -> Sim {
-    let started = Instant::now();
-    let listener = loop {
-        match TcpListener::bind(addr).await {
-            Ok(l) => break l,
-            Err(e) if started.elapsed() < Duration::from_secs(10) => {
-                eprintln!("rebinding {addr}: {e}");
-                tokio::time::sleep(Duration::from_millis(50)).await;
-            }
-            Err(e) => panic!("cannot bind {addr} again: {e}"),
-        }
-    };
+/// A listener on `addr`, which may be a port a stopped server just left (its connections in
+/// TIME_WAIT): SO_REUSEADDR lets it be bound again at once.
+fn listen_on(addr: SocketAddr) -> TcpListener {
+    let socket = TcpSocket::new_v4().unwrap();
+    socket.set_reuseaddr(true).unwrap();
+    socket
+        .bind(addr)
+        .unwrap_or_else(|e| panic!("cannot bind {addr} again: {e}"));
+    socket.listen(64).unwrap()
+}
+
+fn start_sim_on(addr: SocketAddr) -> Sim {
+    let listener = listen_on(addr);
+    let service = Arc::new(BridgeService::new(taskspace_sim::DEFAULT_MAX_WORLDS));
     let (stop, rx) = oneshot::channel::<()>();
+    let serving = service.clone();
     let task = tokio::spawn(async move {
-        taskspace_sim::serve(listener, taskspace_sim::DEFAULT_MAX_WORLDS, async {
+        let stopped = async {
             let _ = rx.await;
-        })
+        };
+        taskspace_sim::serve_service(
+            listener,
+            None,
+            serving,
+            Default::default(),
+            Default::default(),
+            stopped,
+        )
         .await
         .expect("sim serves");
     });
-    Sim { stop, task }
+    Sim {
+        service,
+        stop,
+        task,
+    }
 }
 
 impl Sim {
     /// Stops the server (its worlds are gone) and waits until its port is free.
     async fn stop(self) {
         let _ = self.stop.send(());
-        tokio::time::timeout(Duration::from_secs(20), self.task)
+        within(20, "the sim stops", self.task)
             .await
-            .expect("the sim stops within 20 s")
             .expect("the sim task ends cleanly");
     }
+}
+
+/// The bridge is down on `addr` until a client has tried it: a listener that drops the
+/// connection it accepts, as a restarting host's port would refuse it.
+async fn down_until_tried(addr: SocketAddr) {
+    let refusing = listen_on(addr);
+    let (tried, _) = within(
+        60,
+        "the client tries the bridge while it is down",
+        refusing.accept(),
+    )
+    .await
+    .expect("accept");
+    drop(tried);
 }
 
 /// The samples in a learn log (its lines but the header).
@@ -69,7 +97,7 @@ async fn learn_survives_the_bridge_restarting_and_loses_no_sample() {
         .unwrap()
         .local_addr()
         .unwrap();
-    let sim = start_sim_on(addr).await;
+    let sim = start_sim_on(addr);
     let url = format!("http://{addr}");
     let mut bridge = connect_bridge(&url, &Default::default()).await.unwrap();
     let dir = std::env::temp_dir().join(format!("taskspace-faults-{}", std::process::id()));
@@ -90,29 +118,26 @@ async fn learn_survives_the_bridge_restarting_and_loses_no_sample() {
         tokio::spawn(
             async move { learn::learn(&mut bridge, &s, &settings, &task_log, None).await },
         );
-    // Let it log some samples, then restart the bridge under it.
-    let t = Instant::now();
-    while lines(&log) < 8 {
-        assert!(
-            t.elapsed() < Duration::from_secs(120),
-            "learn makes progress"
-        );
-        assert!(!learning.is_finished(), "learn ended before the restart");
-        tokio::time::sleep(Duration::from_millis(5)).await;
-    }
+    // Once the bridge has answered eight pushes (of 54 at least), restart it under the learn.
+    let service = sim.service.clone();
+    within(
+        120,
+        "learn makes progress",
+        service.wait_until(|b| b.metrics().pushes_answered() >= 8),
+    )
+    .await;
+    assert!(!learning.is_finished(), "learn ended before the restart");
     sim.stop().await;
     let at_restart = lines(&log);
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    let down_for = Duration::from_millis(300);
-    let sim = start_sim_on(addr).await;
-    let learned = tokio::time::timeout(Duration::from_secs(240), learning)
+    down_until_tried(addr).await;
+    let sim = start_sim_on(addr);
+    let learned = within(240, "learn finishes", learning)
         .await
-        .expect("learn finishes")
         .unwrap()
         .expect("learn survives the restart");
     let total = lines(&log);
     println!(
-        "bridge down for {down_for:?} after {at_restart} samples; learn recreated its world {} times; {} samples in all",
+        "bridge down after {at_restart} samples until the client tried it; learn recreated its world {} times; {} samples in all",
         learned.reconnects, total
     );
     assert!(learned.reconnects >= 1, "the restart was noticed");
@@ -139,56 +164,10 @@ async fn learn_survives_the_bridge_restarting_and_loses_no_sample() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// A TCP proxy in front of a server whose connections can all be cut at once, with new ones
-/// refused for a while: to the client, the server crashed and came back.
-struct Proxy {
-    url: String,
-    cut: watch::Sender<u64>,
-    down: Arc<AtomicBool>,
-    accepted: Arc<AtomicUsize>,
-}
-
-async fn proxy(target: String) -> Proxy {
-    let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let url = format!("http://{}", listener.local_addr().unwrap());
-    let (cut, cuts) = watch::channel(0u64);
-    let down = Arc::new(AtomicBool::new(false));
-    let accepted = Arc::new(AtomicUsize::new(0));
-    let (d, a) = (down.clone(), accepted.clone());
-    tokio::spawn(async move {
-        loop {
-            let Ok((mut inbound, _)) = listener.accept().await else {
-                return;
-            };
-            if d.load(Ordering::SeqCst) {
-                continue; // dropped: refused while "down"
-            }
-            a.fetch_add(1, Ordering::SeqCst);
-            let mut cuts = cuts.clone();
-            cuts.borrow_and_update(); // only cuts after this connection opened count
-            let target = target.clone();
-            tokio::spawn(async move {
-                let Ok(mut outbound) = TcpStream::connect(&target).await else {
-                    return;
-                };
-                tokio::select! {
-                    _ = tokio::io::copy_bidirectional(&mut inbound, &mut outbound) => {}
-                    _ = cuts.changed() => {}
-                }
-            });
-        }
-    });
-    Proxy {
-        url,
-        cut,
-        down,
-        accepted,
-    }
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_plan_is_retried_when_the_planner_goes_away_mid_stream() {
-    let planner = start_planner(Default::default()).await;
+    let service = PlannerService::new(Default::default());
+    let planner = start_planner_with(service.clone(), Security::default()).await;
     let p = proxy(planner.url.trim_start_matches("http://").to_string()).await;
     let mut client = connect(&p.url).await.unwrap();
     let request = plan_request(
@@ -198,35 +177,40 @@ async fn a_plan_is_retried_when_the_planner_goes_away_mid_stream() {
             ..Default::default()
         },
     );
-    let started = Instant::now();
+    let started = std::time::Instant::now();
     let planning =
         tokio::spawn(async move { stream_plan(&mut client, "clean30", request, None).await });
-    tokio::time::sleep(Duration::from_millis(400)).await;
+    // Once the planner is at work and has answered, it goes away until the client tries again.
+    within(
+        60,
+        "the plan starts",
+        service.wait_until(|s| s.active_jobs() == 1),
+    )
+    .await;
+    p.until("the planner answers", |t| t.answered >= 1).await;
     assert!(
         !planning.is_finished(),
         "still planning when the planner goes away"
     );
-    p.down.store(true, Ordering::SeqCst);
-    p.cut.send_modify(|g| *g += 1);
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    p.down.store(false, Ordering::SeqCst);
-    let file = tokio::time::timeout(Duration::from_secs(60), planning)
+    p.crash();
+    p.until("the client tries again while it is down", |t| {
+        t.refused >= 1
+    })
+    .await;
+    p.come_back();
+    let file = within(60, "the retried plan finishes", planning)
         .await
-        .expect("the retried plan finishes")
         .unwrap()
         .expect("the client retried after the planner went away");
     println!(
-        "planner cut 400 ms into a 1.5 s plan, down 300 ms; plan {} ({}) after {:?}, {} connections",
+        "planner cut once it answered a 1.5 s plan, down until the client tried again; plan {} ({}) after {:?}, {} connections",
         file.status,
         file.reason,
         started.elapsed(),
-        p.accepted.load(Ordering::SeqCst)
+        p.tally().accepted
     );
     assert_eq!(file.status, "APPROXIMATE_SOLUTION");
-    assert!(
-        p.accepted.load(Ordering::SeqCst) >= 2,
-        "the client reconnected"
-    );
+    assert!(p.tally().accepted >= 2, "the client reconnected");
     // The retried plan is a whole new one: it ran to its budget, not to the cut.
     assert_eq!(file.reason, "BUDGET", "the plan started over");
 }

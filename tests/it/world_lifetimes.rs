@@ -6,10 +6,11 @@
 //! so, and Observe shows where it left the world.
 
 use std::net::{IpAddr, Ipv4Addr};
+use std::sync::Arc;
 use std::time::Duration;
 use taskspace_proto::v1::{self, bridge_client::BridgeClient};
-use taskspace_sim::SimLimits;
-use taskspace_tests::{Server, start_sim_with};
+use taskspace_sim::{BridgeService, SimLimits};
+use taskspace_tests::{Server, start_sim_service, start_sim_with, within};
 use tonic::Code;
 use tonic::transport::{Channel, Endpoint};
 
@@ -18,6 +19,23 @@ use taskspace_proto::fixtures::disk_grid as disks;
 /// A server under `limits` with its defaults for the rest.
 async fn bridge(limits: SimLimits) -> Server {
     start_sim_with(limits, Default::default()).await
+}
+
+/// [`bridge`], and its service, to wait on what its sweep does.
+async fn bridge_kept(limits: SimLimits) -> (Server, Arc<BridgeService>) {
+    let service = Arc::new(BridgeService::with_limits(limits));
+    (start_sim_service(service.clone()).await, service)
+}
+
+/// Returns once the bridge's sweep has expired `n` worlds in all.
+async fn expired(service: &BridgeService, n: u64) {
+    let what = format!("{n} worlds expire");
+    within(
+        30,
+        &what,
+        service.wait_until(|s| s.world_tally().expired >= n),
+    )
+    .await;
 }
 
 /// A client whose connections leave from `ip` (any of 127.0.0.0/8 reaches the server): a
@@ -79,15 +97,18 @@ fn ttl_limits(ttl_ms: u64) -> SimLimits {
 // 5. Worlds of a client that was killed stayed forever.
 #[tokio::test]
 async fn an_idle_world_expires_after_its_ttl_and_calls_keep_it_alive() {
-    let server = bridge(ttl_limits(300)).await;
+    let (server, service) = bridge_kept(ttl_limits(300)).await;
     let mut c = client(&server).await;
     let w = create(&mut c, 1).await.unwrap();
-    // Calls every 100 ms for 600 ms, twice the TTL: each restarts it.
+    // A client calling every 100 ms for 600 ms, twice the TTL: each call restarts it. (The
+    // pauses are the client's behaviour under test, not a wait for the server.)
     for _ in 0..6 {
         tokio::time::sleep(Duration::from_millis(100)).await;
         observe(&mut c, &w).await.expect("a world in use stays");
     }
-    tokio::time::sleep(Duration::from_millis(700)).await;
+    assert_eq!(service.world_tally().expired, 0);
+    // Left alone, it goes.
+    expired(&service, 1).await;
     assert_code(
         observe(&mut c, &w).await,
         Code::NotFound,
@@ -104,7 +125,7 @@ async fn an_idle_world_expires_after_its_ttl_and_calls_keep_it_alive() {
 // 5. A client that died holding the limit blocked the bridge until restart.
 #[tokio::test]
 async fn a_dead_clients_worlds_stop_blocking_the_bridge_after_the_ttl() {
-    let server = bridge(SimLimits {
+    let (server, service) = bridge_kept(SimLimits {
         max_worlds: 4,
         ..ttl_limits(300)
     })
@@ -122,7 +143,7 @@ async fn a_dead_clients_worlds_stop_blocking_the_bridge_after_the_ttl() {
         &["4 worlds"],
     );
     // No call reaches the dead worlds: the sweep alone removes them.
-    tokio::time::sleep(Duration::from_millis(900)).await;
+    expired(&service, 4).await;
     for _ in 0..4 {
         create(&mut other, 1)
             .await

@@ -1,7 +1,5 @@
 //! The sim bridge over gRPC: a real server on port 0, worlds created, pushed, observed, closed;
-//! bad input refused with the right status naming the field; the overhead camera (`camera`).
-
-mod camera;
+//! bad input refused with the right status naming the field.
 
 use taskspace_proto::v1::{self, bridge_client::BridgeClient};
 use taskspace_tests::start_sim;

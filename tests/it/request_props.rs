@@ -3,6 +3,8 @@
 //! planner with a 200-node cap; and structured requests (a valid one with random NaNs,
 //! negatives, empties and missing fields). Nothing may panic; every refusal names a field.
 //! `PROPTEST_CASES` sets the cases per property (default 48); `scripts/fuzz.sh` runs more.
+//! Each property prints how far its cases got — undecodable, refused by validation (naming a
+//! field), or planned — so a run that never reaches the planner says so.
 
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestCaseError, TestRunner};
@@ -20,8 +22,19 @@ fn cases() -> u32 {
         .unwrap_or(48)
 }
 
+/// How far one case got through decode → validation → planner.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Reached {
+    /// `prost` refused the bytes.
+    Undecodable,
+    /// Validation refused the request, naming a field.
+    Refused,
+    /// Valid: the core planner ran on it.
+    Planned,
+}
+
 /// Validates and, if valid, plans with at most 200 nodes (2 workers, 2 s at most).
-fn check(request: &v1::PlanRequest) {
+fn check(request: &v1::PlanRequest) -> Reached {
     match PlanJob::try_from(request) {
         Ok(mut job) => {
             job.options.workers = job.options.workers.clamp(1, 2);
@@ -37,23 +50,47 @@ fn check(request: &v1::PlanRequest) {
                 "node cap kept: {} > {cap}",
                 outcome.nodes
             );
+            Reached::Planned
         }
         Err(e) => {
             assert!(!e.field.is_empty(), "a refusal names a field: {e}");
             assert!(!e.reason.is_empty(), "a refusal says why: {e}");
+            Reached::Refused
         }
     }
 }
 
-fn check_bytes(bytes: &[u8]) {
-    if let Ok(request) = v1::PlanRequest::decode(bytes) {
-        check(&request);
+fn check_bytes(bytes: &[u8]) -> Reached {
+    match v1::PlanRequest::decode(bytes) {
+        Ok(request) => check(&request),
+        Err(_) => Reached::Undecodable,
     }
 }
 
-/// Runs `property` over `strategy`, counting executions and panics; prints
-/// `NAME: N executions, M crashes` and fails on any crash.
-fn run<S: Strategy>(name: &str, strategy: S, property: impl Fn(S::Value))
+/// How many executions of a property reached each stage.
+#[derive(Debug, Default)]
+struct Tally {
+    executions: u64,
+    crashes: u64,
+    undecodable: u64,
+    refused: u64,
+    planned: u64,
+}
+
+impl Tally {
+    fn add(&mut self, r: Reached) {
+        match r {
+            Reached::Undecodable => self.undecodable += 1,
+            Reached::Refused => self.refused += 1,
+            Reached::Planned => self.planned += 1,
+        }
+    }
+}
+
+/// Runs `property` over `strategy`, counting executions, panics and how far each case got;
+/// prints `NAME: N executions, M crashes; U undecodable, R refused by validation, P planned`
+/// and fails on any crash. Returns the tally for the property's own floor on what it reached.
+fn run<S: Strategy>(name: &str, strategy: S, property: impl Fn(S::Value) -> Reached) -> Tally
 where
     S::Value: std::fmt::Debug,
 {
@@ -62,28 +99,30 @@ where
         failure_persistence: None,
         ..Config::default()
     });
-    let executions = std::cell::Cell::new(0u64);
-    let crashes = std::cell::Cell::new(0u64);
+    let tally = std::cell::RefCell::new(Tally::default());
     let result = runner.run(&strategy, |v| {
-        executions.set(executions.get() + 1);
-        catch_unwind(AssertUnwindSafe(|| property(v))).map_err(|p| {
-            crashes.set(crashes.get() + 1);
+        tally.borrow_mut().executions += 1;
+        let reached = catch_unwind(AssertUnwindSafe(|| property(v))).map_err(|p| {
+            tally.borrow_mut().crashes += 1;
             let what = p
                 .downcast_ref::<String>()
                 .cloned()
                 .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
                 .unwrap_or_default();
             TestCaseError::fail(format!("panicked: {what}"))
-        })
+        })?;
+        tally.borrow_mut().add(reached);
+        Ok(())
     });
+    let t = tally.into_inner();
     println!(
-        "{name}: {} executions, {} crashes",
-        executions.get(),
-        crashes.get()
+        "{name}: {} executions, {} crashes; {} undecodable, {} refused by validation, {} planned",
+        t.executions, t.crashes, t.undecodable, t.refused, t.planned
     );
     if let Err(e) = result {
         panic!("{name}: {e}");
     }
+    t
 }
 
 fn valid() -> v1::PlanRequest {
@@ -98,11 +137,14 @@ fn valid() -> v1::PlanRequest {
 
 #[test]
 fn arbitrary_bytes_never_panic() {
-    run(
+    let t = run(
         "arbitrary bytes",
         prop::collection::vec(any::<u8>(), 0..512),
         |b| check_bytes(&b),
     );
+    // Random bytes mostly fail to decode, so how many reached validation is only reported;
+    // the mutated and structured properties below are the ones that must reach it.
+    assert_eq!(t.undecodable + t.refused + t.planned, t.executions);
 }
 
 #[test]
@@ -113,7 +155,7 @@ fn mutated_encodings_of_a_valid_request_never_panic() {
         prop::collection::vec((0..n, any::<u8>()), 0..8),
         prop::option::of(0..n),
     );
-    run("mutated bytes", strategy, |(edits, cut)| {
+    let t = run("mutated bytes", strategy, |(edits, cut)| {
         let mut b = encoded.clone();
         for (i, v) in edits {
             b[i] = v;
@@ -121,8 +163,12 @@ fn mutated_encodings_of_a_valid_request_never_panic() {
         if let Some(c) = cut {
             b.truncate(c);
         }
-        check_bytes(&b);
+        check_bytes(&b)
     });
+    assert!(
+        t.refused + t.planned > 0,
+        "no case reached validation: {t:?}"
+    );
 }
 
 /// A value that breaks validation more often than chance would.
@@ -239,11 +285,13 @@ fn edit(r: &mut v1::PlanRequest, which: u8, x: f64, k: usize) {
 fn structured_bad_requests_never_panic() {
     let base = valid();
     let strategy = prop::collection::vec((any::<u8>(), nasty(), 0usize..1000), 0..5);
-    run("structured requests", strategy, |edits| {
+    let t = run("structured requests", strategy, |edits| {
         let mut r = base.clone();
         for (which, x, k) in edits {
             edit(&mut r, which, x, k);
         }
-        check(&r);
+        check(&r)
     });
+    // Zero to four edits of a valid request: some stay valid and reach the planner.
+    assert!(t.planned > 0 && t.refused > 0, "both stages reached: {t:?}");
 }

@@ -1,7 +1,4 @@
-//! The planner service over real gRPC: streaming, evaluation, validation, cancellation; the
-//! operators' metrics of both services (`metrics`).
-
-mod metrics;
+//! The planner service over real gRPC: streaming, evaluation, validation, cancellation.
 
 use std::time::{Duration, Instant};
 use taskspace_client::plan::connect;
@@ -125,7 +122,8 @@ async fn a_dropped_stream_stops_its_planner() {
         max_jobs: 1,
         ..Default::default()
     };
-    let server = start_planner(limits).await;
+    let service = taskspace_server::PlannerService::new(limits);
+    let server = taskspace_tests::start_planner_with(service.clone(), Default::default()).await;
     let mut client = connect(&server.url).await.unwrap();
     let long = plan_request(
         "clean30",
@@ -145,25 +143,19 @@ async fn a_dropped_stream_stops_its_planner() {
     drop(stream);
     // The planner notices and frees its slot long before its 60 s budget.
     let start = Instant::now();
-    loop {
-        let quick = plan_request(
-            "tset3",
-            v1::PlannerOptions {
-                budget_ms: 50,
-                ..Default::default()
-            },
-        );
-        match client.plan(quick).await {
-            Ok(_) => break,
-            Err(s)
-                if s.code() == Code::ResourceExhausted
-                    && start.elapsed() < Duration::from_secs(10) =>
-            {
-                tokio::time::sleep(Duration::from_millis(5)).await;
-            }
-            Err(s) => panic!("planner did not stop after the stream was dropped: {s}"),
-        }
-    }
+    let freed = service.wait_until(|s| s.free_slots() == 1);
+    taskspace_tests::within(30, "the dropped stream's slot comes back", freed).await;
+    let quick = plan_request(
+        "tset3",
+        v1::PlannerOptions {
+            budget_ms: 50,
+            ..Default::default()
+        },
+    );
+    client
+        .plan(quick)
+        .await
+        .expect("the freed slot takes a new plan");
     println!("slot freed {:?} after the drop", start.elapsed());
 }
 

@@ -128,7 +128,7 @@ async fn a_push_far_from_its_prediction_is_a_drift_replan() {
         assert_eq!(p.after_pushes, k, "plan {k}");
         assert!(record.steps[k - 1].replan, "step {} is marked", k - 1);
         assert_eq!(
-            record.steps[k - 1].plan,
+            record.steps[k - 1].from_plan,
             k - 1,
             "and came from the plan before"
         );
@@ -150,7 +150,7 @@ async fn a_repair_that_misses_the_kept_target_does_not_move_it() {
             max_plans: 6,
             ..settings()
         };
-        settings.plan.seed = seed;
+        settings.query.seed = seed;
         let record = run(&mut b, &s, &settings).await;
         assert_complete(&s, &record);
         let first = record.plans[0].predicted_cost;

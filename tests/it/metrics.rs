@@ -104,23 +104,17 @@ fn value(s: &Samples, name: &str, labels: &[(&str, &str)]) -> f64 {
     s.get(&(name.to_string(), l)).copied().unwrap_or(0.0)
 }
 
-/// `/metrics`, parsed, once `ready` holds of it (within 5 s: a stream's last count may land
-/// just after its client saw the end).
-async fn scrape_until(addr: SocketAddr, ready: impl Fn(&Samples) -> bool) -> (String, Samples) {
-    let start = std::time::Instant::now();
-    loop {
-        let (status, content_type, body) = get(addr, "/metrics").await;
-        assert_eq!(status, 200, "{body}");
-        assert!(
-            content_type.starts_with("application/openmetrics-text"),
-            "{content_type}"
-        );
-        let samples = parse(&body);
-        if ready(&samples) || start.elapsed() > Duration::from_secs(5) {
-            return (body, samples);
-        }
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+/// `/metrics`, as text and parsed. A call is counted before its client sees its answer end,
+/// so what a test's calls did is all there once they returned.
+async fn scrape(addr: SocketAddr) -> (String, Samples) {
+    let (status, content_type, body) = get(addr, "/metrics").await;
+    assert_eq!(status, 200, "{body}");
+    assert!(
+        content_type.starts_with("application/openmetrics-text"),
+        "{content_type}"
+    );
+    let samples = parse(&body);
+    (body, samples)
 }
 
 fn calls(s: &Samples, service: &str, method: &str, code: &str) -> f64 {
@@ -158,11 +152,13 @@ async fn the_planners_metrics_count_exactly_the_calls_made() {
         max_jobs: 1,
         ..Default::default()
     };
+    let service = taskspace_server::PlannerService::new(limits);
+    let serving = service.clone();
     let server = metered(|grpc, metrics, stop| {
         taskspace_server::serve_with_metrics(
             grpc,
             Some(metrics),
-            taskspace_server::PlannerService::new(limits),
+            serving,
             Default::default(),
             Default::default(),
             async {
@@ -171,7 +167,7 @@ async fn the_planners_metrics_count_exactly_the_calls_made() {
         )
     })
     .await;
-    let (_, before) = scrape_until(server.metrics, |_| true).await;
+    let (_, before) = scrape(server.metrics).await;
     assert_eq!(all_calls(&before), 0.0, "nothing counted before a call");
     let mut client = connect(&server.url).await.unwrap();
     // Runs out its budget: the one planning slot is busy meanwhile.
@@ -199,10 +195,10 @@ async fn the_planners_metrics_count_exactly_the_calls_made() {
     assert_eq!(invalid.code(), Code::InvalidArgument);
     health_check(&server.url, PLANNER).await;
 
-    let (text, s) = scrape_until(server.metrics, |s| {
-        all_calls(s) >= 4.0 && value(s, "taskspace_active_streams", &[]) == 0.0
-    })
-    .await;
+    // The plan's stream closes once tonic has sent its end (after the client saw it).
+    let closed = service.wait_until(|s| s.metrics().active_streams() == 0);
+    taskspace_tests::within(30, "the plan's stream closes", closed).await;
+    let (text, s) = scrape(server.metrics).await;
     assert_eq!(calls(&s, PLANNER, "Plan", "OK"), 1.0, "{text}");
     assert_eq!(calls(&s, PLANNER, "Plan", "RESOURCE_EXHAUSTED"), 1.0);
     assert_eq!(calls(&s, PLANNER, "Plan", "INVALID_ARGUMENT"), 1.0);
@@ -292,13 +288,13 @@ async fn the_bridges_metrics_count_exactly_the_calls_made_and_close_with_it() {
     assert_eq!(unknown.code(), Code::InvalidArgument);
     let gone = c.apply_primitive(push("world-0", "d")).await.unwrap_err();
     assert_eq!(gone.code(), Code::NotFound);
-    let (_, s) = scrape_until(server.metrics, |s| all_calls(s) >= 4.0).await;
+    let (_, s) = scrape(server.metrics).await;
     assert_eq!(value(&s, "taskspace_open_worlds", &[]), 1.0);
     c.close_world(v1::CloseWorldRequest { world_id: world })
         .await
         .unwrap();
 
-    let (text, s) = scrape_until(server.metrics, |s| all_calls(s) >= 5.0).await;
+    let (text, s) = scrape(server.metrics).await;
     assert_eq!(calls(&s, BRIDGE, "CreateWorld", "OK"), 1.0, "{text}");
     assert_eq!(calls(&s, BRIDGE, "ApplyPrimitive", "OK"), 1.0);
     assert_eq!(calls(&s, BRIDGE, "ApplyPrimitive", "INVALID_ARGUMENT"), 1.0);

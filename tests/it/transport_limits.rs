@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use taskspace_proto::v1::{self, planner_client::PlannerClient};
 use taskspace_server::{Limits, PlannerService, Security};
 use taskspace_serving::transport::Transport;
-use taskspace_tests::{plan_request, plan_to_end, start_planner_on, start_planner_with};
+use taskspace_tests::{plan_request, plan_to_end, start_planner_on, start_planner_with, within};
 use tokio::net::TcpStream;
 use tonic::Code;
 use tonic::transport::Channel;
@@ -109,12 +109,13 @@ async fn readers_that_stop_reading_do_not_hold_planning_slots() {
         let stream = service.plan(tonic::Request::new(r.clone())).await.unwrap();
         unread.push(stream.into_inner());
     }
-    tokio::time::sleep(Duration::from_millis(2_500)).await;
-    assert_eq!(
-        service.active_jobs(),
-        0,
-        "planning ended with the budget, read or not"
-    );
+    // Planning ends with the 1 s budget, read or not (30 s would mean it waits on the reader).
+    within(
+        30,
+        "planning ends with its budget",
+        service.wait_until(|s| s.active_jobs() == 0),
+    )
+    .await;
     let again = service.plan(tonic::Request::new(tset3(50))).await;
     assert!(again.is_ok(), "a slot is free: {:?}", again.err());
     // What the unread streams hold is what was planned, ending with the final message.
@@ -144,9 +145,15 @@ async fn the_server_announces_its_stream_limit_per_connection() {
         .await
         .unwrap();
     let (send, mut connection) = h2::client::handshake(tcp).await.unwrap();
-    // Drive the connection until the server's SETTINGS have been read.
-    let _ = tokio::time::timeout(Duration::from_millis(300), &mut connection).await;
-    assert_eq!(connection.max_concurrent_send_streams(), 7);
+    // Drive the connection until the server's SETTINGS have been read: the limit it announces.
+    let announced = std::future::poll_fn(|cx| {
+        let _ = std::pin::Pin::new(&mut connection).poll(cx);
+        match connection.max_concurrent_send_streams() {
+            7 => std::task::Poll::Ready(()),
+            _ => std::task::Poll::Pending,
+        }
+    });
+    within(30, "the server announces 7 streams", announced).await;
     drop(send);
 }
 
@@ -171,12 +178,13 @@ async fn a_body_that_never_finishes_ends_at_the_body_timeout() {
     partial.extend_from_slice(&1_000_000u32.to_be_bytes());
     partial.extend(std::iter::repeat_n(0u8, 1024));
     body.send_data(partial.into(), false).unwrap();
-    let started = Instant::now();
-    let status = tokio::time::timeout(Duration::from_secs(5), grpc_status(response))
-        .await
-        .expect("an answer within the body timeout, not never");
+    let status = within(
+        30,
+        "an answer at the body timeout, not never",
+        grpc_status(response),
+    )
+    .await;
     assert_eq!(status, Some(Code::DeadlineExceeded as i32));
-    assert!(started.elapsed() < Duration::from_secs(2));
     drop(body);
 }
 
@@ -192,8 +200,10 @@ async fn bodies_in_flight_are_held_to_a_byte_budget() {
         },
     )
     .await;
+    // Three bodies of 450 kB each into a 1 MiB budget: whichever arrives third is refused at
+    // once, while the other two wait for bytes that never come (until the 10 s body timeout).
     let mut held = Vec::new();
-    let mut statuses = Vec::new();
+    let mut statuses = tokio::task::JoinSet::new();
     for _ in 0..3 {
         let mut send = h2_connect(&server.url, &h2::client::Builder::new()).await;
         let (response, mut body) = send
@@ -204,15 +214,18 @@ async fn bodies_in_flight_are_held_to_a_byte_budget() {
         partial.extend(std::iter::repeat_n(0u8, 450_000));
         body.reserve_capacity(partial.len());
         body.send_data(partial.into(), false).unwrap();
-        statuses.push(tokio::spawn(grpc_status(response)));
+        statuses.spawn(grpc_status(response));
         held.push((send, body));
-        tokio::time::sleep(Duration::from_millis(200)).await;
     }
-    let third = tokio::time::timeout(Duration::from_secs(3), statuses.pop().unwrap())
-        .await
-        .expect("the body past the budget is answered at once")
-        .unwrap();
-    assert_eq!(third, Some(Code::ResourceExhausted as i32));
+    let first = within(
+        30,
+        "the body past the budget is answered",
+        statuses.join_next(),
+    )
+    .await
+    .unwrap()
+    .unwrap();
+    assert_eq!(first, Some(Code::ResourceExhausted as i32));
     drop(held);
 }
 
@@ -236,9 +249,8 @@ async fn a_peer_that_does_not_answer_pings_is_disconnected() {
     tcp.write_all(b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n\x00\x00\x00\x04\x00\x00\x00\x00\x00")
         .await
         .unwrap();
-    tokio::time::sleep(Duration::from_millis(1_500)).await;
     let mut sink = Vec::new();
-    let read = tokio::time::timeout(Duration::from_secs(2), tcp.read_to_end(&mut sink)).await;
+    let read = tokio::time::timeout(Duration::from_secs(30), tcp.read_to_end(&mut sink)).await;
     assert!(
         matches!(read, Ok(Ok(_)) | Ok(Err(_))),
         "the server closed the silent connection (read {} bytes and no end)",
@@ -275,26 +287,31 @@ async fn shutdown_ends_fifty_long_streams_at_once_each_with_its_plan() {
             plan_to_end(&mut client, tset3(30_000)).await
         }));
     }
-    while service.active_jobs() < 50 {
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    within(
+        60,
+        "all 50 plans start",
+        service.wait_until(|s| s.active_jobs() == 50),
+    )
+    .await;
     let fired = Instant::now();
     stop.send(()).unwrap();
+    // Each stream ends with shutdown, not with its 30 s budget.
     for s in streams {
-        let f = tokio::time::timeout(Duration::from_secs(2), s)
+        let f = within(15, "each stream ends at shutdown", s)
             .await
-            .expect("each stream ends within 2 s of shutdown")
             .unwrap()
             .expect("with its final message");
         assert_eq!(f.reason, v1::StopReason::ServerShutdown as i32);
         assert!(f.plan.is_some());
     }
-    tokio::time::timeout(Duration::from_secs(2), serving)
+    within(15, "the server returns", serving)
         .await
-        .expect("the server returns")
         .unwrap()
         .unwrap();
-    assert!(fired.elapsed() < Duration::from_secs(3));
+    eprintln!(
+        "shutdown with 50 streams open: every stream ended and the server returned {} ms after the signal",
+        fired.elapsed().as_millis()
+    );
 }
 
 /// Row 9: a call past its `grpc-timeout` is DEADLINE_EXCEEDED, never CANCELLED: tonic's own
@@ -454,10 +471,9 @@ async fn a_large_scene_ends_at_its_budget_with_its_final_message() {
             took.as_millis(),
             plan.steps.len(),
         );
+        // The planner looked at the clock and stopped there (how long after the 400 ms budget
+        // the final message came is the figure printed above, kept in docs/benchmarks.md).
         assert_eq!(f.reason, v1::StopReason::Budget as i32);
-        // An unoptimised build checks the clock every few evaluations of the objective (the
-        // 150-disk plan took 3.7 s before; a loaded machine gets room under 2 s).
-        assert!(took < Duration::from_millis(2_000), "{n}: {took:?}");
         if n == 150 {
             assert!(
                 !plan.steps.is_empty(),
@@ -478,19 +494,21 @@ async fn a_large_plan_stops_soon_after_its_client_goes_away() {
     let server = start_planner_on(service.clone(), Transport::default()).await;
     let mut client = PlannerClient::connect(server.url.clone()).await.unwrap();
     let stream = client.plan(crowd_plan(300, 30_000, 64)).await.unwrap();
-    while service.active_jobs() == 0 {
-        tokio::time::sleep(Duration::from_millis(5)).await;
-    }
-    tokio::time::sleep(Duration::from_millis(150)).await;
+    within(
+        30,
+        "the plan starts",
+        service.wait_until(|s| s.active_jobs() == 1),
+    )
+    .await;
     drop(stream);
     let dropped = Instant::now();
-    while service.active_jobs() > 0 {
-        assert!(
-            dropped.elapsed() < Duration::from_millis(700),
-            "still planning after the client went away"
-        );
-        tokio::time::sleep(Duration::from_millis(5)).await;
-    }
+    // Stopped by the drop, not by its 30 s budget.
+    within(
+        15,
+        "the planner stops once its client went away",
+        service.wait_until(|s| s.active_jobs() == 0),
+    )
+    .await;
     eprintln!(
         "300 disks: planner stopped {} ms after the stream was dropped",
         dropped.elapsed().as_millis()

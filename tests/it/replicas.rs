@@ -2,7 +2,7 @@
 //! load, failover when a replica dies mid-stream, and portfolio queries (merged, spread over
 //! distinct replicas, stopped at the target, going on without a dead member).
 
-use super::{Proxy, proxy};
+use crate::proxy::{Proxy, proxy};
 use std::net::SocketAddr;
 use std::pin::Pin;
 use std::sync::{Arc, Mutex};
@@ -13,7 +13,7 @@ use taskspace_client::transport::{self, Replicas, Resolve};
 use taskspace_proto::v1;
 use taskspace_proto::v1::planner_client::PlannerClient;
 use taskspace_server::{Limits, PlannerService, Security};
-use taskspace_tests::{Server, plan_request, start_planner_with};
+use taskspace_tests::{Server, plan_request, start_planner_with, within};
 
 /// A resolver whose answer the test sets.
 #[derive(Default)]
@@ -91,6 +91,23 @@ fn tset3(budget_ms: u64, seed: u64) -> v1::PlanRequest {
 
 fn served(services: &[PlannerService]) -> Vec<u64> {
     services.iter().map(|s| s.plan_requests()).collect()
+}
+
+/// Returns once the services have received `n` plan requests between them: woken by
+/// whichever of them receives the next one.
+async fn until_served(services: &[PlannerService], n: u64) {
+    loop {
+        let seen = served(services);
+        if seen.iter().sum::<u64>() >= n {
+            return;
+        }
+        let mut next = tokio::task::JoinSet::new();
+        for (s, k) in services.iter().zip(seen) {
+            let s = s.clone();
+            next.spawn(async move { s.wait_until(|s| s.plan_requests() > k).await });
+        }
+        next.join_next().await;
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -185,16 +202,10 @@ async fn plans_on_a_replica_that_dies_go_on_on_the_others() {
         tasks.spawn(async move { stream_finished(&mut c, tset3(1200, seed), None).await });
     }
     // Once every plan is under way, the proxied replica dies for good.
-    let started = tokio::time::Instant::now();
-    while served(&services).iter().sum::<u64>() < 9 {
-        assert!(started.elapsed() < Duration::from_secs(20), "plans started");
-        tokio::task::yield_now().await;
-        tokio::time::sleep(Duration::from_millis(5)).await;
-    }
+    within(20, "every plan arrives", until_served(&services, 9)).await;
     let on_fragile = services[0].plan_requests();
     assert!(on_fragile > 0, "{:?}", served(&services));
-    p.down.store(true, std::sync::atomic::Ordering::SeqCst);
-    p.cut.send_modify(|g| *g += 1);
+    p.crash();
     let mut ok = 0;
     while let Some(r) = tasks.join_next().await {
         let s = r
@@ -282,29 +293,31 @@ async fn a_portfolio_stops_every_member_once_one_reaches_the_target() {
         p.members
     );
     // The cancelled members' planners stop: every job slot comes back.
-    let started = tokio::time::Instant::now();
-    while services.iter().any(|s| s.active_jobs() > 0) {
-        assert!(
-            started.elapsed() < Duration::from_secs(10),
-            "cancelled members still plan"
-        );
-        tokio::time::sleep(Duration::from_millis(10)).await;
-    }
+    let all_idle = async {
+        for s in &services {
+            s.wait_until(|s| s.active_jobs() == 0).await;
+        }
+    };
+    within(10, "the cancelled members stop planning", all_idle).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_portfolio_goes_on_without_a_member_whose_replica_dies() {
-    let (_servers, _services, p, urls) = three_with_a_fragile_one().await;
+    let (_servers, services, p, urls) = three_with_a_fragile_one().await;
     let replicas = fixed(&urls.join(",")).await;
     let client = client_over(replicas);
     let running =
         tokio::spawn(async move { stream_portfolio(&client, tset3(1500, 3), 3, None).await });
-    while p.accepted.load(std::sync::atomic::Ordering::SeqCst) == 0 {
-        tokio::time::sleep(Duration::from_millis(5)).await;
-    }
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    p.down.store(true, std::sync::atomic::Ordering::SeqCst);
-    p.cut.send_modify(|g| *g += 1);
+    // Once the member behind the proxy is planning and has answered, its replica dies.
+    p.until("the fragile member's replica answers", |t| t.answered >= 1)
+        .await;
+    within(
+        20,
+        "the fragile member plans",
+        services[0].wait_until(|s| s.active_jobs() >= 1),
+    )
+    .await;
+    p.crash();
     let out = running.await.unwrap().expect("two members are enough");
     let failed: Vec<_> = out
         .members
@@ -321,8 +334,7 @@ async fn a_portfolio_fails_only_when_every_member_has() {
     let p = proxy(servers[0].url.trim_start_matches("http://").to_string()).await;
     let replicas = fixed(&p.url).await;
     let client = client_over(replicas);
-    p.down.store(true, std::sync::atomic::Ordering::SeqCst);
-    p.cut.send_modify(|g| *g += 1);
+    p.crash();
     let e = stream_portfolio(&client, tset3(200, 0), 2, None)
         .await
         .expect_err("no member can reach a replica");

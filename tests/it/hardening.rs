@@ -560,16 +560,12 @@ async fn planner_options_out_of_range_and_limits_get_their_codes() {
     assert!(f.plan.expect("a plan").cost < f.initial_cost);
 }
 
+/// How long from now until no planning job runs (woken as jobs end; `bound` guards a hang).
 async fn wait_idle(service: &PlannerService, bound: Duration) -> Duration {
     let t = Instant::now();
-    while service.active_jobs() > 0 {
-        assert!(
-            t.elapsed() < bound,
-            "{} planning jobs still running {bound:?} after the stream ended",
-            service.active_jobs()
-        );
-        tokio::time::sleep(Duration::from_micros(200)).await;
-    }
+    let idle = service.wait_until(|s| s.active_jobs() == 0);
+    let what = format!("planning jobs stop within {bound:?} of the stream's end");
+    taskspace_tests::within(bound.as_secs(), &what, idle).await;
     t.elapsed()
 }
 

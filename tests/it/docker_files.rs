@@ -15,7 +15,7 @@
 //!   as non-root, as the owner of the report folder when started as root (run here: as root,
 //!   both paths for real with `setpriv`; else the non-root path only); the demo starts as root;
 //! - the Dockerfile has no `# syntax=` line, strips debug info, adds its user without `--system`;
-//! - the swarm stack and Kubernetes manifests under `deploy/` (module `deploy`, tests/deploy.rs).
+//! - the swarm stack and Kubernetes manifests under `deploy/` (module `deploy`, docker_files/deploy.rs).
 
 mod deploy;
 
