@@ -220,34 +220,86 @@ fn assert_every_state_valid(p: &Problem, plan: &Plan) {
     assert!((p.objective.cost(&poses) - plan.cost).abs() < 1e-9);
 }
 
-proptest! {
-    #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+/// What the validity property reached over its cases.
+#[derive(Debug, Default)]
+struct Reached {
+    cases: u64,
+    /// Random starts that overlap: no problem to plan.
+    overlapping_starts: u64,
+    /// Problems planned.
+    planned: u64,
+    /// Plans checked (every streamed improvement and the final plan).
+    plans: u64,
+    /// Pushes checked, each along its motion and in the state it leaves.
+    pushes: u64,
+}
 
-    #[test]
-    fn every_state_of_every_streamed_plan_is_valid(
-        raw in prop::collection::vec((0.08f64..0.92, 0.08f64..0.62, -3.1f64..3.1), 2..6),
-        boxes in 0usize..3,
-        seed in 0u64..1000,
-        gd in any::<bool>(),
-    ) {
-        let poses: Vec<Pose> = raw.into_iter().map(|(x, y, t)| Pose::new(x, y, t)).collect();
+#[test]
+fn every_state_of_every_streamed_plan_is_valid() {
+    use proptest::test_runner::{Config, TestRunner};
+    let strategy = (
+        prop::collection::vec((0.08f64..0.92, 0.08f64..0.62, -3.1f64..3.1), 2..6),
+        0usize..3,
+        0u64..1000,
+        any::<bool>(),
+    );
+    let mut runner = TestRunner::new(Config {
+        cases: 24,
+        failure_persistence: None,
+        ..Config::default()
+    });
+    let reached = std::cell::RefCell::new(Reached::default());
+    let result = runner.run(&strategy, |(raw, boxes, seed, gd)| {
+        reached.borrow_mut().cases += 1;
+        let poses: Vec<Pose> = raw
+            .into_iter()
+            .map(|(x, y, t)| Pose::new(x, y, t))
+            .collect();
         let boxes = boxes.min(poses.len());
-        let p = problem(poses, boxes);
-        prop_assume!(p.is_some(), "the random start overlaps");
-        let p = p.unwrap();
-        let options = Options { gradient_descent: gd, improve_interval: Duration::ZERO, ..Options::default() };
+        let Some(p) = problem(poses, boxes) else {
+            reached.borrow_mut().overlapping_starts += 1;
+            return Ok(());
+        };
+        let options = Options {
+            gradient_descent: gd,
+            improve_interval: Duration::ZERO,
+            ..Options::default()
+        };
         let seen = Collect(Mutex::new(Vec::new()));
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let out = plan(&p, &options, &Termination::MaxNodes(300), &mut rng, &seen);
-        for plan in seen.0.lock().unwrap().iter().chain(std::iter::once(&out.plan)) {
+        let mut r = reached.borrow_mut();
+        r.planned += 1;
+        for plan in seen
+            .0
+            .lock()
+            .unwrap()
+            .iter()
+            .chain(std::iter::once(&out.plan))
+        {
             assert_every_state_valid(&p, plan);
             prop_assert!(plan.cost <= out.initial_cost);
+            r.plans += 1;
+            r.pushes += plan.steps.len() as u64;
         }
         prop_assert!(matches!(
             out.status,
-            PlannerStatus::ApproximateSolution | PlannerStatus::NoImprovement | PlannerStatus::Timeout
+            PlannerStatus::ApproximateSolution
+                | PlannerStatus::NoImprovement
+                | PlannerStatus::Timeout
         ));
+        Ok(())
+    });
+    let r = reached.into_inner();
+    println!(
+        "{} cases: {} overlapping starts, {} planned, {} plans and {} pushes checked",
+        r.cases, r.overlapping_starts, r.planned, r.plans, r.pushes
+    );
+    if let Err(e) = result {
+        panic!("{e}");
     }
+    // Not vacuous: some random starts were free, and their plans pushed.
+    assert!(r.planned > 0 && r.pushes > 0, "{r:?}");
 }
 
 #[test]
