@@ -49,7 +49,7 @@ KILL_BUDGET_MS=${KILL_BUDGET_MS:-4000}
 KILL_AFTER_S=${KILL_AFTER_S:-3}
 HEALTH_TIMEOUT_S=${HEALTH_TIMEOUT_S:-180}
 DEMO_TIMEOUT_S=${DEMO_TIMEOUT_S:-600}
-# The stack's ports (tests/deploy.rs checks them against deploy/swarm/stack.yml).
+# The stack's ports (tests/it/docker_files/deploy.rs checks them against deploy/swarm/stack.yml).
 PLANNER=dns:///tasks.planner:50051
 PLANNER_METRICS=9464
 SIM_METRICS=9465
