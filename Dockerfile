@@ -13,6 +13,12 @@
 # binaries' --help, ports, COPY paths against .dockerignore, the entrypoint's behaviour), and
 # on an engine by the shared run_compose.sh (README "Docker").
 
+# Where the binaries come from: BINARIES=source (the default) compiles them in the build stage
+# below; BINARIES=prebuilt takes the three from docker/prebuilt/ in the build context instead
+# (CI's container check puts there the binaries its tests just ran, so CI compiles the
+# workspace once; the build stage and its base image are then not used).
+ARG BINARIES=source
+
 # --- build: an official Rust image (the workspace needs rustc >= 1.90, edition 2024).
 # The protos compile with protox, so no system protoc is needed.
 FROM rust:1-bookworm AS build
@@ -47,6 +53,11 @@ RUN --mount=type=cache,target=/usr/local/cargo/registry \
  && install -D -m 0755 -t /dist/bin \
         target/release/taskspace target/release/taskspace-planner target/release/taskspace-sim
 
+FROM build AS binaries-source
+FROM scratch AS binaries-prebuilt
+COPY docker/prebuilt/ /dist/bin/
+FROM binaries-${BINARIES} AS binaries
+
 # --- runtime: slim Debian (same glibc as the build image), no compiler, no cargo.
 # The user: uid/gid 10001, a regular (not --system) account, so useradd has no range to warn
 # about and the id matches no host account; no home, no lastlog/faillog entry.
@@ -56,7 +67,7 @@ RUN groupadd --gid 10001 taskspace \
         --home-dir /app --shell /usr/sbin/nologin taskspace \
  && mkdir -p /app /out \
  && chown taskspace:taskspace /out
-COPY --from=build /dist/bin/ /usr/local/bin/
+COPY --from=binaries /dist/bin/ /usr/local/bin/
 # Runs the command as given; started as root (compose's demo) it runs it as the owner of
 # /out instead, so the report on the host belongs to whoever owns ./out (docker/entrypoint.sh).
 COPY --chmod=0755 docker/entrypoint.sh /usr/local/bin/taskspace-entrypoint

@@ -28,6 +28,11 @@
 #                      the cargo registry and target cache mounts included, to time a cold build
 #        AS_README=1   run the README's plain command: no TASKSPACE_UID/GID set, so the demo
 #                      runs as the compose file's default user
+#        PREBUILT=DIR  the image takes taskspace, taskspace-planner and taskspace-sim from DIR
+#                      (copied to the scratch copy's docker/prebuilt/) instead of compiling them:
+#                      `<compose> build --build-arg BINARIES=prebuilt`, then `up` without
+#                      --build. CI uses the binaries its tests ran (the Dockerfile's build stage
+#                      is then not run; without PREBUILT it is, from a cold or warm cache)
 #        TASKSPACE_UID / TASKSPACE_GID  the demo's user (default: the invoking user's ids, as
 #                      the README says to set when your uid is not 1000)
 #
@@ -47,6 +52,9 @@ secs() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.1f", b - a }'; }
 [ $# -eq 1 ] || { echo "usage: $0 CHECKOUT" >&2; exit 2; }
 SRC=$(cd "$1" 2>/dev/null && pwd) || die "no such checkout: $1"
 [ -f "$SRC/Dockerfile" ] && [ -f "$SRC/docker-compose.yml" ] || die "$SRC has no Dockerfile/docker-compose.yml"
+if [ -n "${PREBUILT:-}" ]; then
+    PREBUILT=$(cd "$PREBUILT" 2>/dev/null && pwd) || die "PREBUILT: no such folder"
+fi
 T0=$(now)
 UP_TIMEOUT=${UP_TIMEOUT:-1800}
 IMAGE=taskspace:local
@@ -112,6 +120,16 @@ else
 fi
 log "checkout $SRC at $REV copied to $WORKDIR"
 cd "$WORKDIR" || die "cd $WORKDIR"
+UP_BUILD=(--build)
+if [ -n "${PREBUILT:-}" ]; then
+    mkdir -p docker/prebuilt
+    for b in taskspace taskspace-planner taskspace-sim; do
+        [ -x "$PREBUILT/$b" ] || die "PREBUILT=$PREBUILT has no executable $b"
+        cp "$PREBUILT/$b" docker/prebuilt/
+    done
+    UP_BUILD=()
+    log "adapt: PREBUILT=$PREBUILT: the image takes its binaries from there (BINARIES=prebuilt)"
+fi
 if [ "${KEEP_SYNTAX:-0}" != 1 ] && head -n 1 Dockerfile | grep -q '^# *syntax='; then
     log "adapt: removed '$(head -n 1 Dockerfile)' from the copy's Dockerfile (no registry to pull the frontend image from)"
     sed -i '1d' Dockerfile
@@ -181,10 +199,20 @@ HEALTH_PID=$!
 
 # --- 1. compose up
 LOG=$WORKDIR/compose-up.log
-log "running: mkdir -p out && DOCKER_BUILDKIT=1 ${COMPOSE[*]} -p $PROJECT up --build --exit-code-from demo (log: $LOG)"
-timeout "$UP_TIMEOUT" nice "${COMPOSE[@]}" -p "$PROJECT" up --build --exit-code-from demo 2>&1 \
-    | while IFS= read -r line; do printf '%(%s)T %s\n' -1 "$line"; done >"$LOG"
-UP_RC=${PIPESTATUS[0]}
+stamp() { while IFS= read -r line; do printf '%(%s)T %s\n' -1 "$line"; done; }
+UP_RC=0
+if [ -n "${PREBUILT:-}" ]; then
+    log "running: ${COMPOSE[*]} -p $PROJECT build --build-arg BINARIES=prebuilt (log: $LOG)"
+    timeout "$UP_TIMEOUT" nice "${COMPOSE[@]}" -p "$PROJECT" build --build-arg BINARIES=prebuilt 2>&1 \
+        | stamp >"$LOG"
+    UP_RC=${PIPESTATUS[0]}
+fi
+if [ "$UP_RC" = 0 ]; then
+    log "running: mkdir -p out && DOCKER_BUILDKIT=1 ${COMPOSE[*]} -p $PROJECT up ${UP_BUILD[*]} --exit-code-from demo (log: $LOG)"
+    timeout "$UP_TIMEOUT" nice "${COMPOSE[@]}" -p "$PROJECT" up "${UP_BUILD[@]}" --exit-code-from demo 2>&1 \
+        | stamp >>"$LOG"
+    UP_RC=${PIPESTATUS[0]}
+fi
 T_UP=$(now)
 kill "$RENICE_PID" 2>/dev/null; RENICE_PID=""
 log "up exited $UP_RC after $(secs "$T0" "$T_UP") s"

@@ -90,10 +90,22 @@ fn dockerfile() -> (Vec<Stage>, Stage) {
         Source::Path(p) => word(p),
         _ => panic!("Dockerfile: COPY of a here-document"),
     };
+    // `FROM name-${ARG}` as the default build sees it: the global ARGs' defaults put in.
+    let defaults = file.global_args().map(|a| a.arguments.value.to_string());
+    let defaults: Vec<(String, String)> = defaults
+        .filter_map(|a| {
+            a.split_once('=')
+                .map(|(k, v)| (format!("${{{k}}}"), v.to_string()))
+        })
+        .collect();
+    let from = |image: String| {
+        let put = |image: String, (k, v): &(String, String)| image.replace(k, v);
+        defaults.iter().fold(image, put)
+    };
     let mut stages: Vec<Stage> = Vec::new();
     for st in file.stages() {
         let mut s = Stage {
-            from: word(&st.from.image),
+            from: from(word(&st.from.image)),
             name: st.from.as_.as_ref().map(|(_, n)| word(n)),
             workdir: "/".into(),
             ..Stage::default()
@@ -127,6 +139,41 @@ fn dockerfile() -> (Vec<Stage>, Stage) {
     assert!(stages.len() >= 2, "the Dockerfile must be multi-stage");
     let run = stages.pop().expect("stages");
     (stages, run)
+}
+
+/// The stages a default build (no `--build-arg`) runs for the runtime stage: those it copies
+/// from and those they are built `FROM`, transitively.
+fn default_build(stages: &[Stage], run: &Stage) -> Vec<usize> {
+    let named = |n: &String| stages.iter().position(|s| s.name.as_ref() == Some(n));
+    let mut todo: Vec<usize> = run.copies_from_stages.iter().filter_map(named).collect();
+    let mut used = Vec::new();
+    while let Some(i) = todo.pop() {
+        if !used.contains(&i) {
+            used.push(i);
+            let s = &stages[i];
+            todo.extend(
+                s.copies_from_stages
+                    .iter()
+                    .chain([&s.from])
+                    .filter_map(named),
+            );
+        }
+    }
+    used.sort();
+    used
+}
+
+/// The stage a `FROM stage` chain of empty stages stands for (`binaries` → `build`).
+fn resolve<'a>(stages: &'a [Stage], name: &str) -> &'a Stage {
+    let s = stages.iter().find(|s| s.name.as_deref() == Some(name));
+    let s = s.unwrap_or_else(|| panic!("no stage {name}"));
+    let empty = s.copies.is_empty() && s.runs.is_empty() && s.copies_from_stages.is_empty();
+    let parent = stages.iter().any(|p| p.name.as_ref() == Some(&s.from));
+    if empty && parent {
+        resolve(stages, &s.from)
+    } else {
+        s
+    }
 }
 
 /// The runtime's ENTRYPOINT + CMD, less the image's own wrapper ENTRYPOINT (which `exec`s its
@@ -260,8 +307,9 @@ fn compile_time_reads() -> Vec<(String, String)> {
 #[test]
 fn the_build_stage_has_every_file_the_crates_read_at_compile_time() {
     let ignore = Ignore::parse(&read(".dockerignore"));
-    let (stages, _) = dockerfile();
-    let copies = stages.iter().flat_map(|s| &s.copies);
+    let (stages, run) = dockerfile();
+    let used = default_build(&stages, &run);
+    let copies = used.iter().flat_map(|&i| &stages[i].copies);
     let sources: Vec<String> = copies.map(|(src, _)| clean(src)).collect();
     let reads = compile_time_reads();
     // The planner's descriptor set and the generator's template, at least, are read.
@@ -431,6 +479,51 @@ fn ports_service_names_and_health_probes_agree() {
     assert!(run.copies.iter().any(puts), "no COPY to {in_image:?}");
 }
 
+/// `--build-arg BINARIES=prebuilt` (CI's container check, `docker/run_compose.sh PREBUILT`): the
+/// runtime gets the same three binaries at the same place from `docker/prebuilt/`, which the
+/// build context keeps and git ignores; a default build never reads that folder.
+#[test]
+fn prebuilt_binaries_stand_in_for_the_build_stage_only_when_asked() {
+    let (stages, run) = dockerfile();
+    let text = read("Dockerfile");
+    let chooses = text.contains("ARG BINARIES=source")
+        && text.contains("FROM binaries-${BINARIES} AS binaries");
+    assert!(
+        chooses,
+        "the runtime's binaries are chosen by ARG BINARIES (default source)"
+    );
+    assert_eq!(run.copies_from_stages, ["binaries"], "COPY --from");
+    let named = |n: &str| stages.iter().find(|s| s.name.as_deref() == Some(n));
+    let prebuilt = named("binaries-prebuilt").expect("a binaries-prebuilt stage");
+    assert_eq!(prebuilt.from, "scratch");
+    let from_folder = [("docker/prebuilt/".to_string(), PathBuf::from("/dist/bin"))];
+    assert_eq!(prebuilt.copies, from_folder, "binaries-prebuilt's COPY");
+    let installs = stages[0].runs.iter().any(|r| r.contains("-t /dist/bin"));
+    assert!(
+        installs,
+        "the build stage installs the binaries to /dist/bin"
+    );
+    let used = default_build(&stages, &run);
+    let reads = used
+        .iter()
+        .any(|&i| stages[i].name.as_deref() == Some("binaries-prebuilt"));
+    assert!(!reads, "a default build uses binaries-prebuilt");
+    let ignore = Ignore::parse(&read(".dockerignore"));
+    assert!(
+        !ignore.excluded("docker/prebuilt/taskspace"),
+        ".dockerignore drops them"
+    );
+    let ignored = read(".gitignore")
+        .lines()
+        .any(|l| l.trim() == "/docker/prebuilt/");
+    assert!(ignored, ".gitignore: /docker/prebuilt/");
+    let copies = format!("for b in {}; do", BINARIES.join(" "));
+    assert!(
+        read("docker/run_compose.sh").contains(&copies),
+        "run_compose.sh: {copies}"
+    );
+}
+
 #[test]
 fn dockerfile_builds_lean_in_rust_and_runs_slim_as_non_root() {
     let (stages, run) = dockerfile();
@@ -474,8 +567,17 @@ fn dockerfile_builds_lean_in_rust_and_runs_slim_as_non_root() {
     // its user is not a --system one (useradd warns of a uid above SYS_UID_MAX).
     let slim = run.from.starts_with("debian:") && run.from.ends_with("-slim");
     assert!(slim, "runtime image {}", run.from);
-    let from_build = [build.name.clone().unwrap_or_default()];
-    assert_eq!(run.copies_from_stages, from_build, "COPY --from");
+    let [from] = &run.copies_from_stages[..] else {
+        panic!(
+            "the runtime copies from one stage: {:?}",
+            run.copies_from_stages
+        )
+    };
+    assert_eq!(
+        resolve(&stages, from).name,
+        build.name,
+        "COPY --from={from} by default"
+    );
     let tools = "apt-get install|cargo|rustc|gcc|build-essential";
     for r in &run.runs {
         let builds = tools.split('|').any(|t| r.contains(t));
@@ -493,7 +595,8 @@ fn dockerfile_builds_lean_in_rust_and_runs_slim_as_non_root() {
 fn build_context_has_what_the_dockerfile_copies_and_no_build_output() {
     let ignore = Ignore::parse(&read(".dockerignore"));
     let (stages, run) = dockerfile();
-    let copies = stages.iter().chain([&run]).flat_map(|s| &s.copies);
+    let used = default_build(&stages, &run).into_iter().map(|i| &stages[i]);
+    let copies = used.chain([&run]).flat_map(|s| &s.copies);
     let sources: Vec<String> = copies.map(|(src, _)| clean(src)).collect();
     for src in &sources {
         let exists = !src.contains(['*', '?']) && Path::new(ROOT).join(src).exists();
