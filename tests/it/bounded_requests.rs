@@ -13,7 +13,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 use taskspace_proto::v1::{self, bridge_client::BridgeClient, planner_client::PlannerClient};
 use taskspace_server::Limits;
-use taskspace_tests::{plan_request, plan_to_end, start_planner, start_sim_with};
+use taskspace_tests::{plan_request, plan_to_end, start_planner, start_sim_with, within};
 use tokio::net::TcpListener;
 use tonic::Code;
 use tonic::codec::CompressionEncoding;
@@ -359,13 +359,6 @@ fn slow_path(world: &str, secs: f64) -> v1::ApplyTipPathRequest {
     }
 }
 
-/// Bounds a call that, unfixed, would run for hours.
-async fn within<T>(secs: u64, f: impl std::future::Future<Output = T>) -> T {
-    tokio::time::timeout(Duration::from_secs(secs), f)
-        .await
-        .unwrap_or_else(|_| panic!("no answer within {secs} s"))
-}
-
 /// Finding 2: the bridge's work had no bound in simulated time.
 #[tokio::test]
 async fn pushes_longer_than_the_simulated_time_bound_are_refused_up_front() {
@@ -377,15 +370,19 @@ async fn pushes_longer_than_the_simulated_time_bound_are_refused_up_front() {
             ..Default::default()
         }),
     };
-    assert_invalid(within(5, c.create_world(slow)).await, "settings.push_speed");
+    assert_invalid(
+        within(5, "an answer", c.create_world(slow)).await,
+        "settings.push_speed",
+    );
     let w = new_world(&mut c).await;
     assert_invalid(
-        within(5, c.apply_tip_path(slow_path(&w, 1e9))).await,
+        within(5, "an answer", c.apply_tip_path(slow_path(&w, 1e9))).await,
         "waypoints[1].t",
     );
     // A real push is well within the bound.
     within(
         30,
+        "an answer",
         c.apply_primitive(v1::ApplyPrimitiveRequest {
             world_id: w.clone(),
             object_id: "a".into(),
@@ -402,6 +399,7 @@ async fn world_free_after(c: &mut BridgeClient<Channel>, w: &str) -> Duration {
     let t = Instant::now();
     within(
         5,
+        "an answer",
         c.observe(v1::ObserveRequest {
             ground_truth: false,
             world_id: w.into(),
@@ -427,7 +425,9 @@ async fn a_push_stops_at_its_deadline_and_when_its_client_goes_away() {
     let mut request = tonic::Request::new(slow_path(&w, 1e4));
     request.set_timeout(Duration::from_millis(300));
     let t = Instant::now();
-    let status = within(5, c.apply_tip_path(request)).await.unwrap_err();
+    let status = within(5, "an answer", c.apply_tip_path(request))
+        .await
+        .unwrap_err();
     let answered = t.elapsed();
     assert!(
         matches!(status.code(), Code::DeadlineExceeded | Code::Cancelled),
@@ -473,12 +473,20 @@ async fn shutdown_stops_a_running_push() {
     let w = new_world(&mut c).await;
     let mut pusher = c.clone();
     let push = tokio::spawn(async move { pusher.apply_tip_path(slow_path(&w, 1e4)).await });
-    within(5, service.wait_until(|s| s.metrics().pushes_running() == 1)).await;
+    within(
+        5,
+        "an answer",
+        service.wait_until(|s| s.metrics().pushes_running() == 1),
+    )
+    .await;
     let t = Instant::now();
     stop.send(()).unwrap();
-    within(5, serving).await.unwrap().expect("served");
+    within(5, "an answer", serving)
+        .await
+        .unwrap()
+        .expect("served");
     let took = t.elapsed();
-    let answer = within(5, push).await.unwrap();
+    let answer = within(5, "an answer", push).await.unwrap();
     println!(
         "shutdown mid-push: the server ended {} ms after the signal",
         took.as_millis()
@@ -518,7 +526,7 @@ async fn concave_polygons_are_limited_in_points() {
     scene.objects[0].shape = Some(star(20_000));
     // Decomposing 20,000 points took over 30 s; rejected first, it answers well within 5 s.
     assert_invalid(
-        within(5, c.create_world(create(scene.clone()))).await,
+        within(5, "an answer", c.create_world(create(scene.clone()))).await,
         "scene.objects[0].shape.polygon.points",
     );
     scene.objects[0].shape = Some(star(257));
@@ -528,7 +536,7 @@ async fn concave_polygons_are_limited_in_points() {
     );
     scene.objects[0].shape = Some(star(256));
     let t = Instant::now();
-    within(30, c.create_world(create(scene)))
+    within(30, "an answer", c.create_world(create(scene)))
         .await
         .expect("256 points are accepted");
     println!(
