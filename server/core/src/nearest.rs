@@ -1,16 +1,19 @@
 //! Nearest-neighbour search under ρ (Eq. 11) that does not slow down as the tree grows.
 //!
 //! A k-d tree over the configurations' coordinates — every object's x, y and, where ρ weighs
-//! it, its heading — with buckets of points at the leaves and, at every cell, the box its
-//! points span. A query visits cells best first: a cell's bound is ρ from the query to its box
-//! (per object, `w_p·‖gap in x, y‖ + w_θ·gap in heading`, the heading's gap taken the short way
-//! round the circle), a true lower bound of ρ to anything in it, so the search is exact once
-//! the best bound left reaches the best distance found. In many dimensions (thirty objects are
-//! ninety) proving that can mean scanning most of the tree, so a query does at most
-//! [`QUERY_WORK`] per-object terms of work, the most promising leaves first, and returns the
-//! nearest among those it scanned: the
-//! exact nearest on small scenes, and on large ones a near one, as approximate k-d trees do for
-//! sampling planners; either way a query costs the same however large the tree grows.
+//! it, its heading — with buckets of points at the leaves (their configurations copied beside
+//! their ids, so a leaf is scanned from one place in memory) and, at every cell, the box its
+//! points span. A cell's bound is ρ from the query to its box (per object, `w_p·‖gap in x, y‖ +
+//! w_θ·gap in heading`, the heading's gap taken the short way round the circle), a true lower
+//! bound of ρ to anything in it. A query goes down its own side of every split to a leaf, as
+//! best-bin-first k-d trees do, filing the far side of each split it passes with the parent's
+//! bound widened to the split plane — one object's term changed, O(1) a split — then goes down
+//! again from the filed cell of least bound, and so on; it is exact once the least bound left
+//! reaches the best distance found. In many dimensions (thirty objects are ninety) proving
+//! that can mean scanning most of the tree, so a query does at most [`QUERY_WORK`] per-object
+//! terms of work and returns the nearest among the leaves it scanned: a near one, as
+//! approximate k-d trees give sampling planners, at a cost that stays the same however large
+//! the tree grows.
 //!
 //! Insertion puts a point in its leaf, widening the boxes on the way, and splits a full leaf at
 //! the median of its widest coordinate. An RRT grows outward, which would chain splits along
@@ -21,6 +24,7 @@
 use crate::metric::Metric;
 use crate::ordered::Ordered;
 use crate::pose::{Pose, wrap_angle};
+use std::cell::RefCell;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
@@ -31,13 +35,18 @@ const LEAF: usize = 8;
 const BALANCE: f64 = 0.8;
 
 /// The work a query may do, in per-object terms of ρ: a point's distance costs one term per
-/// object and one more, a cell's bound one per object and [`CELL_COST`] more for the heap. The
-/// query's own leaf is always scanned, then cells best first until the work is spent — about
-/// 85 cells for one object, 20 for thirty.
-pub const QUERY_WORK: usize = 600;
+/// object and one more, a filed cell's box one per object and [`CELL_COST`] more for the heap,
+/// a split passed on the way down [`SPLIT_COST`]. The query's own leaf is always scanned, then
+/// the filed cells of least bound until the work is spent: on one object about three leaves, on
+/// thirty the query's own. Set by the planner's throughput at equal plan quality: 600 found
+/// the exact nearest more often and grew the tree a quarter to a third slower.
+pub const QUERY_WORK: usize = 150;
 
 /// What visiting a cell costs beyond its per-object terms (the heap's push and pop), in terms.
 const CELL_COST: usize = 6;
+
+/// What passing a split on the way down costs, in terms: one object's term, updated.
+const SPLIT_COST: usize = 2;
 
 /// Smallest cell the balance rule rebuilds: below it, a chain is short anyway.
 const REBUILD_FROM: usize = 8 * LEAF;
@@ -84,7 +93,28 @@ enum Cell {
         /// a split that many equal coordinates leave lopsided is not rebuilt on every insertion.
         built: u32,
     },
-    Leaf(Vec<u32>),
+    Leaf(Bucket),
+}
+
+/// A leaf's points: their ids and, beside them, copies of their configurations, so that a
+/// query scans a leaf from one place in memory rather than fetching each point from the tree.
+#[derive(Clone, Debug, Default)]
+struct Bucket {
+    ids: Vec<u32>,
+    /// `ids.len()` configurations, one after another.
+    poses: Vec<Pose>,
+}
+
+impl Bucket {
+    /// A bucket of `ids`, their configurations copied from `config`.
+    fn of<'a>(ids: Vec<u32>, config: &impl Fn(usize) -> &'a [Pose]) -> Bucket {
+        let poses = ids
+            .iter()
+            .flat_map(|&id| config(id as usize))
+            .copied()
+            .collect();
+        Bucket { ids, poses }
+    }
 }
 
 /// The index: ids of configurations, which the caller stores (`config(id)` gives one).
@@ -97,6 +127,18 @@ pub struct NearestIndex {
     len: usize,
     /// The work a query may do ([`QUERY_WORK`]); `None`: unbounded, always exact.
     work: Option<usize>,
+    /// A query's gaps and heap, kept so a query allocates nothing.
+    scratch: RefCell<Scratch>,
+    /// An insertion's way down, kept likewise.
+    path: Vec<u32>,
+}
+
+/// What a query works in: per object, the gaps to the cell being descended, and the cells
+/// filed for later, least bound first.
+#[derive(Clone, Debug, Default)]
+struct Scratch {
+    gaps: Vec<[f64; 3]>,
+    open: BinaryHeap<Reverse<(Ordered, u32)>>,
 }
 
 impl Default for NearestIndex {
@@ -109,11 +151,13 @@ impl NearestIndex {
     /// An empty index whose queries do at most [`QUERY_WORK`].
     pub fn new() -> Self {
         NearestIndex {
-            cells: vec![Cell::Leaf(Vec::new())],
+            cells: vec![Cell::Leaf(Bucket::default())],
             boxes: Vec::new(),
             objects: 0,
             len: 0,
             work: Some(QUERY_WORK),
+            scratch: RefCell::default(),
+            path: Vec::new(),
         }
     }
 
@@ -144,7 +188,8 @@ impl NearestIndex {
             self.boxes = vec![EMPTY; self.objects];
         }
         self.len += 1;
-        let mut path = Vec::new();
+        let mut path = std::mem::take(&mut self.path);
+        path.clear();
         let mut at = 0u32;
         loop {
             self.widen(at, me);
@@ -163,109 +208,137 @@ impl NearestIndex {
             path.push(at);
             at = if axis.of(me) < *split { *below } else { *above };
         }
-        let Cell::Leaf(ids) = &mut self.cells[at as usize] else {
+        let Cell::Leaf(bucket) = &mut self.cells[at as usize] else {
             unreachable!("the descent ends at a leaf")
         };
-        ids.push(id as u32);
-        if ids.len() > LEAF && ids.len() % LEAF == 1 {
-            let ids = std::mem::take(ids);
+        bucket.ids.push(id as u32);
+        bucket.poses.extend_from_slice(me);
+        let held = bucket.ids.len();
+        if held > LEAF && held % LEAF == 1 {
+            let ids = std::mem::take(&mut bucket.ids);
             self.cells[at as usize] = self.build(ids, metric, &config);
         }
         if let Some(top) = self.unbalanced(&path) {
             self.rebuild(top, metric, &config);
         }
+        self.path = path;
     }
 
     /// The nearest configuration to `q` under `metric` found within the query's work, and its
-    /// distance; `config(k)` gives configuration `k`. `None` when empty.
-    pub fn nearest<'a>(
-        &self,
-        q: &[Pose],
-        metric: &Metric,
-        config: impl Fn(usize) -> &'a [Pose],
-    ) -> Option<(usize, f64)> {
+    /// distance. `None` when empty.
+    pub fn nearest(&self, q: &[Pose], metric: &Metric) -> Option<(usize, f64)> {
         if self.len == 0 {
             return None;
         }
-        let coords: Vec<[f64; 3]> = q.iter().map(|p| [p.x, p.y, wrap_angle(p.theta)]).collect();
+        let mut scratch = self.scratch.borrow_mut();
+        let Scratch { gaps, open } = &mut *scratch;
+        gaps.clear();
+        gaps.resize(self.objects, [0.0; 3]);
+        open.clear();
         let mut search = Query {
             q,
             metric,
             best: (usize::MAX, f64::INFINITY),
             work: self.work.unwrap_or(usize::MAX),
+            gaps,
         };
-        // The query's own leaf first, found by the split planes alone: a candidate to prune
-        // by before any bound is computed.
-        let home = self.leaf_of(q);
-        self.scan(home, &mut search, &config);
-        let mut open = BinaryHeap::with_capacity(64);
-        open.push(Reverse((Ordered(self.bound(0, &coords, metric)), 0u32)));
-        while let Some(Reverse((Ordered(bound), cell))) = open.pop() {
-            if bound >= search.best.1 || search.work == 0 {
+        // Down the query's own side from the root to its leaf, then from the most promising
+        // cell passed on the way, and so on. Each descent files the far side of every split it
+        // passes with a bound from the split alone; a filed cell's own box is read only when
+        // it comes out of the heap.
+        self.descend(0, &mut search, open);
+        while let Some(Reverse((Ordered(filed), cell))) = open.pop() {
+            if filed >= search.best.1 || search.work == 0 {
                 break;
             }
-            match &self.cells[cell as usize] {
-                Cell::Leaf(_) if cell == home => {}
-                Cell::Leaf(_) => self.scan(cell, &mut search, &config),
-                Cell::Split { below, above, .. } => {
-                    for child in [*below, *above] {
-                        search.work = search.work.saturating_sub(self.objects + CELL_COST);
-                        let b = self.bound(child, &coords, metric);
-                        if b < search.best.1 {
-                            open.push(Reverse((Ordered(b), child)));
-                        }
-                    }
-                }
-            }
+            self.descend(cell, &mut search, open);
         }
         let best = search.best;
         (best.0 != usize::MAX).then_some(best)
     }
 
-    /// The leaf whose cell holds `q`.
-    fn leaf_of(&self, q: &[Pose]) -> u32 {
-        let mut at = 0u32;
+    /// From `cell` down the query's side of each split to a leaf, which it scans. The far side
+    /// of each split goes into `open` with a lower bound of ρ to it: the cell's box gap to the
+    /// query, per object, widened on the split's coordinate to the split plane (its points all
+    /// lie beyond it), which changes one object's term of the sum — O(1) a split, not O(n).
+    fn descend(
+        &self,
+        mut cell: u32,
+        search: &mut Query,
+        open: &mut BinaryHeap<Reverse<(Ordered, u32)>>,
+    ) {
+        search.work = search.work.saturating_sub(self.objects + CELL_COST);
+        let bound = self.gaps_to(cell, search);
+        if bound >= search.best.1 {
+            return;
+        }
         while let Cell::Split {
             axis,
-            at: split,
+            at,
             below,
             above,
             ..
-        } = &self.cells[at as usize]
+        } = &self.cells[cell as usize]
         {
-            at = if axis.of(q) < *split { *below } else { *above };
+            let v = axis.of(search.q);
+            let (near, far) = if v < *at {
+                (*below, *above)
+            } else {
+                (*above, *below)
+            };
+            search.work = search.work.saturating_sub(SPLIT_COST);
+            let o = axis.object as usize;
+            let mut gaps = search.gaps[o];
+            let k = axis.coord as usize;
+            gaps[k] = gaps[k].max(plane_gap(v, *at, axis.coord));
+            let b = bound - term(search.metric, o, &search.gaps[o]) + term(search.metric, o, &gaps);
+            if b < search.best.1 {
+                open.push(Reverse((Ordered(b), far)));
+            }
+            cell = near;
         }
-        at
+        self.scan(cell, search);
+    }
+
+    /// The query's gaps to cell `cell`'s box, per object and coordinate, into `search.gaps`;
+    /// returns their ρ, a lower bound of ρ to anything in the cell.
+    fn gaps_to(&self, cell: u32, search: &mut Query) -> f64 {
+        let spans = &self.boxes[cell as usize * self.objects..][..self.objects];
+        let mut sum = 0.0;
+        for (o, ((span, p), g)) in spans
+            .iter()
+            .zip(search.q)
+            .zip(search.gaps.iter_mut())
+            .enumerate()
+        {
+            *g = [
+                gap(p.x, span[0]),
+                gap(p.y, span[1]),
+                heading_gap(wrap_angle(p.theta), span[2]),
+            ];
+            sum += term(search.metric, o, g);
+        }
+        sum
     }
 
     /// Takes the nearest point of leaf `cell` into the search's best.
-    fn scan<'a>(&self, cell: u32, search: &mut Query, config: &impl Fn(usize) -> &'a [Pose]) {
-        let Cell::Leaf(ids) = &self.cells[cell as usize] else {
+    fn scan(&self, cell: u32, search: &mut Query) {
+        let Cell::Leaf(bucket) = &self.cells[cell as usize] else {
             return;
         };
-        search.work = search.work.saturating_sub((self.objects + 1) * ids.len());
-        for &id in ids {
+        search.work = search
+            .work
+            .saturating_sub((self.objects + 1) * bucket.ids.len());
+        for (&id, poses) in bucket
+            .ids
+            .iter()
+            .zip(bucket.poses.chunks_exact(self.objects))
+        {
             let limit = search.best.1;
-            if let Some(d) = distance_below(search.metric, config(id as usize), search.q, limit) {
+            if let Some(d) = distance_below(search.metric, poses, search.q, limit) {
                 search.best = (id as usize, d);
             }
         }
-    }
-
-    /// ρ from the query's coordinates to cell `cell`'s box: no point in it is nearer.
-    fn bound(&self, cell: u32, q: &[[f64; 3]], metric: &Metric) -> f64 {
-        let spans = &self.boxes[cell as usize * self.objects..][..self.objects];
-        let w = metric.position_weight();
-        let mut sum = 0.0;
-        for (o, (span, v)) in spans.iter().zip(q).enumerate() {
-            let gx = gap(v[0], span[0]);
-            let gy = gap(v[1], span[1]);
-            sum += w * (gx * gx + gy * gy).sqrt();
-            if metric.counts_orientation(o) {
-                sum += metric.orientation_weight(o) * heading_gap(v[2], span[2]);
-            }
-        }
-        sum
     }
 
     /// Widens cell `cell`'s box to hold `config`.
@@ -305,7 +378,7 @@ impl NearestIndex {
     fn size(&self, cell: u32) -> usize {
         match &self.cells[cell as usize] {
             Cell::Split { size, .. } => *size as usize,
-            Cell::Leaf(ids) => ids.len(),
+            Cell::Leaf(bucket) => bucket.ids.len(),
         }
     }
 
@@ -318,8 +391,11 @@ impl NearestIndex {
 
     /// Moves the ids under `cell` into `out`, leaving its cells empty leaves.
     fn drain(&mut self, cell: u32, out: &mut Vec<u32>) {
-        match std::mem::replace(&mut self.cells[cell as usize], Cell::Leaf(Vec::new())) {
-            Cell::Leaf(ids) => out.extend(ids),
+        match std::mem::replace(
+            &mut self.cells[cell as usize],
+            Cell::Leaf(Bucket::default()),
+        ) {
+            Cell::Leaf(bucket) => out.extend(bucket.ids),
             Cell::Split { below, above, .. } => {
                 self.drain(below, out);
                 self.drain(above, out);
@@ -336,10 +412,10 @@ impl NearestIndex {
         config: &impl Fn(usize) -> &'a [Pose],
     ) -> Cell {
         if ids.len() <= LEAF {
-            return Cell::Leaf(ids);
+            return Cell::Leaf(Bucket::of(ids, config));
         }
         let Some((axis, at)) = median_split(&ids, metric, config) else {
-            return Cell::Leaf(ids);
+            return Cell::Leaf(Bucket::of(ids, config));
         };
         let size = ids.len() as u32;
         let (lower, upper): (Vec<u32>, Vec<u32>) = ids
@@ -365,7 +441,7 @@ impl NearestIndex {
         config: &impl Fn(usize) -> &'a [Pose],
     ) -> u32 {
         let cell = self.cells.len() as u32;
-        self.cells.push(Cell::Leaf(Vec::new()));
+        self.cells.push(Cell::Leaf(Bucket::default()));
         self.boxes.extend(std::iter::repeat_n(EMPTY, self.objects));
         for &id in &ids {
             self.widen(cell, config(id as usize));
@@ -381,6 +457,34 @@ struct Query<'q> {
     metric: &'q Metric,
     best: (usize, f64),
     work: usize,
+    /// Per object, the gaps in x, y and heading from the query to the cell being descended.
+    gaps: &'q mut [[f64; 3]],
+}
+
+/// Object `o`'s term of ρ for gaps `g` in x, y and heading.
+#[inline]
+fn term(metric: &Metric, o: usize, g: &[f64; 3]) -> f64 {
+    let turn = if metric.counts_orientation(o) {
+        metric.orientation_weight(o) * g[2]
+    } else {
+        0.0
+    };
+    metric.position_weight() * (g[0] * g[0] + g[1] * g[1]).sqrt() + turn
+}
+
+/// How far coordinate value `v` is from the far side of a split at `at` on coordinate
+/// `coord`: straight across for x and y; for a heading (wrapped to [−π, π)), the short way
+/// round to the other half of the circle the split leaves.
+#[inline]
+fn plane_gap(v: f64, at: f64, coord: u8) -> f64 {
+    use std::f64::consts::PI;
+    match (coord, v < at) {
+        (0 | 1, _) => (v - at).abs(),
+        // The far side is [at, π): forward to `at`, or back past −π to π.
+        (_, true) => (at - v).min(v + PI),
+        // The far side is [−π, at): back to `at`, or forward past π to −π.
+        (_, false) => (v - at).min(PI - v),
+    }
 }
 
 /// ρ from `config` to `q` if it is below `limit`, summed only while it can be.
@@ -510,7 +614,7 @@ mod tests {
         assert_eq!(index.len(), 3000);
         for _ in 0..300 {
             let q = random_config(&mut rng);
-            let (got, d) = index.nearest(&q, &m, |k| &points[k]).unwrap();
+            let (got, d) = index.nearest(&q, &m).unwrap();
             let want = linear_nearest(&points, &m, &q);
             assert!((d - want).abs() < 1e-12, "got {got} at {d}, want {want}");
             assert!((m.distance(&points[got], &q) - d).abs() < 1e-12);
@@ -538,7 +642,7 @@ mod tests {
         assert!(index.depth(0) < 40, "depth {}", index.depth(0));
         for _ in 0..200 {
             let q = random_config(&mut rng);
-            let (_, d) = index.nearest(&q, &m, |k| &points[k]).unwrap();
+            let (_, d) = index.nearest(&q, &m).unwrap();
             assert!((d - linear_nearest(&points, &m, &q)).abs() < 1e-12);
         }
     }
@@ -562,7 +666,7 @@ mod tests {
             Pose::new(0.5, 0.5, -3.1),
             Pose::new(0.5, 0.5, -3.1),
         ];
-        let (got, d) = index.nearest(&q, &m, |k| &points[k]).unwrap();
+        let (got, d) = index.nearest(&q, &m).unwrap();
         assert!((d - linear_nearest(&points, &m, &q)).abs() < 1e-12);
         assert!(
             got < 100,
@@ -571,7 +675,11 @@ mod tests {
     }
 
     #[test]
-    fn within_its_work_best_first_mostly_finds_the_nearest_and_never_far_off() {
+    fn within_its_work_a_query_mostly_finds_the_nearest_and_never_far_off() {
+        // Uniform points in nine dimensions with headings over several turns: far harder than
+        // an RRT's clustered tree. The figures are those of QUERY_WORK = 150 (76 % exact, 1.04
+        // times the nearest on average, 2.24 at worst); the budget was set by the planner's
+        // nodes per second at equal plan quality, not by this test.
         let m = metric();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let points: Vec<Vec<Pose>> = (0..20_000).map(|_| random_config(&mut rng)).collect();
@@ -579,33 +687,35 @@ mod tests {
         for id in 0..points.len() {
             index.insert(id, &m, |k| &points[k]);
         }
-        let queries = 300;
+        let queries = 1000;
         let mut exact = 0;
         let (mut worst, mut total): (f64, f64) = (1.0, 0.0);
         for _ in 0..queries {
             let q = random_config(&mut rng);
-            let (_, d) = index.nearest(&q, &m, |k| &points[k]).unwrap();
+            let (_, d) = index.nearest(&q, &m).unwrap();
             let want = linear_nearest(&points, &m, &q);
             assert!(d >= want - 1e-12, "nothing is nearer than the nearest");
             exact += usize::from(d - want < 1e-12);
             worst = worst.max(d / want);
             total += d / want;
         }
-        assert!(exact * 4 >= queries * 3, "{exact} of {queries} exact");
         let mean = total / queries as f64;
+        println!(
+            "{exact} of {queries} exact, {mean:.4} times the nearest on average, {worst:.3} at worst"
+        );
+        assert!(exact * 10 >= queries * 7, "{exact} of {queries} exact");
         assert!(
-            mean < 1.03,
+            mean < 1.06,
             "answers are {mean} times the nearest on average"
         );
-        assert!(worst < 1.6, "the worst answer is {worst} times the nearest");
+        assert!(worst < 2.5, "the worst answer is {worst} times the nearest");
     }
 
     #[test]
     fn empty_index_has_no_nearest() {
-        let points: Vec<Vec<Pose>> = vec![];
         assert!(
             NearestIndex::new()
-                .nearest(&[Pose::new(0.0, 0.0, 0.0)], &metric(), |k| &points[k])
+                .nearest(&[Pose::new(0.0, 0.0, 0.0)], &metric())
                 .is_none()
         );
     }

@@ -162,7 +162,7 @@ impl Tree {
             return (f.nearest, f.distance);
         }
         self.index
-            .nearest(q, &self.metric, |k| self.config(k))
+            .nearest(q, &self.metric)
             .expect("a tree always holds its root")
     }
 
