@@ -54,6 +54,8 @@ pub(crate) struct Search<'a> {
     pub(crate) rng: &'a mut dyn RngCore,
     /// The greedy steps' buffer of rated pushes, kept so a step allocates nothing.
     pub(crate) candidates: Vec<Candidate>,
+    /// The RRT extension's sample, kept so an extension allocates nothing.
+    pub(crate) sample: Vec<Pose>,
     started: Instant,
     best: usize,
     stop: Option<StopReason>,
@@ -105,6 +107,7 @@ impl<'a> Search<'a> {
             observer,
             rng,
             candidates: Vec::new(),
+            sample: Vec::new(),
             started: now,
             best: 0,
             stop: None,
@@ -391,13 +394,15 @@ impl<'a> Search<'a> {
         id
     }
 
-    /// A configuration drawn uniformly: each object somewhere its bounding disk fits on the
-    /// table, at any orientation ([`restart::random_pose`] of each in turn).
-    pub(crate) fn random_configuration(&mut self) -> Vec<Pose> {
+    /// A configuration drawn uniformly into `config`, replacing what it held: each object
+    /// somewhere its bounding disk fits on the table, at any orientation
+    /// ([`restart::random_pose`] of each in turn).
+    pub(crate) fn draw_configuration(&mut self, config: &mut Vec<Pose>) {
         let problem = self.problem;
-        (0..problem.objects())
-            .map(|i| restart::random_pose(problem, i, &mut *self.rng))
-            .collect()
+        config.clear();
+        config.extend(
+            (0..problem.objects()).map(|i| restart::random_pose(problem, i, &mut *self.rng)),
+        );
     }
 
     /// True when a deadline passed or the stop flag is set (not a node cap or target).
@@ -594,7 +599,9 @@ mod tests {
         let mut search = Search::new(&p, &options, &termination, &mut rng, &Silent);
         let t = p.scene.table;
         for _ in 0..500 {
-            for (o, pose) in p.scene.objects.iter().zip(search.random_configuration()) {
+            let mut config = Vec::new();
+            search.draw_configuration(&mut config);
+            for (o, pose) in p.scene.objects.iter().zip(config) {
                 let r = o.shape.bounding_radius();
                 assert!((t.x_min + r..=t.x_max - r).contains(&pose.x), "{pose:?}");
                 assert!((t.y_min + r..=t.y_max - r).contains(&pose.y), "{pose:?}");
