@@ -127,18 +127,17 @@ impl Tree {
 
     /// Grows a child of `parent` by `action`, which moves its object to `to`; returns its id.
     pub fn add_child(&mut self, parent: usize, action: Action, to: Pose, cost: f64) -> usize {
-        let mut config = self.config(parent).to_vec();
-        config[action.object] = to;
+        let from = parent * self.objects;
+        self.poses.extend_from_within(from..from + self.objects);
+        let id = self.nodes.len();
+        self.poses[id * self.objects + action.object] = to;
         let depth = self.nodes[parent].depth + 1;
-        self.push(
-            &config,
-            Node {
-                parent: Some(parent),
-                action: Some(action),
-                cost,
-                depth,
-            },
-        )
+        self.file(Node {
+            parent: Some(parent),
+            action: Some(action),
+            cost,
+            depth,
+        })
     }
 
     /// Keeps the exact nearest node to `q` from now on (replacing any earlier focus); found
@@ -179,14 +178,20 @@ impl Tree {
     }
 
     fn push(&mut self, config: &[Pose], node: Node) -> usize {
-        let id = self.nodes.len();
         self.poses.extend_from_slice(config);
+        self.file(node)
+    }
+
+    /// Files `node`, whose configuration is the last in `poses`, in the nodes, the index and
+    /// the focus.
+    fn file(&mut self, node: Node) -> usize {
+        let id = self.nodes.len();
         self.nodes.push(node);
         let (poses, objects) = (&self.poses, self.objects);
         self.index
             .insert(id, &self.metric, |k| &poses[k * objects..(k + 1) * objects]);
         if let Some(f) = &mut self.focus {
-            let d = self.metric.distance(config, &f.config);
+            let d = self.metric.distance(&poses[id * objects..], &f.config);
             if d < f.distance {
                 (f.nearest, f.distance) = (id, d);
             }
