@@ -25,6 +25,9 @@ pub struct Sample {
     pub efficiency: f64,
     /// The efficiency a plan to the same final poses could reach at best ([`axis_ceiling`]).
     pub ceiling: f64,
+    /// The pushes the axis ceiling needs over the plan's pushes ([`axis_pushes`]): its push
+    /// efficiency against that ceiling, in fractions of a push and in whole pushes.
+    pub against_axes: [f64; 2],
 }
 
 /// What one run produced.
@@ -82,24 +85,53 @@ fn straight_line_bound(problem: &Problem, plan: &Plan) -> f64 {
 /// primitives allow for the arrangement the plan reached. An estimate, not a strict bound: rot±
 /// also translate, and a turn on the way changes which axes point where.
 pub fn axis_ceiling(problem: &Problem, plan: &Plan) -> f64 {
-    let mut axes = 0.0;
-    for (i, (a, b)) in problem.start.poses.iter().zip(&plan.end).enumerate() {
-        let m = &problem.models[i];
-        let (dx, dy) = (b.x - a.x, b.y - a.y);
-        let (c, s) = (a.theta.cos(), a.theta.sin());
-        let mean = |p: Primitive| m.primitive(p).mean;
-        axes += (c * dx + s * dy).abs() / mean(Primitive::PushPosX).dx.abs().max(1e-12)
-            + (c * dy - s * dx).abs() / mean(Primitive::PushPosY).dy.abs().max(1e-12);
-        if !problem.scene.objects[i].shape.is_rotationally_symmetric() {
-            axes += wrap_angle(b.theta - a.theta).abs()
-                / mean(Primitive::RotPos).dtheta.abs().max(1e-12);
-        }
-    }
+    let (axes, _) = axis_pushes(problem, plan);
     if axes <= 0.0 {
         1.0
     } else {
         (straight_line_bound(problem, plan) / axes).min(1.0)
     }
+}
+
+/// The axis bound of [`axis_ceiling`] — the pushes that reach `plan`'s final poses moving
+/// every object along its own start axes and turning it in place — in fractions of a push, and
+/// in whole pushes (each object's way along x, along y and its turn each rounded up, as a plan
+/// pushes a whole primitive or a part of one).
+pub fn axis_pushes(problem: &Problem, plan: &Plan) -> (f64, f64) {
+    let (mut axes, mut whole) = (0.0, 0.0);
+    for (i, (a, b)) in problem.start.poses.iter().zip(&plan.end).enumerate() {
+        let m = &problem.models[i];
+        let (dx, dy) = (b.x - a.x, b.y - a.y);
+        let (c, s) = (a.theta.cos(), a.theta.sin());
+        let mean = |p: Primitive| m.primitive(p).mean;
+        let mut parts = [
+            (c * dx + s * dy).abs() / mean(Primitive::PushPosX).dx.abs().max(1e-12),
+            (c * dy - s * dx).abs() / mean(Primitive::PushPosY).dy.abs().max(1e-12),
+            0.0,
+        ];
+        if !problem.scene.objects[i].shape.is_rotationally_symmetric() {
+            parts[2] = wrap_angle(b.theta - a.theta).abs()
+                / mean(Primitive::RotPos).dtheta.abs().max(1e-12);
+        }
+        axes += parts.iter().sum::<f64>();
+        // A way shorter than a hundredth of a push is where the plan left the object, not a
+        // push it needs.
+        whole += parts
+            .iter()
+            .map(|p| (p - 0.01).max(0.0).ceil())
+            .sum::<f64>();
+    }
+    (axes, whole)
+}
+
+/// [`axis_pushes`] over the plan's pushes, each reading (1 for an empty plan).
+fn against_axes(problem: &Problem, plan: &Plan) -> [f64; 2] {
+    if plan.is_empty() {
+        return [1.0; 2];
+    }
+    let (axes, whole) = axis_pushes(problem, plan);
+    let n = plan.len() as f64;
+    [axes / n, whole / n]
 }
 
 struct Recorder<'a> {
@@ -116,6 +148,7 @@ impl Observer for Recorder<'_> {
             pushes: plan.len(),
             efficiency: push_efficiency(self.problem, plan),
             ceiling: axis_ceiling(self.problem, plan),
+            against_axes: against_axes(self.problem, plan),
         };
         self.samples
             .lock()
@@ -203,6 +236,9 @@ pub struct Row {
     pub final_pushes: Option<f64>,
     /// Median share of the gap the final plans closed.
     pub final_gap: Option<f64>,
+    /// Median and lowest push efficiency of the final plans against the axis ceiling (the
+    /// pushes it needs over the plan's), and the median in whole pushes ([`axis_pushes`]).
+    pub against_axes: [Option<f64>; 3],
     /// Median tree nodes grown per second (without DIRECTGD: the rate of the RRT's own step).
     pub nodes_per_s: Option<f64>,
 }
@@ -260,6 +296,11 @@ pub fn bench_scenario(
         min_efficiency: finals.iter().map(|x| x.efficiency).reduce(f64::min),
         final_pushes: median(finals.iter().map(|x| x.pushes as f64).collect()),
         final_gap: median(runs.iter().map(|r| r.final_gap(reference)).collect()),
+        against_axes: [
+            median(finals.iter().map(|x| x.against_axes[0]).collect()),
+            finals.iter().map(|x| x.against_axes[0]).reduce(f64::min),
+            median(finals.iter().map(|x| x.against_axes[1]).collect()),
+        ],
         nodes_per_s: median(runs.iter().map(|r| r.nodes_per_s).collect()),
     })
 }
@@ -271,7 +312,7 @@ pub fn format_rows(rows: &[Row]) -> String {
             .map_or("-".to_string(), |x| format!("{x:.d$}"))
     };
     let mut out = format!(
-        "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>7} {:>6} {:>6} {:>6} {:>8}\n",
+        "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>7} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>8}\n",
         "scenario",
         "gd",
         "seeds",
@@ -286,11 +327,14 @@ pub fn format_rows(rows: &[Row]) -> String {
         "eff.f",
         "min.f",
         "gap",
+        "ax",
+        "min.ax",
+        "ax.w",
         "knodes/s"
     );
     for r in rows {
         out += &format!(
-            "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>7} {:>6} {:>6} {:>6} {:>8}\n",
+            "{:<9} {:>3} {:>5} {:>9} {:>9} {:>9} {:>8} {:>7} {:>6} {:>6} {:>7} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>8}\n",
             r.scenario,
             if r.gd { "on" } else { "off" },
             r.seeds,
@@ -305,6 +349,9 @@ pub fn format_rows(rows: &[Row]) -> String {
             f(r.final_efficiency, 2),
             f(r.min_efficiency, 2),
             f(r.final_gap, 3),
+            f(r.against_axes[0], 2),
+            f(r.against_axes[1], 2),
+            f(r.against_axes[2], 2),
             f(r.nodes_per_s.map(|n| n / 1e3), 1),
         );
     }
@@ -355,5 +402,24 @@ mod tests {
         let want = (d / push) / (d / 2f64.sqrt() / 0.045 + d / 2f64.sqrt() / 0.0405);
         assert!((diagonal - want).abs() < 1e-3, "{diagonal} vs {want}");
         assert!(diagonal < 0.7);
+    }
+
+    #[test]
+    fn the_axis_bound_in_whole_pushes_rounds_each_axis_up() {
+        let p = tset6();
+        let plate = p
+            .scene
+            .objects
+            .iter()
+            .position(|o| o.class == "plate")
+            .unwrap();
+        // Two whole pushes of 4.5 cm along x: two either way.
+        let (axes, whole) = axis_pushes(&p, &moved(&p, plate, [0.09, 0.0]));
+        assert!((axes - 2.0).abs() < 1e-9 && whole == 2.0, "{axes} {whole}");
+        // 10 cm along x and 2 cm along y: 2.22 + 0.49 pushes, but 3 + 1 pushes of a plan.
+        let (axes, whole) = axis_pushes(&p, &moved(&p, plate, [0.10, 0.02]));
+        let want = 0.10 / 0.045 + 0.02 / 0.0405;
+        assert!((axes - want).abs() < 1e-9, "{axes} vs {want}");
+        assert_eq!(whole, 4.0);
     }
 }
