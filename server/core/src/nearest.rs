@@ -28,8 +28,10 @@ use std::cell::RefCell;
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-/// Points a leaf holds before it splits.
-const LEAF: usize = 8;
+/// Points a leaf holds before it splits. A leaf is scanned from contiguous copies, so a larger
+/// one costs little to scan and keeps the tree shallow: 8 grew the planner's tree a fifth
+/// slower, 32 no faster than 16.
+const LEAF: usize = 16;
 
 /// The largest share of a split cell's points one side may hold before the cell is rebuilt.
 const BALANCE: f64 = 0.8;
@@ -37,8 +39,8 @@ const BALANCE: f64 = 0.8;
 /// The work a query may do, in per-object terms of ρ: a point's distance costs one term per
 /// object and one more, a filed cell's box one per object and [`CELL_COST`] more for the heap,
 /// a split passed on the way down [`SPLIT_COST`]. The query's own leaf is always scanned, then
-/// the filed cells of least bound until the work is spent: on one object about three leaves, on
-/// thirty the query's own. Set by the planner's throughput at equal plan quality: 600 found
+/// the filed cells of least bound until the work is spent: on one object two or three leaves,
+/// on thirty the query's own. Set by the planner's throughput at equal plan quality: 600 found
 /// the exact nearest more often and grew the tree a quarter to a third slower.
 pub const QUERY_WORK: usize = 150;
 
@@ -677,9 +679,9 @@ mod tests {
     #[test]
     fn within_its_work_a_query_mostly_finds_the_nearest_and_never_far_off() {
         // Uniform points in nine dimensions with headings over several turns: far harder than
-        // an RRT's clustered tree. The figures are those of QUERY_WORK = 150 (76 % exact, 1.04
-        // times the nearest on average, 2.24 at worst); the budget was set by the planner's
-        // nodes per second at equal plan quality, not by this test.
+        // an RRT's clustered tree. With QUERY_WORK = 150 and LEAF = 16: 80 % exact, 1.03 times
+        // the nearest on average, 1.87 at worst. The budget was set by the planner's nodes per
+        // second at equal plan quality, not by this test.
         let m = metric();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let points: Vec<Vec<Pose>> = (0..20_000).map(|_| random_config(&mut rng)).collect();
