@@ -85,12 +85,13 @@ mod tests {
     use rand::SeedableRng;
 
     /// One extension, every sample the target, toward `sample` for a disk at (0.45, 0.3); a
-    /// second disk, far off, is sampled where it is.
-    fn extend_toward(sample: Pose) -> Vec<Action> {
+    /// second disk, far off, is sampled where it is. The actions to the node it added, if any.
+    fn extend_toward(sample: Pose, min_fraction: f64) -> Option<Vec<Action>> {
         let other = Pose::new(0.85, 0.3, 0.0);
         let p = problem(vec![Pose::new(0.45, 0.3, 0.0), other], false);
         let options = Options {
             epsilon: 0.0,
+            min_fraction,
             ..Options::default()
         };
         let termination = Termination::MaxNodes(10);
@@ -98,20 +99,19 @@ mod tests {
         let mut search = Search::new(&p, &options, &termination, &mut rng, &Silent);
         search.gd_target = Some(vec![sample, other]);
         search.extend();
-        assert_eq!(search.nodes(), 2, "the extension added a node");
-        search.tree.actions_to(1)
+        (search.nodes() == 2).then(|| search.tree.actions_to(1))
     }
 
     #[test]
     fn a_sample_beyond_a_push_is_reached_by_whole_pushes() {
         // The test model pushes 4 cm along +x.
-        let actions = extend_toward(Pose::new(0.55, 0.3, 0.0));
-        assert_eq!(actions, vec![Action::whole(0, Primitive::PushPosX)]);
+        let actions = extend_toward(Pose::new(0.55, 0.3, 0.0), 0.1);
+        assert_eq!(actions, Some(vec![Action::whole(0, Primitive::PushPosX)]));
     }
 
     #[test]
     fn a_sample_within_a_push_is_reached_by_part_of_one_not_overshot() {
-        let actions = extend_toward(Pose::new(0.465, 0.3, 0.0));
+        let actions = extend_toward(Pose::new(0.465, 0.3, 0.0), 0.1).expect("a node");
         let [a] = actions[..] else {
             panic!("one push: {actions:?}")
         };
@@ -121,5 +121,10 @@ mod tests {
             "1.5 cm of a 4 cm push: {}",
             a.fraction
         );
+    }
+
+    #[test]
+    fn with_whole_pushes_only_a_sample_within_a_push_adds_nothing() {
+        assert_eq!(extend_toward(Pose::new(0.465, 0.3, 0.0), 1.0), None);
     }
 }

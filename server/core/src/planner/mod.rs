@@ -62,8 +62,9 @@ pub struct Options {
     /// Bounds of RRT-CONNECT's per-object route searches.
     pub route: RouteSettings,
     /// The least fraction of a primitive's full length a planned push may carry, in (0, 1]:
-    /// LAND ends plans with such pushes to put objects exactly at the minimum. 1: whole pushes
-    /// only, as in the paper.
+    /// LAND ends plans with such pushes to put objects exactly at the minimum, and EXTEND takes
+    /// them where no whole push comes closer to its sample. 1: whole pushes only, as in the
+    /// paper.
     pub min_fraction: f64,
     /// Whether plans are shortcut before they are reported.
     pub shortcut: bool,
