@@ -368,6 +368,15 @@ mod tests {
         PlanJob::try_from(&request_of(&s).unwrap()).unwrap().problem
     }
 
+    /// The index of tset6's first plate.
+    fn first_plate(p: &Problem) -> usize {
+        p.scene
+            .objects
+            .iter()
+            .position(|o| o.class == "plate")
+            .expect("tset6 has plates")
+    }
+
     /// A plan that moves object `i` by `way` in its own start frame, and nothing else.
     fn moved(p: &Problem, i: usize, way: [f64; 2]) -> Plan {
         let mut end = p.start.poses.clone();
@@ -386,12 +395,7 @@ mod tests {
     #[test]
     fn a_way_along_an_axis_can_be_pushed_straight_and_a_diagonal_cannot() {
         let p = tset6();
-        let plate = p
-            .scene
-            .objects
-            .iter()
-            .position(|o| o.class == "plate")
-            .unwrap();
+        let plate = first_plate(&p);
         let along = axis_ceiling(&p, &moved(&p, plate, [0.09, 0.0]));
         assert!((along - 1.0).abs() < 1e-9, "{along}");
         // 45° in the plate's frame: its push±x (4.5 cm) and push±y (4.05 cm) each cover 1/√2
@@ -407,12 +411,7 @@ mod tests {
     #[test]
     fn the_axis_bound_in_whole_pushes_rounds_each_axis_up() {
         let p = tset6();
-        let plate = p
-            .scene
-            .objects
-            .iter()
-            .position(|o| o.class == "plate")
-            .unwrap();
+        let plate = first_plate(&p);
         // Two whole pushes of 4.5 cm along x: two either way.
         let (axes, whole) = axis_pushes(&p, &moved(&p, plate, [0.09, 0.0]));
         assert!((axes - 2.0).abs() < 1e-9 && whole == 2.0, "{axes} {whole}");

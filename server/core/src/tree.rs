@@ -125,12 +125,20 @@ impl Tree {
         &self.poses[id * self.objects..(id + 1) * self.objects]
     }
 
-    /// Grows a child of `parent` by `action`, which moves its object to `to`; returns its id.
-    pub fn add_child(&mut self, parent: usize, action: Action, to: Pose, cost: f64) -> usize {
+    /// Grows a child of `parent` by `action`, which moves its object to `to`, its cost `cost`
+    /// of its configuration; returns its id.
+    pub fn add_child(
+        &mut self,
+        parent: usize,
+        action: Action,
+        to: Pose,
+        cost: impl FnOnce(&[Pose]) -> f64,
+    ) -> usize {
         let from = parent * self.objects;
         self.poses.extend_from_within(from..from + self.objects);
         let id = self.nodes.len();
         self.poses[id * self.objects + action.object] = to;
+        let cost = cost(self.config(id));
         let depth = self.nodes[parent].depth + 1;
         self.file(Node {
             parent: Some(parent),
@@ -212,15 +220,15 @@ mod tests {
         let metric = Metric::new(&scene, 1.0, 40.0);
         let mut tree = Tree::new(&[Pose::new(0.1, 0.1, 0.0)], 0.0, metric);
         let push = Action::whole(0, Primitive::PushPosX);
-        let a = tree.add_child(0, push, Pose::new(0.3, 0.1, 0.0), 0.0);
+        let a = tree.add_child(0, push, Pose::new(0.3, 0.1, 0.0), |_| 0.0);
         let target = [Pose::new(0.9, 0.1, 0.0)];
         tree.focus(&target);
         assert_eq!(tree.nearest(&target).0, a, "found by the scan");
-        let b = tree.add_child(a, push, Pose::new(0.5, 0.1, 0.0), 0.0);
+        let b = tree.add_child(a, push, Pose::new(0.5, 0.1, 0.0), |_| 0.0);
         let (near, d) = tree.nearest(&target);
         assert_eq!(near, b, "kept as the tree grows");
         assert!((d - 0.4).abs() < 1e-12);
-        tree.add_child(0, push, Pose::new(0.1, 0.4, 0.0), 0.0);
+        tree.add_child(0, push, Pose::new(0.1, 0.4, 0.0), |_| 0.0);
         assert_eq!(tree.nearest(&target).0, b, "a farther node leaves it");
         assert_eq!(
             tree.nearest(&[Pose::new(0.1, 0.5, 0.0)]).0,

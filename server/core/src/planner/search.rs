@@ -56,8 +56,6 @@ pub(crate) struct Search<'a> {
     pub(crate) candidates: Vec<Candidate>,
     /// The RRT extension's sample, kept so an extension allocates nothing.
     pub(crate) sample: Vec<Pose>,
-    /// A new node's configuration while its cost is computed, kept likewise.
-    trial: Vec<Pose>,
     started: Instant,
     best: usize,
     stop: Option<StopReason>,
@@ -110,7 +108,6 @@ impl<'a> Search<'a> {
             rng,
             candidates: Vec::new(),
             sample: Vec::new(),
-            trial: Vec::new(),
             started: now,
             best: 0,
             stop: None,
@@ -386,14 +383,9 @@ impl<'a> Search<'a> {
     /// Adds the push `action` from node `at`, ending at `to` — which the caller has checked
     /// valid along its motion — and tracks the best node; returns the new node.
     pub(crate) fn add_push(&mut self, at: usize, action: Action, to: Pose) -> usize {
-        let mut next = std::mem::take(&mut self.trial);
-        next.clear();
-        next.extend_from_slice(self.tree.config(at));
-        next[action.object] = to;
-        let cost = self.problem.objective.cost(&next);
-        self.trial = next;
-        let id = self.tree.add_child(at, action, to, cost);
-        if cost < self.tree.node(self.best).cost {
+        let objective = &self.problem.objective;
+        let id = self.tree.add_child(at, action, to, |c| objective.cost(c));
+        if self.tree.node(id).cost < self.tree.node(self.best).cost {
             self.best = id;
             self.dirty = true;
         }
